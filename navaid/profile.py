@@ -1,0 +1,478 @@
+"""Device profiles: YAML files that choose and configure a pipeline's plugins.
+
+Format::
+
+    name: helmet-prosthesis
+    extends: base.yaml          # optional, relative to this file
+    sensor: {plugin: openni2, uri: any}
+    estimators: [{plugin: dense-odometry}]
+    scene: [{plugin: manhattan-floor}, {plugin: free-space}]
+    outputs: [{plugin: phosphene, phosphenes: 1862}]
+    run: {mode: realtime}
+
+The schema is a pydantic model built at run time from the registered plugins' ``Config`` models
+(a discriminated union on ``plugin`` per kind). Every problem becomes one line
+``file:line:col: message`` with the valid choices and a did-you-mean; :class:`ProfileError`
+carries them all (the CLI exits with code 2).
+
+``extends`` merges mappings key by key (the child wins) and replaces lists and scalars whole.
+``--set KEY=VALUE`` overrides (``scene.1.voxel_size=0.05``) apply after ``extends``; the value is
+parsed as YAML.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
+
+from .plugin import PluginConfig
+from .registry import Registry
+
+__all__ = [
+    "Profile",
+    "RunSettings",
+    "ProfileError",
+    "load_profile",
+    "profile_from_dict",
+    "profile_schema",
+    "parse_override",
+    "KIND_KEYS",
+]
+
+#: Profile key of each plugin kind, and whether it holds a list.
+KIND_KEYS: dict[str, tuple[str, bool]] = {
+    "sensor": ("sensor", False),
+    "estimator": ("estimators", True),
+    "scene": ("scene", True),
+    "output": ("outputs", True),
+}
+
+
+class RunSettings(BaseModel):
+    """How the scheduler runs the pipeline."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    mode: Literal["offline", "realtime"] = Field(
+        "offline",
+        description="offline: every frame in order, deterministic; realtime: sensor and outputs "
+        "on their own threads, keep-last-1 between stages",
+    )
+    max_frames: int | None = Field(
+        None, ge=1, description="stop after this many frames (None: until the sensor ends)"
+    )
+    rate: float = Field(
+        1.0,
+        gt=0,
+        le=100,
+        description="realtime playback speed of recorded sensors, × their capture rate (1 = as "
+        "recorded); live devices pace themselves",
+    )
+    write_state: bool = Field(
+        True, description="write state.jsonl (one JSON object per processed frame)"
+    )
+
+
+class Profile(BaseModel):
+    """A validated profile: plugin configs are instances of each plugin's ``Config`` with a
+    ``plugin`` field naming it."""
+
+    model_config = ConfigDict(extra="forbid", arbitrary_types_allowed=True)
+
+    name: str = Field(description="profile name (shown in reports)")
+    description: str = Field("", description="what the profile is for")
+    sensor: Any
+    estimators: list[Any] = Field(default_factory=list)
+    scene: list[Any] = Field(default_factory=list)
+    outputs: list[Any] = Field(default_factory=list)
+    run: RunSettings = Field(default_factory=RunSettings)
+    source: str = Field("<dict>", exclude=True, description="file it was loaded from")
+
+    def plugin_configs(self) -> list[tuple[str, PluginConfig]]:
+        """(kind, config) of every plugin in pipeline order."""
+        out: list[tuple[str, PluginConfig]] = [("sensor", self.sensor)]
+        out += [("estimator", c) for c in self.estimators]
+        out += [("scene", c) for c in self.scene]
+        out += [("output", c) for c in self.outputs]
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved profile as plain data (what ``navaid profile show`` prints)."""
+        def dump(c: Any) -> dict[str, Any]:
+            return c.model_dump(mode="json")
+
+        return {
+            "name": self.name,
+            "description": self.description,
+            "sensor": dump(self.sensor),
+            "estimators": [dump(c) for c in self.estimators],
+            "scene": [dump(c) for c in self.scene],
+            "outputs": [dump(c) for c in self.outputs],
+            "run": self.run.model_dump(mode="json"),
+        }
+
+
+@dataclass
+class ProfileError(Exception):
+    """One or more problems in a profile, each a line ``file:line:col: message``."""
+
+    problems: list[str] = field(default_factory=list)
+
+    def __str__(self) -> str:
+        return "\n".join(self.problems)
+
+
+# -- YAML with positions ---------------------------------------------------------------------
+
+Location = tuple[str, int, int]  # file, 1-based line, 1-based column
+Path_ = tuple[Any, ...]
+
+
+def _node_to_data(node: yaml.Node, file: str, here: Path_, where: dict[Path_, Location]) -> Any:
+    """Turn a composed YAML node into plain data, recording each key's and item's position."""
+    where[here] = (file, node.start_mark.line + 1, node.start_mark.column + 1)
+    if isinstance(node, yaml.MappingNode):
+        out: dict[Any, Any] = {}
+        for key_node, value_node in node.value:
+            if not isinstance(key_node, yaml.ScalarNode):
+                line, col = key_node.start_mark.line + 1, key_node.start_mark.column + 1
+                raise ProfileError([f"{file}:{line}:{col}: keys are plain names, not lists or mappings"])
+            key = key_node.value
+            child = here + (key,)
+            out[key] = _node_to_data(value_node, file, child, where)
+            # point key errors at the key itself
+            where[child + ("<key>",)] = (file, key_node.start_mark.line + 1, key_node.start_mark.column + 1)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [
+            _node_to_data(item, file, here + (i,), where) for i, item in enumerate(node.value)
+        ]
+    return yaml.safe_load(yaml.serialize(node))
+
+
+def _read_yaml(path: Path, where: dict[Path_, Location]) -> dict[str, Any]:
+    file = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ProfileError([f"{file}: no such profile file"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ProfileError([f"{file}: cannot read the profile: {exc}"]) from None
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        pos = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ProfileError([f"{file}{pos}: invalid YAML: {problem}"]) from None
+    if node is None:
+        raise ProfileError([f"{file}:1:1: the profile is empty"])
+    try:
+        data = _node_to_data(node, file, (), where)
+    except (yaml.YAMLError, RecursionError) as exc:
+        raise ProfileError([f"{file}: invalid YAML: {exc}"]) from None
+    if not isinstance(data, dict):
+        raise ProfileError([f"{file}:1:1: a profile is a mapping (name:, sensor:, ...)"])
+    return data
+
+
+def _merge(base: Any, child: Any, base_where: dict, child_where: dict, here: Path_, where: dict) -> Any:
+    """Merge ``child`` over ``base``; positions of the winner are kept in ``where``."""
+    if isinstance(base, dict) and isinstance(child, dict):
+        out = {}
+        for key in list(base) + [k for k in child if k not in base]:
+            p = here + (key,)
+            if key in child and key in base:
+                out[key] = _merge(base[key], child[key], base_where, child_where, p, where)
+            elif key in child:
+                out[key] = child[key]
+                _copy_where(child_where, p, where)
+            else:
+                out[key] = base[key]
+                _copy_where(base_where, p, where)
+            for src in (child_where, base_where):
+                if p + ("<key>",) in src:
+                    where[p + ("<key>",)] = src[p + ("<key>",)]
+                    break
+        if here in child_where:
+            where[here] = child_where[here]
+        return out
+    _copy_where(child_where, here, where)
+    return copy.deepcopy(child)
+
+
+def _copy_where(src: dict, prefix: Path_, dst: dict) -> None:
+    n = len(prefix)
+    for k, v in src.items():
+        if k[:n] == prefix:
+            dst[k] = v
+
+
+def _load_with_extends(path: Path, where: dict, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
+    path = path.resolve() if path.is_absolute() else path
+    if any(path.resolve() == p.resolve() for p in chain):
+        raise ProfileError([f"{path}: `extends` loops back to itself ({' -> '.join(map(str, chain + (path,)))})"])
+    own_where: dict = {}
+    data = _read_yaml(path, own_where)
+    parent = data.pop("extends", None)
+    if parent is None:
+        where.update(own_where)
+        return data
+    if not isinstance(parent, str):
+        file, line, col = own_where.get(("extends",), (str(path), 1, 1))
+        raise ProfileError([f"{file}:{line}:{col}: `extends` takes a file name relative to this profile"])
+    base_where: dict = {}
+    base = _load_with_extends(path.parent / parent, base_where, chain + (path,))
+    return _merge(base, data, base_where, own_where, (), where)
+
+
+def parse_override(text: str) -> tuple[list[Any], Any]:
+    """``scene.1.voxel_size=0.05`` → (["scene", 1, "voxel_size"], 0.05)."""
+    if "=" not in text:
+        raise ProfileError([f"--set {text}: expected KEY=VALUE (e.g. scene.1.voxel_size=0.05)"])
+    key, _, raw = text.partition("=")
+    parts: list[Any] = [int(p) if p.isdigit() else p for p in key.strip().split(".") if p]
+    if not parts:
+        raise ProfileError([f"--set {text}: empty key"])
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        value = raw
+    return parts, value
+
+
+def _apply_override(data: dict, text: str, where: dict) -> None:
+    parts, value = parse_override(text)
+    node: Any = data
+    for i, part in enumerate(parts[:-1]):
+        nxt = parts[i + 1]
+        if isinstance(node, list):
+            if not isinstance(part, int) or part >= len(node):
+                raise ProfileError([f"--set {text}: {'.'.join(map(str, parts[: i + 1]))} is not an item of the list (it has {len(node)})"])
+            node = node[part]
+        elif isinstance(node, dict):
+            if part not in node or not isinstance(node[part], (dict, list)):
+                node[part] = [] if isinstance(nxt, int) else {}
+            node = node[part]
+        else:
+            raise ProfileError([f"--set {text}: {'.'.join(map(str, parts[:i]))} is not a mapping or list"])
+    last = parts[-1]
+    if isinstance(node, list):
+        if not isinstance(last, int) or last > len(node):
+            raise ProfileError([f"--set {text}: index {last} is out of range (the list has {len(node)})"])
+        if last == len(node):
+            node.append(value)
+        else:
+            node[last] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ProfileError([f"--set {text}: cannot set a key inside a scalar"])
+    loc = ("--set", 0, 0)
+    where[tuple(parts)] = loc
+    where[tuple(parts) + ("<key>",)] = loc
+
+
+# -- schema ---------------------------------------------------------------------------------
+
+
+def _entry_model(name: str, config: type[PluginConfig]) -> type[BaseModel]:
+    """The plugin's Config plus the discriminator field ``plugin: Literal[name]``."""
+    return create_model(
+        f"{config.__qualname__.replace('.', '')}_{name.replace('-', '_')}",
+        __base__=config,
+        plugin=(Literal[name], Field(description=f"plugin name: {name}")),  # type: ignore[valid-type]
+    )
+
+
+def _kind_union(registry: Registry, kind: str) -> Any:
+    models = [_entry_model(n, c.Config) for n, c in registry.available(kind).items()]
+    if not models:
+        return None
+    if len(models) == 1:
+        return models[0]
+    return Annotated[Union[tuple(models)], Field(discriminator="plugin")]
+
+
+def _profile_model(registry: Registry) -> type[BaseModel]:
+    fields: dict[str, Any] = {}
+    sensor = _kind_union(registry, "sensor")
+    fields["sensor"] = (sensor if sensor is not None else Any, Field(description="the sensor plugin"))
+    for kind, (key, _) in KIND_KEYS.items():
+        if kind == "sensor":
+            continue
+        union = _kind_union(registry, kind)
+        fields[key] = (list[union] if union is not None else list[Any], Field(default_factory=list, description=f"{kind} plugins, in order"))
+    return create_model("ProfileSchema", __base__=Profile, **fields)
+
+
+def profile_schema(registry: Registry) -> dict[str, Any]:
+    """The JSON Schema of profiles for the installed plugins (``navaid profile schema``)."""
+    schema = _profile_model(registry).model_json_schema()
+    schema.get("properties", {}).pop("source", None)
+    return schema
+
+
+# -- validation -----------------------------------------------------------------------------
+
+
+def _at(where: dict, path: Path_, key: bool = False) -> str:
+    """``file:line:col`` of the deepest known position on ``path``."""
+    for n in range(len(path), -1, -1):
+        p = tuple(path[:n])
+        if key and n == len(path) and p + ("<key>",) in where:
+            loc = where[p + ("<key>",)]
+            break
+        if p in where:
+            loc = where[p]
+            break
+    else:
+        return "<profile>"
+    file, line, col = loc
+    return file if file == "--set" else f"{file}:{line}:{col}"
+
+
+def _did_you_mean(word: str, choices: list[str]) -> str:
+    close = difflib.get_close_matches(str(word), choices, n=1, cutoff=0.5)
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    return f"({hint}valid: {', '.join(choices) if choices else 'none installed'})"
+
+
+def _check_plugins(data: dict, registry: Registry, where: dict) -> list[str]:
+    """Names of plugins: unknown, unavailable or of the wrong kind. One line each."""
+    problems = []
+    for kind, (key, is_list) in KIND_KEYS.items():
+        if key not in data:
+            if kind == "sensor":
+                problems.append(f"{_at(where, ())}: the profile has no `sensor:` (every profile needs one)")
+            continue
+        value = data[key]
+        if is_list:
+            if value is None:
+                data[key] = []
+                continue
+            if not isinstance(value, list):
+                problems.append(f"{_at(where, (key,))}: `{key}` is a list of plugins ([{{plugin: ...}}, ...])")
+                continue
+            items = [((key, i), v) for i, v in enumerate(value)]
+        else:
+            items = [((key,), value)]
+        valid = list(registry.available(kind))
+        for path, entry in items:
+            if not isinstance(entry, dict) or "plugin" not in entry:
+                problems.append(f"{_at(where, path)}: a {kind} entry is a mapping with a `plugin:` key {_did_you_mean('', valid)}")
+                continue
+            name = entry["plugin"]
+            info = registry.plugins.get(str(name))
+            loc = _at(where, path + ("plugin",))
+            if info is None:
+                problems.append(f"{loc}: unknown {kind} plugin {name!r} {_did_you_mean(name, valid)}")
+            elif info.status != "ok":
+                problems.append(f"{loc}: plugin {name!r} is unavailable: {info.error} (see `navaid plugins`)")
+            elif info.kind != kind:
+                problems.append(f"{loc}: {name!r} is a {info.kind} plugin, not a {kind} {_did_you_mean(name, valid)}")
+    return problems
+
+
+def _model_at(data: Any, path: Path_, registry: Registry) -> type[BaseModel] | None:
+    """The Config model that validates the mapping at ``path`` (for the valid-keys list)."""
+    if not path:
+        return Profile
+    if path[0] == "run" and len(path) == 1:
+        return RunSettings
+    key = path[0]
+    for kind, (k, is_list) in KIND_KEYS.items():
+        if k != key:
+            continue
+        entry = data.get(key)
+        if is_list:
+            if len(path) < 2 or not isinstance(entry, list) or not isinstance(path[1], int) or path[1] >= len(entry):
+                return None
+            entry = entry[path[1]]
+        if isinstance(entry, dict):
+            try:
+                return registry.get(str(entry.get("plugin")), kind).Config
+            except LookupError:
+                return None
+    return None
+
+
+def _strip_tags(loc: tuple, data: Any) -> tuple:
+    """Remove the discriminator tag pydantic inserts into error locations."""
+    out: list[Any] = []
+    node = data
+    for part in loc:
+        if isinstance(node, dict) and part not in node and isinstance(part, str) and node.get("plugin") == part:
+            continue
+        if isinstance(part, str) and part.startswith("function-") :
+            continue
+        out.append(part)
+        if isinstance(node, dict):
+            node = node.get(part)
+        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+            node = node[part]
+        else:
+            node = None
+    return tuple(out)
+
+
+def _describe(err: dict, data: dict, registry: Registry, where: dict) -> str:
+    loc = _strip_tags(tuple(err["loc"]), data)
+    dotted = ".".join(map(str, loc))
+    if err["type"] == "extra_forbidden":
+        model = _model_at(data, loc[:-1], registry)
+        valid = [k for k in (model.model_fields if model else {}) if k != "source"]
+        if model is not None and issubclass(model, PluginConfig):
+            owner = data
+            for p in loc[:-1]:
+                owner = owner[p]
+            what = f"for plugin {owner.get('plugin')!r}"
+        else:
+            what = f"in `{'.'.join(map(str, loc[:-1])) or 'the profile'}`"
+        return f"{_at(where, loc, key=True)}: unknown key {loc[-1]!r} {what} {_did_you_mean(loc[-1], valid)}"
+    value = err.get("input")
+    shown = f" (got {value!r})" if not isinstance(value, (dict, list)) and err["type"] != "missing" else ""
+    msg = err["msg"]
+    if err["type"] == "literal_error":
+        msg = f"must be {err.get('ctx', {}).get('expected', msg)}"
+    return f"{_at(where, loc)}: `{dotted}` {msg[0].lower() + msg[1:]}{shown}"
+
+
+def profile_from_dict(
+    data: dict[str, Any],
+    registry: Registry,
+    source: str = "<dict>",
+    overrides: list[str] = (),
+    where: dict | None = None,
+) -> Profile:
+    """Validate plain profile data (already merged with ``extends``) against the registry."""
+    where = where if where is not None else {(): (source, 1, 1)}
+    data = copy.deepcopy(data)
+    for text in overrides:
+        _apply_override(data, text, where)
+    data.pop("extends", None)
+    problems = _check_plugins(data, registry, where)
+    if problems:
+        raise ProfileError(problems)
+    model = _profile_model(registry)
+    try:
+        profile = model.model_validate({**data, "source": source})
+    except ValidationError as exc:
+        raise ProfileError([_describe(e, data, registry, where) for e in exc.errors()]) from None
+    return profile
+
+
+def load_profile(path: str | Path, registry: Registry, overrides: list[str] = ()) -> Profile:
+    """Read, resolve ``extends``, apply ``--set`` overrides, and validate a profile file."""
+    path = Path(path)
+    where: dict = {}
+    data = _load_with_extends(path, where)
+    if "name" not in data:
+        data["name"] = path.stem
+    return profile_from_dict(data, registry, source=str(path), overrides=overrides, where=where)

@@ -1,0 +1,235 @@
+"""Discovers plugin modules through the ``navaid`` entry-point group and registers their classes.
+
+Loading is guarded: a module that fails to import (missing driver or library) is recorded as
+*unavailable* with its reason and the others still load. The environment variable
+``NAVAID_PLUGINS`` (comma-separated plugin names) restricts what is loaded.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import traceback
+from dataclasses import dataclass
+from importlib import metadata
+from types import ModuleType
+from typing import Iterable
+
+import pluggy
+
+from . import hookspecs
+from .plugin import KINDS, Plugin
+
+__all__ = ["PluginInfo", "Registry", "PluginUnavailable", "ENTRY_POINT_GROUP", "get_registry"]
+
+ENTRY_POINT_GROUP = "navaid"
+
+
+class PluginUnavailable(LookupError):
+    """A profile names a plugin that is unknown or failed to load."""
+
+
+@dataclass
+class PluginInfo:
+    """What ``navaid plugins`` lists for one plugin.
+
+    ``status`` is ``ok`` or ``unavailable``; ``error`` the reason when unavailable; ``source`` the
+    entry point (``distribution: module``); ``cls`` the class when it loaded.
+    """
+
+    name: str
+    kind: str
+    status: str
+    source: str
+    version: str
+    error: str = ""
+    cls: type[Plugin] | None = None
+    summary: str = ""
+
+    def to_json(self) -> dict[str, str]:
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "status": self.status,
+            "error": self.error,
+            "source": self.source,
+            "version": self.version,
+            "summary": self.summary,
+        }
+
+
+def _kind_of(cls: type) -> str:
+    for kind, base in KINDS.items():
+        if isinstance(cls, type) and issubclass(cls, base):
+            return kind
+    raise TypeError(f"{cls!r} is not a Sensor, Estimator, Scene or Output subclass")
+
+
+def _summary(cls: type) -> str:
+    doc = (cls.__doc__ or "").strip()
+    return doc.splitlines()[0] if doc else ""
+
+
+class Registry:
+    """The loaded plugins. Build with :meth:`load` (entry points) or :meth:`from_modules`."""
+
+    def __init__(self) -> None:
+        self.pm = pluggy.PluginManager("navaid")
+        self.pm.add_hookspecs(hookspecs)
+        self.plugins: dict[str, PluginInfo] = {}
+        self.load_errors: list[PluginInfo] = []
+        self._only: set[str] | None = None
+
+    # -- loading ---------------------------------------------------------------------------
+    @classmethod
+    def load(cls, only: Iterable[str] | None = None) -> Registry:
+        """Load every module of the ``navaid`` entry-point group.
+
+        ``only`` (default: ``NAVAID_PLUGINS`` from the environment) restricts loading to those
+        plugin names; an entry point whose name is not among them is not imported.
+        """
+        reg = cls()
+        if only is None and os.environ.get("NAVAID_PLUGINS", "").strip():
+            only = os.environ["NAVAID_PLUGINS"].split(",")
+        reg._only = {n.strip() for n in only if n.strip()} if only is not None else None
+        eps = sorted(metadata.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name)
+        seen: set[tuple[str, str]] = set()
+        for ep in eps:
+            if (ep.name, ep.value) in seen:  # the same distribution found twice on sys.path
+                continue
+            seen.add((ep.name, ep.value))
+            if reg._only is not None and ep.name not in reg._only:
+                continue
+            dist = ep.dist.name if ep.dist is not None else "?"
+            version = ep.dist.version if ep.dist is not None else ""
+            source = f"{dist}: {ep.value}"
+            try:
+                module = ep.load()
+            except BaseException as exc:  # noqa: BLE001 - any import failure is reported
+                if isinstance(exc, KeyboardInterrupt):
+                    raise
+                reg._record_failure(ep.name, source, version, exc)
+                continue
+            reg.add_module(module, source=source, version=version)
+        return reg
+
+    @classmethod
+    def from_modules(cls, *modules: ModuleType | str) -> Registry:
+        """A registry of just these plugin modules (objects or dotted names): for tests."""
+        reg = cls()
+        for module in modules:
+            if isinstance(module, str):
+                module = importlib.import_module(module)
+            reg.add_module(module, source=f"module: {module.__name__}", version="")
+        return reg
+
+    def _record_failure(self, name: str, source: str, version: str, exc: BaseException) -> None:
+        last = traceback.extract_tb(exc.__traceback__)[-1:] if exc.__traceback__ else []
+        where = f" (at {last[0].filename}:{last[0].lineno})" if last else ""
+        info = PluginInfo(
+            name=name,
+            kind="?",
+            status="unavailable",
+            source=source,
+            version=version,
+            error=f"{type(exc).__name__}: {exc}{where}",
+        )
+        self.load_errors.append(info)
+        self.plugins.setdefault(name, info)
+
+    def add_module(self, module: ModuleType, source: str, version: str = "") -> None:
+        """Register the plugin classes of one module through its ``navaid_register_plugins``."""
+        self.pm.register(module, name=f"{source}")
+        impls = [
+            impl
+            for impl in self.pm.hook.navaid_register_plugins.get_hookimpls()
+            if impl.plugin is module
+        ]
+
+        def register(plugin_cls: type[Plugin]) -> None:
+            self.add_class(plugin_cls, source=source, version=version)
+
+        for impl in impls:
+            try:
+                impl.function(register=register)
+            except Exception as exc:  # noqa: BLE001 - a broken register() is reported
+                self._record_failure(module.__name__.rsplit(".", 1)[-1], source, version, exc)
+
+    def add_class(self, plugin_cls: type[Plugin], source: str, version: str = "") -> None:
+        """Register one plugin class; a duplicate name is rejected with both sources named."""
+        kind = _kind_of(plugin_cls)
+        name = plugin_cls.name
+        if not name:
+            raise TypeError(f"{plugin_cls.__qualname__} has no `name`")
+        if self._only is not None and name not in self._only:
+            return
+        previous = self.plugins.get(name)
+        if previous is not None and previous.status == "ok":
+            self.load_errors.append(
+                PluginInfo(
+                    name=name,
+                    kind=kind,
+                    status="unavailable",
+                    source=source,
+                    version=version,
+                    error=(
+                        f"duplicate plugin name {name!r}: registered by {previous.source} "
+                        f"and again by {source}; the second is rejected"
+                    ),
+                )
+            )
+            return
+        self.plugins[name] = PluginInfo(
+            name=name,
+            kind=kind,
+            status="ok",
+            source=source,
+            version=version,
+            cls=plugin_cls,
+            summary=_summary(plugin_cls),
+        )
+
+    # -- queries ---------------------------------------------------------------------------
+    def available(self, kind: str | None = None) -> dict[str, type[Plugin]]:
+        """Loaded plugin classes by name, optionally of one kind."""
+        return {
+            n: i.cls
+            for n, i in sorted(self.plugins.items())
+            if i.status == "ok" and i.cls is not None and (kind is None or i.kind == kind)
+        }
+
+    def listing(self) -> list[PluginInfo]:
+        """Every plugin and every load failure, for ``navaid plugins``."""
+        rows = list(self.plugins.values())
+        rows += [e for e in self.load_errors if e not in rows]
+        return sorted(rows, key=lambda i: (i.name, i.status != "ok"))
+
+    def get(self, name: str, kind: str | None = None) -> type[Plugin]:
+        """The class named ``name``; :class:`PluginUnavailable` with the reason otherwise."""
+        info = self.plugins.get(name)
+        if info is None:
+            raise PluginUnavailable(f"unknown plugin {name!r}")
+        if info.status != "ok" or info.cls is None:
+            raise PluginUnavailable(f"plugin {name!r} is unavailable: {info.error}")
+        if kind is not None and info.kind != kind:
+            raise PluginUnavailable(f"plugin {name!r} is a {info.kind}, not a {kind}")
+        return info.cls
+
+    def register_commands(self, cli) -> None:
+        """Let every loaded module add its CLI subcommands (``navaid_register_commands``)."""
+        for impl in self.pm.hook.navaid_register_commands.get_hookimpls():
+            try:
+                impl.function(cli=cli)
+            except Exception as exc:  # noqa: BLE001 - a broken command hook must not break the CLI
+                self._record_failure(getattr(impl.plugin, "__name__", "?"), impl.plugin_name, "", exc)
+
+
+_DEFAULT: Registry | None = None
+
+
+def get_registry(reload: bool = False) -> Registry:
+    """The process-wide registry loaded from entry points (cached)."""
+    global _DEFAULT
+    if _DEFAULT is None or reload:
+        _DEFAULT = Registry.load()
+    return _DEFAULT
