@@ -274,7 +274,7 @@ def _apply_override(data: dict, text: str, where: dict) -> None:
         node[last] = value
     else:
         raise ProfileError([f"--set {text}: cannot set a key inside a scalar"])
-    loc = ("--set", 0, 0)
+    loc = (f"--set {text}", 0, 0)
     where[tuple(parts)] = loc
     where[tuple(parts) + ("<key>",)] = loc
 
@@ -335,7 +335,7 @@ def _at(where: dict, path: Path_, key: bool = False) -> str:
     else:
         return "<profile>"
     file, line, col = loc
-    return file if file == "--set" else f"{file}:{line}:{col}"
+    return file if line == 0 else f"{file}:{line}:{col}"
 
 
 def _did_you_mean(word: str, choices: list[str]) -> str:

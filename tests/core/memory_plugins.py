@@ -90,6 +90,7 @@ class NeedsFloor(Scene):
 
 class SleepConfig(PluginConfig):
     seconds: float = Field(0.0, ge=0, description="sleep per frame (s)")
+    flush_file: str | None = Field(None, description="file that receives the count when closed (path)")
 
 
 class CountingOutput(Output):
@@ -113,9 +114,23 @@ class CountingOutput(Output):
 
     def _close(self):
         self.flushed = True
+        if self.config.flush_file:
+            with open(self.config.flush_file, "w") as f:
+                f.write(str(self.count))
+
+
+class UndeclaredScene(Scene):
+    """Returns a field it does not declare (a contract violation the core reports)."""
+
+    name = "undeclared-scene"
+    Config = NullConfig
+    provides = ("floor",)
+
+    def process(self, state):
+        return {"guidance": 1}
 
 
 @hookimpl
 def navaid_register_plugins(register):
-    for cls in (MemorySensor, NullEstimator, FailingScene, NeedsFloor, CountingOutput):
+    for cls in (MemorySensor, NullEstimator, FailingScene, NeedsFloor, CountingOutput, UndeclaredScene):
         register(cls)
