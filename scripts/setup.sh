@@ -33,6 +33,6 @@ if [ ! -x .venv/bin/python ]; then
   echo "setup: creating .venv with $PYTHON" >&2
   "$PYTHON" -m venv .venv
 fi
-.venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
+.venv/bin/python -m pip install -q --upgrade pip "setuptools>=68" wheel
 .venv/bin/python -m pip install -q -e ".[test,bench]"
 echo "setup: ready (.venv/bin/navaid)" >&2
