@@ -32,8 +32,8 @@ class NearestAhead(Scene):
         depth = state.frame.depth
         h, w = depth.shape
         dh, dw = max(1, int(h * self.config.window / 2)), max(1, int(w * self.config.window / 2))
-        window = depth[h // 2 - dh : h // 2 + dh, w // 2 - dw : w // 2 + dw]
-        valid = window[window > 0]
+        valid = depth[h // 2 - dh : h // 2 + dh, w // 2 - dw : w // 2 + dw]
+        valid = valid[valid > 0]
         if valid.size == 0:
             return {"nearest.distance_m": None, "nearest.warning": False}
         nearest = float(np.percentile(valid, 2))  # robust to single-pixel noise
