@@ -38,6 +38,7 @@ __all__ = [
     "FRAME_FIELDS",
     "STATE_FIELDS",
     "ALL_FIELDS",
+    "STATE_FIELD_TYPES",
 ]
 
 
@@ -292,6 +293,22 @@ STATE_FIELDS: dict[str, str] = {
 }
 
 ALL_FIELDS: dict[str, str] = {**FRAME_FIELDS, **STATE_FIELDS}
+
+#: The value type of each state field: a dataclass, a list of one (``[Obstacle]``), or ``np.ndarray``.
+STATE_FIELD_TYPES: dict[str, Any] = {
+    "pose": np.ndarray,
+    "pose_information": np.ndarray,
+    "tracking": Tracking,
+    "world_from_camera": np.ndarray,
+    "floor": Floor,
+    "free_space": FreeSpace,
+    "obstacles": [Obstacle],
+    "objects": [SceneObject],
+    "waypoints": [Waypoint],
+    "walls": [WallPlane],
+    "guidance": Guidance,
+    "cane": CaneStatus,
+}
 
 
 class State:

@@ -130,12 +130,15 @@ def test_signal_stops_cleanly_and_flushes(tmp_path, signum, code):
         f"outputs: [{{plugin: counting-output, seconds: 0.01, flush_file: '{flush}'}}]\nrun: {{mode: realtime}}\n"
     )
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), root])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), root]), "NAVAID_PLUGINS": "memory,counting-output"}
     proc = subprocess.Popen(
         [sys.executable, "-m", "navaid.cli", "run", str(profile), "--out", str(tmp_path / "out")],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
-    time.sleep(2.5)
+    state = tmp_path / "out" / "state.jsonl"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (state.exists() and state.stat().st_size > 0):
+        time.sleep(0.05)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == code, err
