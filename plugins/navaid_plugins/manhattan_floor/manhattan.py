@@ -1,0 +1,235 @@
+"""Manhattan directions of a frame (helmet paper §3.2).
+
+Steps, with the paper's symbols:
+
+1. Rough candidates from the distribution of the point-cloud normals: the "up" direction is the
+   normal cluster nearest the camera's up (−y) or the accelerometer's; vertical-plane normals and
+   horizontal image lines vote for the two horizontal directions.
+2. Image line segments (OpenCV's LSD) give projection-plane normals l̄_i = (K⁻¹p₁ × K⁻¹p₂)/‖·‖.
+   A horizontal line's 3D direction is up × l̄_i; these directions (and the wall normals) are
+   clustered by RANSAC on their yaw modulo 90°, which assigns every line to one of the three
+   vanishing points v_vp (x, y from the yaw, z from up).
+3. Orthogonality is enforced by optimising ω ∈ so(3), R_{k,Abs} = exp([ω]×) R₀, under an L1 loss
+   (iteratively reweighted least squares) on d_opt = v_vpᵀ l̄_i, then an L2 refinement on the
+   well-conditioned lines only (long, clearly closer to one vanishing point than to the others,
+   residual below a few degrees).
+
+Where the paper is vague we chose: the measured floor normal and the vertical-plane normal clusters
+enter the optimisation as "pseudo-lines" (two vectors orthogonal to the measured normal, which the
+matching axis must be orthogonal to), so that frames with few lines (floor-only views) are still
+constrained; their weight is a configuration value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from navaid import Intrinsics
+
+from .so3 import exp_so3
+
+__all__ = ["LineSet", "detect_lines", "ManhattanFit", "fit_manhattan", "horizontal_basis"]
+
+_LSD = None
+
+
+def _lsd():
+    global _LSD
+    if _LSD is None:
+        _LSD = cv2.createLineSegmentDetector()
+    return _LSD
+
+
+@dataclass
+class LineSet:
+    """Image line segments: ``normals`` (n, 3) unit projection-plane normals l̄_i in the camera
+    frame; ``lengths`` (n,) in full-resolution pixels."""
+
+    normals: np.ndarray
+    lengths: np.ndarray
+
+
+def detect_lines(gray: np.ndarray, intrinsics: Intrinsics, scale: float = 0.5, min_length_px: float = 20.0) -> LineSet:
+    """LSD segments of ``gray`` (H×W, float in [0, 1] or uint8) detected at ``scale`` of the
+    resolution, kept when at least ``min_length_px`` long (full-resolution pixels)."""
+    img = gray if gray.dtype == np.uint8 else np.clip(gray * 255.0, 0, 255).astype(np.uint8)
+    if scale != 1.0:
+        img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    segs = _lsd().detect(img)[0]
+    if segs is None or len(segs) == 0:
+        return LineSet(np.zeros((0, 3)), np.zeros(0))
+    s = segs.reshape(-1, 4).astype(np.float64)
+    s = (s + 0.5) / scale - 0.5
+    lengths = np.hypot(s[:, 2] - s[:, 0], s[:, 3] - s[:, 1])
+    s, lengths = s[lengths >= min_length_px], lengths[lengths >= min_length_px]
+    k = intrinsics
+    r1 = np.stack([(s[:, 0] - k.cx) / k.fx, (s[:, 1] - k.cy) / k.fy, np.ones(len(s))], axis=1)
+    r2 = np.stack([(s[:, 2] - k.cx) / k.fx, (s[:, 3] - k.cy) / k.fy, np.ones(len(s))], axis=1)
+    n = np.cross(r1, r2)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    return LineSet(n, lengths)
+
+
+def horizontal_basis(up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(e1, e2): e1 the camera's forward (+z) projected on the plane ⟂ ``up`` (or its −y when
+    looking straight down), e2 = up × e1 (to the left)."""
+    for axis in (np.array([0.0, 0.0, 1.0]), np.array([0.0, -1.0, 0.0])):
+        e1 = axis - up * (axis @ up)
+        if np.linalg.norm(e1) > 0.2:
+            e1 /= np.linalg.norm(e1)
+            return e1, np.cross(up, e1)
+    raise ValueError("degenerate up vector")
+
+
+def _yaw_mod90(directions: np.ndarray, e1: np.ndarray, e2: np.ndarray) -> np.ndarray:
+    return np.mod(np.arctan2(directions @ e2, directions @ e1), np.pi / 2)
+
+
+def _circ_diff90(a: np.ndarray, b: float) -> np.ndarray:
+    d = np.mod(a - b + np.pi / 4, np.pi / 2) - np.pi / 4
+    return np.abs(d)
+
+
+def ransac_yaw(yaws: np.ndarray, weights: np.ndarray, tol: float, rng: np.random.Generator, hypotheses: int = 64) -> float | None:
+    """The yaw (mod 90°, rad) with the largest weight of yaws within ``tol``, refined by the
+    weighted circular mean of its inliers; None without votes."""
+    if len(yaws) == 0:
+        return None
+    idx = rng.choice(len(yaws), size=min(hypotheses, len(yaws)), replace=False, p=weights / weights.sum())
+    cands = yaws[idx]
+    diff = np.abs(np.mod(yaws[None, :] - cands[:, None] + np.pi / 4, np.pi / 2) - np.pi / 4)
+    score = ((diff < tol) * weights[None, :]).sum(axis=1)
+    best = cands[int(np.argmax(score))]
+    inl = _circ_diff90(yaws, best) < tol
+    ang = 4.0 * yaws[inl]  # period π/2 → full circle
+    mean = np.arctan2((weights[inl] * np.sin(ang)).sum(), (weights[inl] * np.cos(ang)).sum()) / 4.0
+    return float(np.mod(mean, np.pi / 2))
+
+
+@dataclass
+class ManhattanFit:
+    """``R_cam_abs`` (3×3, columns the absolute x, y, z axes in camera coordinates, i.e.
+    R_{k,Abs}); ``lines_used`` lines in the final L2 step; ``residual_deg`` their median |d_opt| in
+    degrees (None without lines)."""
+
+    R_cam_abs: np.ndarray
+    lines_used: int
+    residual_deg: float | None
+
+
+def _pseudo_lines(normal: np.ndarray) -> np.ndarray:
+    """Two unit vectors orthogonal to ``normal``: the axis along ``normal`` is orthogonal to both."""
+    a = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    return np.stack([a, np.cross(normal, a)])
+
+
+def _gauss_newton(R: np.ndarray, lbar: np.ndarray, axis: np.ndarray, weights: np.ndarray, l1: bool, iterations: int) -> np.ndarray:
+    """Minimise Σ w_i ρ(v_{axis_i}ᵀ l̄_i) over ω, R ← exp([ω]×) R, with ρ = |·| (IRLS) or (·)²."""
+    for _ in range(iterations):
+        v = R[:, axis].T  # (n, 3) vanishing direction of each constraint
+        r = np.einsum("ij,ij->i", v, lbar)
+        J = np.cross(v, lbar)
+        w = weights / np.maximum(np.abs(r), 1e-3) if l1 else weights
+        H = (J * w[:, None]).T @ J + 1e-6 * np.eye(3) * max(w.sum(), 1.0)
+        g = (J * w[:, None]).T @ r
+        delta = -np.linalg.solve(H, g)
+        R = exp_so3(delta) @ R
+        if np.linalg.norm(delta) < 1e-7:
+            break
+    return R
+
+
+def fit_manhattan(
+    up: np.ndarray,
+    lines: LineSet,
+    wall_normals: np.ndarray,
+    prior: np.ndarray | None,
+    rng: np.random.Generator,
+    up_weight: float = 50.0,
+    wall_weight: float = 10.0,
+    assign_deg: float = 3.0,
+    good_length_px: float = 40.0,
+) -> ManhattanFit:
+    """Manhattan rotation from the measured ``up`` (unit, camera frame), the image ``lines`` and
+    the normals of vertical planes ``wall_normals`` (m, 3).
+
+    ``prior`` (R_cam_abs or None) picks the yaw's quadrant (the signed axis permutation nearest to
+    it); without it, x is the horizontal direction nearest the camera's forward. ``up_weight`` and
+    ``wall_weight`` weigh the pseudo-lines of the floor normal and of each wall-normal cluster
+    against one 100-px line; ``assign_deg`` is the line-to-vanishing-point threshold.
+    """
+    e1, e2 = horizontal_basis(up)
+    tol = np.deg2rad(assign_deg)
+    # --- RANSAC clustering of the horizontal directions (yaw modulo 90°) ---
+    horiz = np.abs(lines.normals @ up) > 0.2
+    line_dirs = np.cross(up, lines.normals[horiz])
+    norms = np.linalg.norm(line_dirs, axis=1)
+    line_dirs = line_dirs[norms > 1e-6] / norms[norms > 1e-6, None]
+    yaws = [_yaw_mod90(line_dirs, e1, e2)]
+    weights = [lines.lengths[horiz][norms > 1e-6] / 100.0]
+    if len(wall_normals):
+        votes = wall_normals[rng.choice(len(wall_normals), size=min(400, len(wall_normals)), replace=False)]
+        yaws.append(_yaw_mod90(votes, e1, e2))
+        weights.append(np.full(len(votes), 4.0 * wall_weight / len(votes)))
+    yaws_all, w_all = np.concatenate(yaws), np.concatenate(weights)
+    yaw = ransac_yaw(yaws_all, w_all, tol, rng) if len(yaws_all) else None
+    if yaw is None:
+        if prior is not None:
+            x = prior[:, 0] - up * (prior[:, 0] @ up)
+            x /= np.linalg.norm(x)
+        else:
+            x = e1
+    else:
+        x = np.cos(yaw) * e1 + np.sin(yaw) * e2
+    # quadrant: nearest to the prior's x, else to the camera's forward (x_Abs: the user's front)
+    ref = e1 if prior is None else prior[:, 0]
+    quads = [x, np.cross(up, x), -x, -np.cross(up, x)]
+    x = max(quads, key=lambda q: float(q @ ref))
+    R = np.stack([x, np.cross(up, x), up], axis=1)
+    # --- constraints: lines (assigned to their nearest vanishing point) + pseudo-lines ---
+    res = np.abs(lines.normals @ R)  # (n, 3) |d_opt| per axis
+    order = np.argsort(res, axis=1)
+    best = order[:, 0]
+    best_res = np.take_along_axis(res, best[:, None], axis=1)[:, 0]
+    second_res = np.take_along_axis(res, order[:, 1:2], axis=1)[:, 0]
+    inlier = best_res < np.sin(tol)
+    lbar = [lines.normals[inlier]]
+    axis = [best[inlier]]
+    wts = [lines.lengths[inlier] / 100.0]
+    lbar.append(_pseudo_lines(up))
+    axis.append(np.array([2, 2]))
+    wts.append(np.full(2, up_weight))
+    if len(wall_normals):
+        proj = wall_normals @ R[:, :2]  # (m, 2) cosines to the x and y axes
+        j_of = np.argmax(np.abs(proj), axis=1)
+        for j in (0, 1):
+            sel = (j_of == j) & (np.abs(proj[:, j]) > np.cos(np.deg2rad(10.0)))
+            if sel.sum() >= 10:
+                m = (wall_normals[sel] * np.sign(proj[sel, j])[:, None]).mean(axis=0)
+                lbar.append(_pseudo_lines(m / np.linalg.norm(m)))
+                axis.append(np.array([j, j]))
+                wts.append(np.full(2, wall_weight))
+    L, A, W = np.concatenate(lbar), np.concatenate(axis), np.concatenate(wts)
+    R = _gauss_newton(R, L, A, W, l1=True, iterations=10)
+    # --- L2 refinement on well-conditioned lines (+ the pseudo-lines) ---
+    res = np.abs(lines.normals @ R)
+    best_res = res[np.arange(len(res)), best] if len(res) else np.zeros(0)
+    good = (
+        inlier
+        & (lines.lengths >= good_length_px)
+        & (best_res < np.sin(tol / 2))
+        & (second_res > 3.0 * np.sin(tol))
+    )
+    n_line = int(good.sum())
+    keep = np.concatenate([good[inlier], np.ones(len(A) - int(inlier.sum()), dtype=bool)])
+    R = _gauss_newton(R, L[keep], A[keep], W[keep], l1=False, iterations=5)
+    u, _, vt = np.linalg.svd(R)
+    R = u @ vt
+    residual = None
+    if n_line:
+        residual = float(np.rad2deg(np.median(np.arcsin(np.abs(np.einsum("ij,ij->i", R[:, best[good]].T, lines.normals[good]))))))
+    return ManhattanFit(R_cam_abs=R, lines_used=n_line, residual_deg=residual)
