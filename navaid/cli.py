@@ -249,12 +249,18 @@ def profile_schema_cmd() -> None:
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override profile values.")
 def record(profile: str, out_file: str, max_frames: int | None, sets: tuple[str, ...]) -> None:
     """Record PROFILE's sensor into a native MCAP recording (lossless depth)."""
+    from .plugin import RunContext
     from .recording import RecordingOutput
 
     prof = load(profile, sets)
     sensor_only = prof.model_copy(update={"estimators": [], "scene": [], "outputs": []})
     pipeline = build(sensor_only, None, prof.run.mode)
-    recorder = RecordingOutput(Path(out_file), profile=prof.to_dict())
+    recorder = RecordingOutput(
+        Path(out_file),
+        profile=prof.to_dict(),
+        streams=tuple(pipeline.sensor.provides),
+        context=RunContext(mode=prof.run.mode, profile=prof.to_dict()),
+    )
     pipeline.outputs.append(recorder)
     pipeline.labels[id(recorder)] = "recorder"
     result, code = execute(pipeline, None, prof.run.mode, max_frames or prof.run.max_frames)
@@ -272,11 +278,14 @@ def record(profile: str, out_file: str, max_frames: int | None, sets: tuple[str,
 @click.option("--color-format", type=click.Choice(["png", "jpeg"]), default="png", show_default=True, help="Colour encoding (jpeg is lossy and compact; depth is always lossless).")
 def convert(source: str, dest: str, max_frames: int | None, start: int, color_format: str) -> None:
     """Convert a recording (TUM folder, image folder, SR4000 export) into native MCAP."""
+    from .plugin import SensorError
     from .recording import convert_recording
 
     try:
         n = convert_recording(Path(source), Path(dest), start=start, max_frames=max_frames, color_format=color_format)
-    except (ValueError, OSError) as exc:
+    except ProfileError as exc:
+        _fail(f"{source}: {exc}", 2)
+    except (SensorError, PluginUnavailable, ValueError, OSError) as exc:
         _fail(f"{source}: {exc}", 1)
     click.echo(f"converted {n} frames -> {dest}", err=True)
 
