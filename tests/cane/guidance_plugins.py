@@ -1,0 +1,63 @@
+"""In-test plugins for the cane tests: a paced frame source and a fixed-heading guidance scene."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import Field
+
+from navaid import Frame, Guidance, Intrinsics, PluginConfig, Scene, Sensor, hookimpl
+
+INTR = Intrinsics(width=8, height=6, fx=5.0, fy=5.0, cx=4.0, cy=3.0)
+
+
+class PacedConfig(PluginConfig):
+    frames: int = Field(90, ge=1, description="number of frames (count)")
+    period: float = Field(1 / 30, gt=0, description="timestamp spacing (s); realtime runs are paced by it")
+
+
+class PacedFrames(Sensor):
+    """Tiny depth frames with timestamps ``index × period`` (the realtime scheduler paces them)."""
+
+    name = "paced-frames"
+    Config = PacedConfig
+    provides = ("depth",)
+
+    def open(self):
+        self._i = 0
+        self._depth = np.ones((6, 8), np.float32)
+
+    def read(self):
+        if self._i >= self.config.frames:
+            return None
+        frame = Frame(index=self._i, timestamp=self._i * self.config.period, intrinsics=INTR, depth=self._depth)
+        self._i += 1
+        return frame
+
+    def expected_frames(self):
+        return self.config.frames
+
+
+class FixedGuidanceConfig(PluginConfig):
+    heading_deg: float = Field(30.0, description="desired heading in the absolute frame (deg)")
+    until_s: float | None = Field(None, ge=0, description="no guidance from this frame timestamp on (s); None = always")
+
+
+class FixedGuidance(Scene):
+    """Guidance toward a fixed heading (absolute frame), optionally ending at ``until_s``."""
+
+    name = "fixed-guidance"
+    Config = FixedGuidanceConfig
+    provides = ("guidance",)
+
+    def process(self, state):
+        if self.config.until_s is not None and state.timestamp >= self.config.until_s:
+            return None
+        return {"guidance": Guidance(heading=math.radians(self.config.heading_deg), source="test")}
+
+
+@hookimpl
+def navaid_register_plugins(register):
+    register(PacedFrames)
+    register(FixedGuidance)
