@@ -1,0 +1,144 @@
+"""Scene plugin ``free-space``: obstacles and the free-space polygon (helmet paper §3.3, Fig. 2).
+
+Per frame: the depth image is back-projected on a pixel grid (every ``stride``-th pixel) and
+voxel-grid filtered (``voxel_m``, 0.10 m as in the paper) in the absolute frame
+(``world_from_camera``); the height of each voxel above the ``floor`` plane classifies it as floor,
+obstacle (not floor and below the head + 0.5 m; points below the floor, e.g. a stairway going down,
+are obstacles too) or out of reach; obstacles are grouped into vertical Manhattan planes and
+Euclidean clusters (:mod:`.obstacles`); the axis-aligned bounding boxes of their floor projections
+(grown by ``box_margin_m``) bound the free-space polygon built by steps (a)–(d) (:mod:`.polygon`).
+
+Choices where the paper is silent: the origin of the polygon is the camera's floor projection; the
+field of view is the wedge of the camera's horizontal FoV (atan(W/2 / fx) each side) about its
+viewing direction projected on the floor; a box that contains the origin (the user's own feet or
+body) does not bound the polygon but is still reported as an obstacle; obstacles that are pieces
+of a wall (a vertical plane at least ``wall_length_m`` long reaching ``wall_height_m`` above the
+floor) bound the polygon but are not listed in ``obstacles`` (``manhattan-floor`` reports walls).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import Field
+
+from navaid import FreeSpace, Obstacle, PluginConfig, Scene, State, hookimpl
+
+from .obstacles import classify_heights, group_obstacles, voxel_downsample
+from .polygon import box_corners, free_space_polygon
+
+__all__ = ["FreeSpacePlugin"]
+
+
+class FreeSpaceConfig(PluginConfig):
+    stride: int = Field(4, ge=1, le=16, description="back-project every stride-th depth pixel (px, 1–16)")
+    voxel_m: float = Field(0.10, gt=0.01, le=0.5, description="voxel-grid filter edge (m, 0.01–0.5)")
+    max_depth_m: float = Field(8.0, gt=0.5, le=20.0, description="ignore depth beyond this (m, 0.5–20)")
+    floor_tol_m: float = Field(0.05, gt=0.0, le=0.3, description="a point within this height of the floor is floor (m at zero depth, 0–0.3)")
+    floor_tol_z2: float = Field(0.003, ge=0.0, le=0.05, description="growth of the floor tolerance with depth² (m/m², 0–0.05)")
+    box_margin_m: float = Field(0.05, ge=0.0, le=0.5, description="grow every obstacle box by this on each side (m, 0–0.5)")
+    max_range_m: float = Field(10.0, gt=0.5, le=50.0, description="rays that meet no box end at this range (m, 0.5–50)")
+    arc_step_deg: float = Field(2.0, gt=0.1, le=15.0, description="vertex spacing along the maximum-range arc (deg, 0.1–15)")
+    min_cluster_voxels: int = Field(3, ge=1, description="smallest Euclidean cluster kept as an obstacle (voxels, ≥ 1)")
+    wall_length_m: float = Field(1.0, gt=0.0, description="a vertical plane at least this long (m, > 0) reaching wall_height_m is a wall: it bounds the polygon but is not listed as an obstacle")
+    wall_height_m: float = Field(1.5, gt=0.0, description="height above the floor (m, > 0) the top of a vertical plane must reach to be a wall")
+
+
+def _frame_points(state: State, stride: int, max_depth: float) -> np.ndarray:
+    """Valid camera-frame points (n, 3) of the frame on a pixel grid (m)."""
+    frame = state.frame
+    if frame.points is not None:
+        pts = np.asarray(frame.points, dtype=np.float64)[::stride, ::stride].reshape(-1, 3)
+    else:
+        z = np.asarray(frame.depth)[::stride, ::stride].astype(np.float64)
+        k = frame.intrinsics
+        v, u = np.mgrid[0 : z.shape[0], 0 : z.shape[1]] * stride
+        pts = np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], axis=-1).reshape(-1, 3)
+    z = pts[:, 2]
+    return pts[np.isfinite(z) & (z > 0.05) & (z < max_depth)]
+
+
+def camera_heading(R_abs_cam: np.ndarray) -> float:
+    """Horizontal viewing direction (rad, absolute frame) of the camera: its optical axis projected
+    on the floor, or its image-up direction (−y) when it looks straight down."""
+    for axis in (R_abs_cam[:, 2], -R_abs_cam[:, 1]):
+        if np.hypot(axis[0], axis[1]) > 0.2:
+            return float(np.arctan2(axis[1], axis[0]))
+    return float(np.arctan2(R_abs_cam[1, 2], R_abs_cam[0, 2]))
+
+
+class FreeSpacePlugin(Scene):
+    """Obstacles and the walkable free-space polygon of each frame (see the module docstring)."""
+
+    name = "free-space"
+    Config = FreeSpaceConfig
+    needs = ("depth", "floor", "world_from_camera")
+    provides = ("free_space", "obstacles")
+
+    def process(self, state: State):
+        c = self.config
+        T = np.asarray(state.world_from_camera, dtype=np.float64)
+        R, t = T[:3, :3], T[:3, 3]
+        plane = np.asarray(state.floor.plane_camera, dtype=np.float64)
+        plane = plane / np.linalg.norm(plane[:3])
+        pts = _frame_points(state, c.stride, c.max_depth_m)
+        # voxel grid in the absolute frame (the paper filters, then transforms; the grid is aligned
+        # with the Manhattan axes so wall planes fall into voxel layers)
+        vox_abs = voxel_downsample(pts @ R.T + t, c.voxel_m)
+        vox_cam = (vox_abs - t) @ R
+        heights = vox_cam @ plane[:3] + plane[3]
+        head = float(plane[3])  # the camera's height above the floor
+        _, obstacle = classify_heights(heights, vox_cam[:, 2], head, c.floor_tol_m, c.floor_tol_z2)
+        obs_abs, obs_cam, obs_h = vox_abs[obstacle], vox_cam[obstacle], heights[obstacle]
+        groups = group_obstacles(obs_abs, c.voxel_m, min_cluster_points=c.min_cluster_voxels)
+
+        origin_cam = -plane[3] * plane[:3]  # camera centre projected on the floor
+        origin = (R @ origin_cam + t)[:2]
+        boxes, obstacles = [], []
+        for g in groups:
+            xy = obs_abs[g.indices, :2]
+            lo, hi = xy.min(axis=0) - c.voxel_m / 2 - c.box_margin_m, xy.max(axis=0) + c.voxel_m / 2 + c.box_margin_m
+            corners = box_corners(lo, hi)
+            contains_origin = bool(np.all(origin > lo) and np.all(origin < hi))
+            if not contains_origin:
+                boxes.append(corners)
+            h = obs_h[g.indices]
+            top = float(h.max()) if h.max() > 0 else float(h.min())
+            is_wall = (
+                g.plane_axis is not None
+                and np.ptp(xy[:, 1 - g.plane_axis]) + c.voxel_m >= c.wall_length_m
+                and top >= c.wall_height_m
+            )
+            if is_wall:
+                continue
+            centroid_abs = obs_abs[g.indices].mean(axis=0)
+            nearest = np.clip(origin, lo, hi)
+            rel = centroid_abs[:2] - origin
+            obstacles.append(
+                Obstacle(
+                    centroid_camera=obs_cam[g.indices].mean(axis=0),
+                    footprint_abs=corners,
+                    height=top,
+                    distance=float(np.linalg.norm(nearest - origin)),
+                    bearing=float(np.arctan2(rel[1], rel[0])),
+                )
+            )
+        k = state.frame.intrinsics
+        half_fov = float(np.arctan2(k.width / 2.0, k.fx))
+        poly = free_space_polygon(origin, camera_heading(R), half_fov, boxes, c.max_range_m, np.deg2rad(c.arc_step_deg))
+        poly_cam = self._on_floor_camera(poly, plane, T)
+        obstacles.sort(key=lambda o: o.distance)
+        return {"free_space": FreeSpace(polygon_abs=poly, polygon_camera=poly_cam), "obstacles": obstacles}
+
+    @staticmethod
+    def _on_floor_camera(poly_abs: np.ndarray, plane_cam: np.ndarray, T: np.ndarray) -> np.ndarray:
+        """Camera-frame points (N, 3) on the floor plane below the absolute (x, y) vertices."""
+        plane_abs = np.linalg.inv(T).T @ plane_cam
+        a, b, cz, d = plane_abs
+        z = -(a * poly_abs[:, 0] + b * poly_abs[:, 1] + d) / cz
+        X = np.column_stack([poly_abs, z])
+        return (X - T[:3, 3]) @ T[:3, :3]
+
+
+@hookimpl
+def navaid_register_plugins(register):
+    register(FreeSpacePlugin)

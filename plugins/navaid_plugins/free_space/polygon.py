@@ -1,0 +1,145 @@
+"""The free-space polygon on the floor (helmet paper §3.3, steps (a)–(d), Fig. 2).
+
+2D, in the absolute frame (x, y metres), around the camera's floor projection ``origin``:
+
+(a) candidate vertices: the corners of the obstacles' bounding boxes and the intersection points
+    of the boxes' edges; a vertex is visible when the segment from the origin to it crosses no box
+    edge before it.
+(b) a ray from the origin through each visible vertex either enters that vertex's box (the vertex
+    is a boundary vertex) or grazes it, and is then extended to the next box edge or to the
+    maximum range; the extension's end is a vertex with the same angle α.
+(c) vertices outside the horizontal field of view are removed and the origin is added; the two
+    FoV-edge rays (cast to the next box or the maximum range) bound the polygon.
+(d) vertices are sorted clockwise by α (from the left FoV edge to the right one); vertices of equal
+    α are ordered by which side of α their ray lies on, so the boundary runs near-to-far or
+    far-to-near as the polygon requires.
+
+Implementation: (a), (b) and (d) are realised by casting, for every candidate angle α, the three
+rays α + ε, α and α − ε (ε = 1 µrad) to the nearest box edge or the maximum range: the visible
+vertex is the hit of the ray at α, its extension the hit on the side where the ray passes the box,
+and the clockwise order of (α + ε, α, α − ε) is the order (d) asks for. Where the paper joins two
+vertices at the maximum range by a chord, we add a vertex every ``arc_step`` on the range circle
+(so the polygon follows the circle of radius ``max_range``). Collinear and duplicate vertices are
+dropped.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["box_corners", "cast_rays", "free_space_polygon"]
+
+_EPS_ANGLE = 1e-6
+
+
+def box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(4, 2) corners, counter-clockwise, of the axis-aligned box [lo, hi] (x, y)."""
+    return np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+
+
+def _edges(boxes: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Segment starts and ends (m, 2) of the edges of the (4, 2) ``boxes``."""
+    if not boxes:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    c = np.stack(boxes)
+    return c.reshape(-1, 2), np.roll(c, -1, axis=1).reshape(-1, 2)
+
+
+def cast_rays(origin: np.ndarray, angles: np.ndarray, starts: np.ndarray, ends: np.ndarray, max_range: float) -> np.ndarray:
+    """Distance (m) from ``origin`` along each ray at ``angles`` (rad) to the nearest segment
+    (``starts``→``ends``), capped at ``max_range``."""
+    dist = np.full(len(angles), float(max_range))
+    if len(starts) == 0 or len(angles) == 0:
+        return dist
+    d = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (r, 2)
+    e = ends - starts  # (s, 2)
+    w = starts - origin  # (s, 2)
+    denom = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]  # d × e
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[None, :, 0] * e[None, :, 1] - w[None, :, 1] * e[None, :, 0]) / denom  # (w × e)/(d × e)
+        s = (w[None, :, 0] * d[:, None, 1] - w[None, :, 1] * d[:, None, 0]) / denom  # (w × d)/(d × e)
+    hit = (np.abs(denom) > 1e-12) & (t > 1e-9) & (s >= -1e-9) & (s <= 1 + 1e-9)
+    t = np.where(hit, t, np.inf)
+    return np.minimum(dist, t.min(axis=1))
+
+
+def _edge_intersections(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Points (k, 2) where two segments cross (step (a): intersections between boxes)."""
+    if len(starts) < 2:
+        return np.zeros((0, 2))
+    e = ends - starts
+    w = starts[None, :, :] - starts[:, None, :]  # w[i, j] = s_j − s_i
+    denom = e[:, None, 0] * e[None, :, 1] - e[:, None, 1] * e[None, :, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / denom
+        u = (w[..., 0] * e[:, None, 1] - w[..., 1] * e[:, None, 0]) / denom
+    ok = (np.abs(denom) > 1e-12) & (t > 0) & (t < 1) & (u > 0) & (u < 1)
+    i, _ = np.nonzero(np.triu(ok, 1))
+    tt = t[np.triu(ok, 1)]
+    return starts[i] + tt[:, None] * e[i]
+
+
+def _inside_wedge(angles: np.ndarray, heading: float, half_fov: float) -> np.ndarray:
+    rel = np.angle(np.exp(1j * (angles - heading)))
+    return np.abs(rel) < half_fov
+
+
+def _simplify(poly: np.ndarray, tol: float = 1e-4) -> np.ndarray:
+    """Drop consecutive vertices closer than ``tol`` (m) and vertices collinear with their
+    neighbours."""
+    keep = [poly[0]]
+    for p in poly[1:]:
+        if np.linalg.norm(p - keep[-1]) > tol:
+            keep.append(p)
+    if len(keep) > 1 and np.linalg.norm(keep[0] - keep[-1]) <= tol:
+        keep.pop()
+    pts = np.asarray(keep)
+    changed = True
+    while changed and len(pts) > 3:
+        prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
+        a, b = pts - prev, nxt - pts
+        cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+        scale = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1) + 1e-12
+        collinear = (np.abs(cross) / scale < 1e-9) & (np.einsum("ij,ij->i", a, b) > 0)
+        collinear[0] = False  # keep the origin
+        changed = bool(collinear.any())
+        pts = pts[~collinear] if changed else pts
+    return pts
+
+
+def free_space_polygon(
+    origin: np.ndarray,
+    heading: float,
+    half_fov: float,
+    boxes: list[np.ndarray],
+    max_range: float = 10.0,
+    arc_step: float = np.deg2rad(2.0),
+) -> np.ndarray:
+    """Free-space polygon (N, 2), absolute frame, boundary order: the origin first, then the
+    vertices clockwise by angle from the left FoV edge (heading + half_fov) to the right one.
+
+    ``boxes``: (4, 2) corner arrays of the obstacles' floor-projected bounding boxes (boxes that
+    contain the origin are the caller's to remove); ``heading`` (rad) the camera's horizontal
+    viewing direction; ``half_fov`` (rad) half its horizontal field of view."""
+    origin = np.asarray(origin, dtype=np.float64)
+    starts, ends = _edges(boxes)
+    corners = np.concatenate(boxes) if boxes else np.zeros((0, 2))
+    crossings = _edge_intersections(starts, ends)
+    vertices = np.concatenate([corners, crossings])  # step (a) candidates
+    rel = vertices - origin
+    alphas = np.arctan2(rel[:, 1], rel[:, 0])
+    alphas = alphas[_inside_wedge(alphas, heading, half_fov)]  # step (c)
+    left, right = heading + half_fov, heading - half_fov
+    n_arc = max(int(np.ceil(2 * half_fov / arc_step)), 1)
+    arc = np.linspace(left, right, n_arc + 1)[1:-1]
+    # express every angle relative to the left FoV edge so "clockwise" is increasing offset
+    offsets = np.mod(left - np.concatenate([alphas, arc]), 2 * np.pi)
+    offsets = np.unique(offsets[(offsets > _EPS_ANGLE) & (offsets < 2 * half_fov - _EPS_ANGLE)])
+    # each critical angle: rays at α + ε, α, α − ε (clockwise order); arc samples need one ray but
+    # three do no harm; FoV edges: one ray each, on the inner side
+    triple = np.stack([offsets - _EPS_ANGLE, offsets, offsets + _EPS_ANGLE], axis=1).ravel()
+    all_offsets = np.concatenate([[0.0], triple, [2 * half_fov]])
+    angles = left - all_offsets
+    dist = cast_rays(origin, angles, starts, ends, max_range)
+    ring = origin + dist[:, None] * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    return _simplify(np.concatenate([origin[None, :], ring]))
