@@ -1,0 +1,167 @@
+"""Plücker geometry of the helmet paper (§2, §4.1).
+
+A 3D line is L = (l, l̄): direction l and moment l̄ = p × l for any point p on it (so l·l̄ = 0);
+rays are lines too, written Ξ = (ξ, ξ̄). Changes of reference (a pose T = [R t; 0 1] mapping
+points of frame b into frame a):
+
+* points: X_a = T X_b;
+* planes U = (u, u₀) with u·X + u₀ = 0: U_a = T⁻ᵀ U_b;
+* lines and rays: L_a = G L_b with G = [[R, 0], [[t]ₓ R, R]].
+
+The side operator side(L, Ξ) = l·ξ̄ + l̄·ξ (eq. 1, the permuted inner product) is zero when the
+two lines meet and its sign tells on which side of L the ray passes. A ray crosses the interior of
+a convex polygon iff its side against every polygon side has the same sign; the sign says whether
+the polygon is seen from its front or its back. With sides oriented counter-clockwise seen from
++n (the floor's up normal), a ray travelling against n (looking down on the floor) gets negative
+sides against all of them, one travelling along n (seeing the back) positive ones; our sides run
+counter-clockwise where the paper's run clockwise, which flips both signs.
+
+:func:`rays_hitting_polygon` is the paper's polygon–ray intersection: the side test against the
+convex hull's sides, then, for the rays that pass, the projected floor points and the even-odd
+inside test for the (non-convex) polygon.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+__all__ = [
+    "skew",
+    "line_transform",
+    "transform_lines",
+    "transform_plane",
+    "lines_through_points",
+    "side",
+    "convex_hull_ccw",
+    "points_in_polygon",
+    "rays_hitting_polygon",
+]
+
+
+def skew(t: np.ndarray) -> np.ndarray:
+    """[t]ₓ, the 3×3 matrix with [t]ₓ v = t × v."""
+    return np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
+
+
+def line_transform(T: np.ndarray) -> np.ndarray:
+    """The 6×6 Plücker line transform G = [[R, 0], [[t]ₓ R, R]] of the pose T (4×4)."""
+    R, t = T[:3, :3], T[:3, 3]
+    G = np.zeros((6, 6))
+    G[:3, :3] = R
+    G[3:, :3] = skew(t) @ R
+    G[3:, 3:] = R
+    return G
+
+
+def transform_lines(T: np.ndarray, lines: np.ndarray) -> np.ndarray:
+    """(M, 6) Plücker lines (l, l̄) of frame b expressed in frame a, T = T_a_b."""
+    return np.asarray(lines, dtype=np.float64) @ line_transform(T).T
+
+
+def transform_plane(T: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """Plane U_b = (u, u₀) (4,) of frame b expressed in frame a: U_a = T⁻ᵀ U_b, T = T_a_b."""
+    return np.linalg.inv(T).T @ np.asarray(plane, dtype=np.float64)
+
+
+def lines_through_points(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(M, 6) Plücker lines from points p (M, 3) towards q (M, 3): l = q − p, l̄ = p × q."""
+    p = np.asarray(p, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    return np.concatenate([q - p, np.cross(p, q)], axis=-1)
+
+
+def side(lines: np.ndarray, rays: np.ndarray) -> np.ndarray:
+    """side(L, Ξ) = l·ξ̄ + l̄·ξ for every pair: (M, 6) lines × (N, 6) rays → (N, M)."""
+    return rays[:, 3:] @ lines[:, :3].T + rays[:, :3] @ lines[:, 3:].T
+
+
+def convex_hull_ccw(polygon: np.ndarray) -> np.ndarray:
+    """Vertices (K, 2) of the convex hull of a 2D polygon, counter-clockwise (x right, y up)."""
+    try:
+        hull = ConvexHull(polygon)
+    except QhullError:
+        return np.empty((0, 2))
+    return polygon[hull.vertices]  # Qhull lists 2D hull vertices counter-clockwise
+
+
+@numba.njit(cache=True, nogil=True)
+def _even_odd(px, py, vx, vy):  # pragma: no cover - compiled
+    n = px.shape[0]
+    m = vx.shape[0]
+    inside = np.zeros(n, np.bool_)
+    for i in range(n):
+        x = px[i]
+        y = py[i]
+        c = False
+        j = m - 1
+        for k in range(m):
+            yk = vy[k]
+            yj = vy[j]
+            if (yk > y) != (yj > y):
+                xc = vx[k] + (y - yk) * (vx[j] - vx[k]) / (yj - yk)
+                if x < xc:
+                    c = not c
+            j = k
+        inside[i] = c
+    return inside
+
+
+def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """(N,) bool: which 2D points lie inside the simple (possibly non-convex) polygon (K, 2),
+    by the even-odd crossing rule."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    poly = np.ascontiguousarray(polygon, dtype=np.float64)
+    if len(pts) == 0 or len(poly) < 3:
+        return np.zeros(len(pts), bool)
+    return _even_odd(pts[:, 0].copy(), pts[:, 1].copy(), poly[:, 0].copy(), poly[:, 1].copy())
+
+
+def rays_hitting_polygon(
+    rays: np.ndarray, polygon_xy: np.ndarray, plane: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which rays hit a planar polygon from its front, and where.
+
+    Args:
+        rays: (N, 6) Plücker rays (ξ, ξ̄) in the polygon's frame (absolute frame, z up), each
+            travelling along ξ from its origin (for the phosphene camera: its centre).
+        polygon_xy: (K, 2) polygon vertices (x, y) in boundary order (either orientation).
+        plane: (4,) the polygon's plane (u, u₀) in the same frame, u pointing to its front (up);
+            the vertices are lifted onto it along z (the plane must not be vertical).
+
+    Returns:
+        ``hit`` (N,) bool and ``points`` (N, 2) the (x, y) where each hitting ray meets the plane
+        (NaN for the others).
+
+    Method (§4.1): side operator of every ray against the Plücker lines of the convex hull's sides
+    (counter-clockwise seen from the front), all negative ⇒ the ray crosses the hull from the
+    front; those rays are intersected with the plane and kept if the point is inside the
+    non-convex polygon.
+    """
+    n_rays = len(rays)
+    points = np.full((n_rays, 2), np.nan)
+    hull = convex_hull_ccw(np.asarray(polygon_xy, dtype=np.float64))
+    if len(hull) < 3 or n_rays == 0:
+        return np.zeros(n_rays, bool), points
+    u, u0 = plane[:3], plane[3]
+    if abs(u[2]) < 1e-9:
+        raise ValueError("the polygon's plane is vertical; lifting (x, y) onto it is undefined")
+    if u[2] < 0:  # hull is counter-clockwise about +z; keep it so about the front normal
+        hull = hull[::-1]
+    z = -(u[0] * hull[:, 0] + u[1] * hull[:, 1] + u0) / u[2]
+    vertices = np.column_stack([hull, z])
+    sides = lines_through_points(vertices, np.roll(vertices, -1, axis=0))
+    s = side(sides, rays)
+    through_hull = np.all(s < 0.0, axis=1)
+    idx = np.flatnonzero(through_hull)
+    xi, xi_bar = rays[idx, :3], rays[idx, 3:]
+    # a point of each ray: the foot of the perpendicular from the origin, ξ × ξ̄ / |ξ|²
+    origin = np.cross(xi, xi_bar) / np.einsum("ij,ij->i", xi, xi)[:, None]
+    lam = -(origin @ u + u0) / (xi @ u)
+    foot = origin + lam[:, None] * xi
+    inside = points_in_polygon(foot[:, :2], polygon_xy)
+    hit = np.zeros(n_rays, bool)
+    hit[idx[inside]] = True
+    points[idx[inside]] = foot[inside, :2]
+    return hit, points
