@@ -851,6 +851,9 @@ class RecordingReader:
                     self._keep(opcode, _parse(opcode, body), b"")
         except _Damaged:
             return
+        lengths = {c.offset: c.length for c in indexed if c.offset + c.length <= start}
+        for ref in self.chunks:  # the index is right where a damaged length misled the walk
+            ref.length = lengths.get(ref.offset, ref.length)
         known = {c.offset for c in self.chunks}
         later = [c for c in indexed if c.offset >= broken_at and c.offset not in known and c.offset + c.length <= start]
         if later:
@@ -999,7 +1002,7 @@ class RecordingReader:
         b = self._break
         if b is None:
             return ""
-        after = f"frame {self._last_index}" if self._last_index is not None else "the start"
+        after = f"after frame {self._last_index} (the last whole frame)" if self._last_index is not None else "before the first frame"
         if b.after_data_end:
             return (
                 f"{self.path.name}: the summary after the frame data is {'cut off' if b.reason != 'damaged' else 'damaged'} "
@@ -1009,22 +1012,22 @@ class RecordingReader:
             return (
                 f"{self.path.name}: the record framing is damaged at byte {b.offset} of {self.size}; "
                 f"reading resumed at byte {self._resumed_at} from the file's chunk index "
-                f"({self.corrupt_frames} frames unreadable)"
+                f"({self.corrupt_frames} frame(s) unreadable)"
             )
         if b.reason == "unfinished":
             return (
                 f"{self.path.name}: the recording ends at byte {self.size} without its summary (the writer "
-                f"did not finish): frames after {after} were never written or were cut off at a frame boundary"
+                f"did not finish): frames {after} were never written or were cut off at a frame boundary"
             )
         partial = self.size - b.offset
         what = (
-            f"a partial record of {partial} of its {b.declared} bytes"
+            f"a partial record ({partial} of its {b.declared} bytes)"
             if b.reason == "truncated" and b.declared
             else f"{partial} unreadable bytes"
         )
         return (
             f"{self.path.name}: {'truncated' if b.reason == 'truncated' else 'damaged'} at byte {b.offset} of "
-            f"{self.size}: {what} after {after} (the last whole frame) could not be read; "
+            f"{self.size}: {what} {after} could not be read; "
             f"{'at least 1 frame' if partial else 'an unknown number of frames'} lost"
         )
 

@@ -23,7 +23,7 @@ from navaid.tum import tum_to_pose
 
 from ._images import read_color, read_depth
 
-__all__ = ["detect", "open_source", "TumSource", "TUM_INTRINSICS", "read_list"]
+__all__ = ["detect", "open_source", "TumSource", "TUM_INTRINSICS", "read_list", "read_table"]
 
 #: TUM's calibrations (https://cvg.cit.tum.de/data/datasets/rgbd-dataset/file_formats), 640×480.
 TUM_INTRINSICS: dict[str, Intrinsics] = {
@@ -56,6 +56,27 @@ def read_list(path: Path, columns: int) -> tuple[np.ndarray, list[list[str]]]:
         stamps.append(t)
         rows.append(parts[1:columns])
     return np.asarray(stamps, dtype=np.float64), rows
+
+
+def read_table(path: Path, columns: int) -> tuple[np.ndarray, np.ndarray]:
+    """(timestamps (N,), values (N, columns − 1) float64) of a numeric TUM text file, sorted by
+    time; a line with a non-number raises SensorError naming it."""
+    stamps, rows = [], []
+    for n, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        parts = line.replace(",", " ").split()
+        if len(parts) < columns:
+            raise SensorError(f"{path}:{n}: expected {columns} columns, got {len(parts)}")
+        try:
+            values = [float(p) for p in parts[:columns]]
+        except ValueError:
+            raise SensorError(f"{path}:{n}: expected {columns} numbers, got {line!r}") from None
+        stamps.append(values[0])
+        rows.append(values[1:])
+    order = np.argsort(stamps, kind="stable")
+    return np.asarray(stamps, dtype=np.float64)[order], np.asarray(rows, dtype=np.float64).reshape(-1, columns - 1)[order]
 
 
 def _intrinsics(path: Path, config) -> Intrinsics:
@@ -92,14 +113,15 @@ class TumSource:
         self.gt = np.empty((0, 7))
         provides = ["color", "depth"]
         if (path / "groundtruth.txt").is_file():
-            self.gt_t, rows = read_list(path / "groundtruth.txt", 8)
-            self.gt = np.asarray(rows, dtype=np.float64).reshape(-1, 7)
+            self.gt_t, self.gt = read_table(path / "groundtruth.txt", 8)
+            norms = np.linalg.norm(self.gt[:, 3:7], axis=1)
+            if not (np.isfinite(self.gt).all() and (norms > 1e-6).all()):
+                raise SensorError(f"{path / 'groundtruth.txt'}: a pose with a non-finite value or a zero quaternion")
             provides.append("ground_truth_pose")
         self.acc_t = np.empty(0)
         self.acc = np.empty((0, 3))
         if (path / "accelerometer.txt").is_file():
-            self.acc_t, rows = read_list(path / "accelerometer.txt", 4)
-            self.acc = np.asarray(rows, dtype=np.float64).reshape(-1, 3)
+            self.acc_t, self.acc = read_table(path / "accelerometer.txt", 4)
             provides.append("imu")
         self.provides = tuple(provides)
 
