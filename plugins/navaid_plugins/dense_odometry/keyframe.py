@@ -1,0 +1,154 @@
+"""Keyframes: which pixels of a reference frame are tracked, and when to take a new reference.
+
+Pixel selection bounds the cost of a frame: at each pyramid level at most ``max_points`` pixels
+with valid inverse depth are kept, those with the highest score
+s = |∇I| / mean|∇I| + |∇ρ| / mean|∇ρ| (intensity and inverse-depth gradient magnitudes, each
+normalised by its mean over the valid pixels, so that both textured and geometric structure is
+kept). Coarse levels, which have fewer valid pixels than the budget, keep them all. Flat, textureless
+pixels add little to either residual's information but cost as much as any other.
+
+The keyframe policy (the paper is silent on it; our choice): the current frame becomes the keyframe
+when the tracked frame has drifted too far from it in view (``overlap``: fraction of the keyframe's
+points still inside the image), in motion (rotation or translation since the keyframe), or in
+residual quality (inlier ratio).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+
+import numba
+import numpy as np
+
+from .pyramid import Level
+from .solver import Alignment, KeyLevel
+
+__all__ = ["select_points", "make_keyframe", "KeyframePolicy"]
+
+
+@numba.njit(cache=True, nogil=True)
+def _select_pixels(gray, rho, border, max_points):
+    """(rows, cols) of the selected pixels: every valid one when they are at most ``max_points``,
+    else the ``max_points`` of highest score (threshold from a 1024-bin score histogram; ties of
+    the threshold bin in raster order)."""
+    h, w = rho.shape
+    grad_i = np.zeros((h, w), np.float32)
+    grad_d = np.zeros((h, w), np.float32)
+    valid = np.zeros((h, w), np.bool_)
+    sum_i = 0.0
+    sum_d = 0.0
+    count = 0
+    for y in range(border, h - border):
+        for x in range(border, w - border):
+            if rho[y, x] <= 0.0:
+                continue
+            valid[y, x] = True
+            count += 1
+            gx = 0.5 * (gray[y, x + 1] - gray[y, x - 1])
+            gy = 0.5 * (gray[y + 1, x] - gray[y - 1, x])
+            grad_i[y, x] = math.sqrt(gx * gx + gy * gy)
+            dx = 0.0
+            dy = 0.0
+            if rho[y, x - 1] > 0.0 and rho[y, x + 1] > 0.0:
+                dx = 0.5 * (rho[y, x + 1] - rho[y, x - 1])
+            if rho[y - 1, x] > 0.0 and rho[y + 1, x] > 0.0:
+                dy = 0.5 * (rho[y + 1, x] - rho[y - 1, x])
+            grad_d[y, x] = math.sqrt(dx * dx + dy * dy)
+            sum_i += grad_i[y, x]
+            sum_d += grad_d[y, x]
+    n_out = min(count, max_points)
+    rows = np.empty(n_out, np.int64)
+    cols = np.empty(n_out, np.int64)
+    if count <= max_points:
+        k = 0
+        for y in range(h):
+            for x in range(w):
+                if valid[y, x]:
+                    rows[k] = y
+                    cols[k] = x
+                    k += 1
+        return rows, cols
+    inv_i = count / max(sum_i, 1e-12)
+    inv_d = count / max(sum_d, 1e-12)
+    top = 0.0
+    for y in range(h):
+        for x in range(w):
+            if valid[y, x]:
+                grad_i[y, x] = grad_i[y, x] * inv_i + grad_d[y, x] * inv_d
+                top = max(top, grad_i[y, x])
+    bins = 1024
+    scale = (bins - 1) / max(top, 1e-12)
+    histogram = np.zeros(bins, np.int64)
+    for y in range(h):
+        for x in range(w):
+            if valid[y, x]:
+                histogram[int(grad_i[y, x] * scale)] += 1
+    threshold = bins - 1
+    above = histogram[threshold]
+    while threshold > 0 and above + histogram[threshold - 1] <= max_points:
+        threshold -= 1
+        above += histogram[threshold]
+    ties = max_points - above  # taken from the bin below the threshold
+    k = 0
+    for y in range(h):
+        for x in range(w):
+            if not valid[y, x]:
+                continue
+            b = int(grad_i[y, x] * scale)
+            if b >= threshold or (b == threshold - 1 and ties > 0):
+                if b < threshold:
+                    ties -= 1
+                rows[k] = y
+                cols[k] = x
+                k += 1
+    return rows[:k], cols[:k]
+
+
+def select_points(level: Level, max_points: int, border: int = 2) -> KeyLevel:
+    """The keyframe's points at one level: back-projected pixels chosen as the module docstring says."""
+    ys, xs = _select_pixels(level.gray, level.inv_depth, border, max_points)
+    K = level.intrinsics
+    z = 1.0 / level.inv_depth[ys, xs].astype(np.float64)
+    points = np.empty((ys.size, 3))
+    points[:, 0] = (xs - K.cx) / K.fx * z
+    points[:, 1] = (ys - K.cy) / K.fy * z
+    points[:, 2] = z
+    return KeyLevel(points=points, gray=level.gray[ys, xs].astype(np.float64))
+
+
+def make_keyframe(pyramid: list[Level], max_points: tuple[int, ...]) -> list[KeyLevel]:
+    """Selected points of every level, finest first; ``max_points`` per level (finest first, the
+    last entry repeats for coarser levels)."""
+    return [select_points(level, max_points[min(i, len(max_points) - 1)]) for i, level in enumerate(pyramid)]
+
+
+@dataclass(frozen=True)
+class KeyframePolicy:
+    """When the current frame becomes the keyframe.
+
+    ``min_overlap``: fraction (0–1) of the keyframe's points that must still project into the image;
+    ``max_rotation``: rotation since the keyframe (rad); ``max_translation``: (m);
+    ``min_inlier_ratio``: fraction (0–1) of the keyframe's residuals within 3σ.
+    """
+
+    min_overlap: float = 0.8
+    max_rotation: float = np.radians(8.0)
+    max_translation: float = 0.08
+    min_inlier_ratio: float = 0.5
+
+    def reason_to_switch(self, alignment: Alignment) -> str:
+        """Why the tracked frame should become the new keyframe ("" when it should not)."""
+        T = alignment.T_cur_key
+        angle = float(np.arccos(np.clip((np.trace(T[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)))
+        if alignment.overlap < self.min_overlap:
+            return "overlap"
+        if angle > self.max_rotation:
+            return "rotation"
+        if float(np.linalg.norm(T[:3, 3])) > self.max_translation:
+            return "translation"
+        if alignment.inlier_ratio < self.min_inlier_ratio:
+            return "residual"
+        return ""

@@ -1,0 +1,202 @@
+"""The navaid estimator ``dense-odometry`` (see the package docstring and :mod:`.tracker`).
+
+Choices where the paper leaves room (all configurable):
+
+* Intensity: luminance of the colour image (0.299 R + 0.587 G + 0.114 B, as :attr:`Frame.gray`),
+  or the normalised ToF amplitude (:attr:`Frame.gray`) when there is no colour.
+* Lens distortion: when the intrinsics carry distortion coefficients (TUM fr1/fr2 are not
+  undistorted), intensity and depth are undistorted first (``undistort``), so the pinhole
+  projection of the residuals is exact; the images keep the camera matrix K.
+* IMU: gyro samples (camera frame, rad/s) replace the rotation of the constant-velocity prior.
+  Accelerometer-only frames (TUM's Kinect) are not used: the accelerometer gives only the gravity
+  direction (no yaw, no rate), is dominated by the hand's accelerations during the fast motions
+  where a prior would matter, and TUM records it in the Kinect's own axes, not the camera's.
+* numba kernels are compiled (or loaded from the on-disk cache) in :meth:`DenseOdometry.open`,
+  not on the first frame.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import cv2
+import numpy as np
+from pydantic import Field
+
+from navaid import Estimator, Frame, Intrinsics, PluginConfig, PluginError, Tracking
+
+from .keyframe import KeyframePolicy
+from .pyramid import Undistorter, build_pyramid, inverse_depth, level_count
+from .solver import SolverSettings, se3_exp
+from .tracker import DenseTracker, LossCriteria, TrackerSettings
+
+__all__ = ["DenseOdometry", "DenseOdometryConfig"]
+
+
+class DenseOdometryConfig(PluginConfig):
+    undistort: Literal["none", "intensity", "both"] = Field(
+        "intensity",
+        description="which images to undistort when the intrinsics carry distortion coefficients: none, "
+        "intensity only (depth registered by the sensor is already pinhole), or both",
+    )
+    depth_min: float = Field(0.1, gt=0, description="depths at or below this are invalid (m), > 0")
+    depth_max: float = Field(10.0, gt=0, description="depths at or beyond this are invalid (m), > depth_min")
+    levels: int | None = Field(
+        None, ge=1, le=6, description="pyramid levels (1–6); default: halve until the shorter side would drop below 20 px"
+    )
+    finest_level: int = Field(0, ge=0, description="finest pyramid level optimised (0 = full resolution, ≥ 0)")
+    iterations: tuple[int, ...] = Field(
+        (4, 6, 8, 10, 12), min_length=1, description="LM iterations per level, finest first (count ≥ 1; the last repeats)"
+    )
+    max_points: tuple[int, ...] = Field(
+        (6000, 6000, 6000, 3000, 1200),
+        min_length=1,
+        description="most keyframe pixels tracked per level, finest first (count ≥ 6; the last repeats)",
+    )
+    student_t_nu: float = Field(5.0, gt=0, description="degrees of freedom of the Student-t robust weights (> 0)")
+    edge_ratio: float = Field(
+        0.1, gt=0, description="relative spread of inverse depth (fraction) above which 2×2 pixels straddle a depth edge"
+    )
+    keyframe_min_overlap: float = Field(0.8, ge=0, le=1, description="new keyframe below this fraction of keyframe points in view (0–1)")
+    keyframe_max_rotation_deg: float = Field(8.0, gt=0, description="new keyframe beyond this rotation from the keyframe (deg)")
+    keyframe_max_translation: float = Field(0.08, gt=0, description="new keyframe beyond this translation from the keyframe (m)")
+    keyframe_min_inlier_ratio: float = Field(0.5, ge=0, le=1, description="new keyframe below this fraction of residuals within 3σ (0–1)")
+    lost_min_overlap: float = Field(0.3, ge=0, le=1, description="tracking lost below this fraction of keyframe points in view (0–1)")
+    lost_min_inlier_ratio: float = Field(0.25, ge=0, le=1, description="tracking lost below this fraction of residuals within 3σ (0–1)")
+    lost_max_jump_deg: float = Field(15.0, gt=0, description="tracking lost when the estimate rotates this far from the prediction (deg)")
+    lost_max_jump_m: float = Field(0.15, gt=0, description="tracking lost when the estimate moves this far from the prediction (m)")
+    residuals: Literal["both", "intensity", "inverse-depth"] = Field(
+        "both", description="residual kinds minimised: both (the method), or one alone (for ablations)"
+    )
+    use_gyro: bool = Field(True, description="use the frame's gyro samples (camera frame) as the rotation prior")
+
+
+class DenseOdometry(Estimator):
+    """Dense RGB-D visual odometry, keyframe-to-frame, photometric + inverse-depth residuals.
+
+    Provides ``pose`` (T_odom_camera, first frame identity), ``pose_information`` (6×6 Gauss-Newton
+    information of the keyframe-to-frame estimate, rotation first, residuals normalised by their
+    Student-t scales; zero when not measured) and ``tracking``. Tracking losses are counted by
+    reason in report.json (``tracking_losses``), with the frames they happened at.
+    Needs ``depth``; uses ``color`` (else ToF ``amplitude``) as intensity and ``imu`` gyro samples.
+    """
+
+    name = "dense-odometry"
+    Config = DenseOdometryConfig
+    needs = ("depth",)
+    uses = ("color", "amplitude", "imu")
+    provides = ("pose", "pose_information", "tracking")
+
+    def _settings(self) -> TrackerSettings:
+        c = self.config
+        if c.depth_max <= c.depth_min:
+            raise PluginError(f"dense-odometry: depth_max ({c.depth_max} m) must exceed depth_min ({c.depth_min} m)")
+        return TrackerSettings(
+            max_points=tuple(c.max_points),
+            solver=SolverSettings(
+                iterations=tuple(c.iterations),
+                nu=c.student_t_nu,
+                edge_ratio=c.edge_ratio,
+                finest_level=c.finest_level,
+                photometric=c.residuals != "inverse-depth",
+                geometric=c.residuals != "intensity",
+            ),
+            keyframe=KeyframePolicy(
+                min_overlap=c.keyframe_min_overlap,
+                max_rotation=np.radians(c.keyframe_max_rotation_deg),
+                max_translation=c.keyframe_max_translation,
+                min_inlier_ratio=c.keyframe_min_inlier_ratio,
+            ),
+            loss=LossCriteria(
+                min_overlap=c.lost_min_overlap,
+                min_inlier_ratio=c.lost_min_inlier_ratio,
+                max_jump_rotation=np.radians(c.lost_max_jump_deg),
+                max_jump_translation=c.lost_max_jump_m,
+            ),
+        )
+
+    def open(self) -> None:
+        self._tracker_settings = self._settings()
+        self._tracker = DenseTracker(self._tracker_settings)
+        self._undistorter: Undistorter | None = None
+        self._undistorter_for: Intrinsics | None = None
+        self._losses: dict[str, int] = {}
+        self._lost_frames: list[int] = []
+        self._frames = 0
+        _warm_up(self._tracker_settings)
+
+    def _pyramid(self, frame: Frame):
+        if frame.depth is None:
+            raise PluginError("dense-odometry needs depth")
+        if frame.color is not None:
+            gray = cv2.cvtColor(frame.color, cv2.COLOR_RGB2GRAY).astype(np.float32) * np.float32(1.0 / 255.0)
+        else:
+            gray = frame.gray
+            if gray is None:
+                raise PluginError("dense-odometry needs colour or ToF amplitude for its photometric residual")
+        depth = np.asarray(frame.depth, dtype=np.float32)
+        intr = frame.intrinsics
+        if depth.shape != (intr.height, intr.width) or gray.shape != depth.shape:
+            raise PluginError(f"dense-odometry: image {gray.shape}/{depth.shape} does not match the intrinsics {intr.width}×{intr.height}")
+        if self.config.undistort != "none" and Undistorter.needed(intr):
+            if self._undistorter_for != intr:
+                self._undistorter, self._undistorter_for = Undistorter(intr), intr
+            gray = self._undistorter.gray(gray)
+            if self.config.undistort == "both":
+                depth = self._undistorter.depth(depth)
+        levels = self.config.levels or level_count(intr.width, intr.height)
+        rho = inverse_depth(depth, self.config.depth_min, self.config.depth_max)
+        return build_pyramid(gray, rho, intr, levels, self.config.edge_ratio)
+
+    def process(self, state):
+        frame = state.frame
+        pyramid = self._pyramid(frame)
+        gyro = _gyro_rotation(frame) if self.config.use_gyro else None
+        result = self._tracker.track(pyramid, frame.timestamp, gyro)
+        self._frames += 1
+        if not result.ok:
+            self._losses[result.reason] = self._losses.get(result.reason, 0) + 1
+            self._lost_frames.append(frame.index)
+            self.log.info("frame %d: tracking lost (%s)", frame.index, result.reason)
+        self.context.report["tracking_losses"] = dict(self._losses)
+        self.context.report["lost_frames"] = list(self._lost_frames)
+        self.context.report["keyframes"] = self._tracker.keyframes
+        a = result.alignment
+        tracking = Tracking(
+            ok=result.ok,
+            reason=result.reason,
+            residual=None if a is None else float(a.cost),
+            inlier_ratio=None if a is None else float(a.inlier_ratio),
+            keyframe=result.keyframe,
+            iterations=None if a is None else a.iterations,
+        )
+        return {"pose": result.pose.copy(), "pose_information": result.information, "tracking": tracking}
+
+    def finish(self):
+        return {"frames": self._frames, "keyframes": self._tracker.keyframes, "tracking_losses": dict(self._losses), "lost_frames": list(self._lost_frames)}
+
+
+def _gyro_rotation(frame: Frame) -> np.ndarray | None:
+    """R_prev_cur integrated from the frame's gyro samples (camera frame, rad/s), or None."""
+    samples = [s for s in frame.imu if s.gyro is not None]
+    if len(samples) < 2:
+        return None
+    R = np.eye(4)
+    for a, b in zip(samples[:-1], samples[1:]):
+        dt = b.timestamp - a.timestamp
+        if dt > 0:
+            w = 0.5 * (np.asarray(a.gyro) + np.asarray(b.gyro)) * dt
+            R = R @ se3_exp(np.concatenate([np.zeros(3), w]))
+    return R[:3, :3]
+
+
+def _warm_up(settings: TrackerSettings) -> None:
+    """Run the tracker on two small synthetic frames so every numba kernel is compiled (or loaded
+    from its cache) before the first real frame is timed."""
+    intr = Intrinsics(64, 48, 60.0, 60.0, 31.5, 23.5)
+    rng = np.random.default_rng(0)
+    gray = cv2.GaussianBlur(rng.random((48, 64), dtype=np.float32), (5, 5), 1.5)
+    rho = np.full((48, 64), 0.5, np.float32)
+    tracker = DenseTracker(settings)
+    for t in (0.0, 1.0 / 30):
+        tracker.track(build_pyramid(gray, rho, intr, 2), t)
