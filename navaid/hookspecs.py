@@ -31,8 +31,9 @@ def navaid_register_plugins(register: Callable[[type[Plugin]], None]) -> None:
 
     Call ``register(PluginClass)`` once for each :class:`~navaid.plugin.Sensor`,
     :class:`~navaid.plugin.Estimator`, :class:`~navaid.plugin.Scene` or
-    :class:`~navaid.plugin.Output` subclass the module offers. The class needs a unique kebab-case
-    ``name``; a name already taken is rejected and both sources are named in ``navaid plugins``.
+    :class:`~navaid.plugin.Output` subclass the module offers. The class needs a kebab-case
+    ``name`` unique within its kind (a sensor and an output may share one, like ``remote``); a
+    name already taken is rejected and both sources are named in ``navaid plugins``.
     """
 
 

@@ -101,7 +101,7 @@ def check_dataflow(pipeline: Pipeline, registry: Registry | None = None) -> None
                 hint = ""
                 if registry is not None:
                     givers = sorted(
-                        n for n, c in registry.available().items() if name in getattr(c, "provides", ())
+                        {c.name for c in registry.classes() if c.kind != "output" and name in c.provides}
                     )
                     if givers:
                         hint = f"; add one that provides it before it (e.g. {', '.join(givers)})"

@@ -2,7 +2,7 @@
 
 A plugin class declares
 
-* ``name``: unique, kebab-case (``free-space``);
+* ``name``: kebab-case (``free-space``), unique within its kind;
 * ``Config``: a nested :class:`PluginConfig` (pydantic, ``extra="forbid"``), every field with a
   description that states its unit and bounds;
 * ``needs``: state fields it requires upstream (validated before the first frame);

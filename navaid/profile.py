@@ -369,7 +369,7 @@ def _check_plugins(data: dict, registry: Registry, where: dict) -> list[str]:
                 problems.append(f"{_at(where, path)}: a {kind} entry is a mapping with a `plugin:` key {_did_you_mean('', valid)}")
                 continue
             name = entry["plugin"]
-            info = registry.plugins.get(str(name))
+            info = registry.info(str(name), kind)
             loc = _at(where, path + ("plugin",))
             if info is None:
                 problems.append(f"{loc}: unknown {kind} plugin {name!r} {_did_you_mean(name, valid)}")

@@ -76,7 +76,9 @@ class Registry:
     def __init__(self) -> None:
         self.pm = pluggy.PluginManager("navaid")
         self.pm.add_hookspecs(hookspecs)
-        self.plugins: dict[str, PluginInfo] = {}
+        #: loaded plugins by (kind, name); a name is unique within its kind.
+        self.plugins: dict[tuple[str, str], PluginInfo] = {}
+        #: modules that failed to load, and rejected duplicates.
         self.load_errors: list[PluginInfo] = []
         self._only: set[str] | None = None
 
@@ -135,7 +137,6 @@ class Registry:
             error=f"{type(exc).__name__}: {exc}{where}",
         )
         self.load_errors.append(info)
-        self.plugins.setdefault(name, info)
 
     def add_module(self, module: ModuleType, source: str, version: str = "") -> None:
         """Register the plugin classes of one module through its ``navaid_register_plugins``."""
@@ -163,8 +164,8 @@ class Registry:
             raise TypeError(f"{plugin_cls.__qualname__} has no `name`")
         if self._only is not None and name not in self._only:
             return
-        previous = self.plugins.get(name)
-        if previous is not None and previous.status == "ok":
+        previous = self.plugins.get((kind, name))
+        if previous is not None:
             self.load_errors.append(
                 PluginInfo(
                     name=name,
@@ -179,7 +180,7 @@ class Registry:
                 )
             )
             return
-        self.plugins[name] = PluginInfo(
+        self.plugins[(kind, name)] = PluginInfo(
             name=name,
             kind=kind,
             status="ok",
@@ -194,19 +195,32 @@ class Registry:
         """Loaded plugin classes by name, optionally of one kind."""
         return {
             n: i.cls
-            for n, i in sorted(self.plugins.items())
-            if i.status == "ok" and i.cls is not None and (kind is None or i.kind == kind)
+            for (k, n), i in sorted(self.plugins.items(), key=lambda item: item[0][1])
+            if i.cls is not None and (kind is None or k == kind)
         }
+
+    def classes(self) -> list[type[Plugin]]:
+        """Every loaded plugin class (all kinds)."""
+        return [i.cls for i in self.plugins.values() if i.cls is not None]
 
     def listing(self) -> list[PluginInfo]:
         """Every plugin and every load failure, for ``navaid plugins``."""
-        rows = list(self.plugins.values())
-        rows += [e for e in self.load_errors if e not in rows]
-        return sorted(rows, key=lambda i: (i.name, i.status != "ok"))
+        rows = list(self.plugins.values()) + self.load_errors
+        return sorted(rows, key=lambda i: (i.name, i.status != "ok", i.kind))
+
+    def info(self, name: str, kind: str | None = None) -> PluginInfo | None:
+        """What is known of ``name``: the plugin of that kind, else one of another kind, else the
+        load failure of an entry point of that name; None when nothing is known."""
+        if kind is not None and (kind, name) in self.plugins:
+            return self.plugins[(kind, name)]
+        for (_, n), info in self.plugins.items():
+            if n == name:
+                return info
+        return next((e for e in self.load_errors if e.name == name), None)
 
     def get(self, name: str, kind: str | None = None) -> type[Plugin]:
-        """The class named ``name``; :class:`PluginUnavailable` with the reason otherwise."""
-        info = self.plugins.get(name)
+        """The class named ``name`` (of ``kind``); :class:`PluginUnavailable` with the reason otherwise."""
+        info = self.info(name, kind)
         if info is None:
             raise PluginUnavailable(f"unknown plugin {name!r}")
         if info.status != "ok" or info.cls is None:

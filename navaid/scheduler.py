@@ -43,6 +43,9 @@ class LatestSlot:
         self._closed = False
         self.dropped = 0
 
+    #: what :meth:`take` returns once the slot is closed and empty.
+    END = _END
+
     def put(self, item: Any) -> None:
         with self._cond:
             if self._full:

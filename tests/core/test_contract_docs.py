@@ -31,9 +31,10 @@ def _models(config: type[PluginConfig]):
 
 def test_every_registered_plugin_documents_its_config_and_itself():
     registry = get_registry()
-    plugins = registry.available()
-    assert "recording" in plugins
-    for name, cls in plugins.items():
+    classes = registry.classes()
+    assert "recording" in {c.name for c in classes}
+    for cls in classes:
+        name = cls.name
         assert (cls.__doc__ or "").strip(), f"plugin {name} has no docstring"
         assert issubclass(cls.Config, PluginConfig), f"{name}.Config must subclass PluginConfig"
         for model in _models(cls.Config):
