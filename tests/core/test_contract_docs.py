@@ -44,3 +44,14 @@ def test_every_registered_plugin_documents_its_config_and_itself():
                     f"plugin {name}: config field {model.__name__}.{field_name} needs a description "
                     "(with unit and bounds)"
                 )
+
+
+def test_plugin_guide_documents_every_hook_and_state_field():
+    from navaid.state import ALL_FIELDS
+    from tests.conftest import ROOT
+
+    guide = (ROOT / "docs" / "plugins.md").read_text()
+    for hook in ("navaid_register_plugins", "navaid_register_commands"):
+        assert f"`{hook}(" in guide, hook
+    for name in ALL_FIELDS:
+        assert f"| `{name}` |" in guide, f"docs/plugins.md does not document state field {name!r}"
