@@ -322,6 +322,27 @@ def eval_trajectory(estimate: str, groundtruth: str, as_json: bool, plot: str | 
             click.echo(f"{key:>24}: {value if not isinstance(value, float) else f'{value:.4f}'}")
 
 
+@cli.group("plugin")
+def plugin_group() -> None:
+    """Tools for plugin authors."""
+
+
+@plugin_group.command("new")
+@click.argument("name")
+@click.option("--kind", required=True, type=click.Choice(["sensor", "estimator", "scene", "output"]), help="The plugin's kind.")
+@click.option("--dir", "directory", type=click.Path(file_okay=False), default=".", show_default=True, help="Where to create the navaid-NAME package folder.")
+def plugin_new(name: str, kind: str, directory: str) -> None:
+    """Scaffold a pip-installable plugin package NAME (kebab-case): pyproject with the `navaid`
+    entry point, the plugin class with a documented Config, and a test using navaid's pytest plugin."""
+    from .scaffold import scaffold
+
+    try:
+        root = scaffold(name, kind, Path(directory))
+    except (ValueError, FileExistsError) as exc:
+        _fail(str(exc))
+    click.echo(f"created {root} (pip install {root}; then `navaid plugins` lists {name!r})")
+
+
 def main(argv: list[str] | None = None) -> Any:
     """Entry point of the ``navaid`` script."""
     return cli.main(args=argv, prog_name="navaid")

@@ -147,14 +147,24 @@ class Registry:
             if impl.plugin is module
         ]
 
+        registered: list[type[Plugin]] = []
+
         def register(plugin_cls: type[Plugin]) -> None:
+            registered.append(plugin_cls)
             self.add_class(plugin_cls, source=source, version=version)
 
+        name = module.__name__.rsplit(".", 1)[-1]
         for impl in impls:
             try:
                 impl.function(register=register)
             except Exception as exc:  # noqa: BLE001 - a broken register() is reported
-                self._record_failure(module.__name__.rsplit(".", 1)[-1], source, version, exc)
+                self._record_failure(name, source, version, exc)
+        has_commands = any(i.plugin is module for i in self.pm.hook.navaid_register_commands.get_hookimpls())
+        if not registered and not has_commands:
+            self._record_failure(
+                name, source, version,
+                LookupError(f"module {module.__name__} implements neither navaid_register_plugins nor navaid_register_commands"),
+            )
 
     def add_class(self, plugin_cls: type[Plugin], source: str, version: str = "") -> None:
         """Register one plugin class; a duplicate name is rejected with both sources named."""
