@@ -73,9 +73,9 @@ def ceiling_lines(view: SceneView, cfg: PhospheneConfig) -> np.ndarray:
         if norm_xy < 1e-12:
             continue  # the line passes through the camera centre: it projects to a point
         dist_px = view.camera.focal_px * np.abs(m @ l_bar) / norm_xy
-        # m = α p0 + β l on the line's plane; α > 0 (in front) and β ≥ 0 (ahead of the start)
-        nn = float(l_bar @ l_bar)
-        alpha = np.cross(m, l) @ l_bar / nn
-        beta = np.cross(p0, m) @ l_bar / nn
+        # m = α p0 + β l on the line's plane; α > 0 (in front) and β ≥ 0 (ahead of the start):
+        # α |l̄|² = (m × l)·l̄ = m·(l × l̄), β |l̄|² = (p0 × m)·l̄ = m·(l̄ × p0)
+        alpha = m @ np.cross(l, l_bar)
+        beta = m @ np.cross(l_bar, p0)
         on_line |= (dist_px <= 0.5 * view.camera.spacing_px) & (alpha > 0) & (beta >= 0)
     return on_line

@@ -38,11 +38,13 @@ def build_map(cfg: PhospheneConfig) -> PhospheneMap:
 class PhospheneRenderer:
     """State → display image: mode intensities, persistence, sprites. Reusable without a run."""
 
-    def __init__(self, cfg: PhospheneConfig, phosphenes: PhospheneMap | None = None):
+    def __init__(self, cfg: PhospheneConfig, phosphenes: PhospheneMap | None = None, display: DisplayGeometry | None = None):
+        """``phosphenes`` defaults to the config's map, ``display`` to the config's display size
+        fitted to the map's field."""
         self.cfg = cfg
         self.map = phosphenes if phosphenes is not None else build_map(cfg)
         self.modes = ModeRenderer(self.map, cfg)
-        self.display = DisplayGeometry.fitting(cfg.display_width, cfg.display_height, self.map.field_deg)
+        self.display = display or DisplayGeometry.fitting(cfg.display_width, cfg.display_height, self.map.field_deg)
         self.sprites = SpriteRenderer(self.map, self.display, cfg.sprite_radius_sigma)
         self.persistence = Persistence(cfg.tau_on_s, cfg.tau_off_s)
 

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 __all__ = [
     "skew",
@@ -77,35 +76,98 @@ def side(lines: np.ndarray, rays: np.ndarray) -> np.ndarray:
     return rays[:, 3:] @ lines[:, :3].T + rays[:, :3] @ lines[:, 3:].T
 
 
+@numba.njit(cache=True, nogil=True)
+def _monotone_chain(pts):  # pragma: no cover - compiled
+    """Andrew's monotone chain on points sorted by (x, y): hull indices, counter-clockwise."""
+    n = pts.shape[0]
+    hull = np.empty(2 * n, np.int64)
+    k = 0
+    for sweep in range(2):
+        start = k
+        for step in range(n):
+            i = step if sweep == 0 else n - 1 - step
+            while k >= start + 2:
+                o = pts[hull[k - 2]]
+                a = pts[hull[k - 1]]
+                b = pts[i]
+                if (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]) > 0.0:
+                    break
+                k -= 1
+            hull[k] = i
+            k += 1
+        k -= 1  # the last point of each sweep starts the other
+    return hull[:k]
+
+
 def convex_hull_ccw(polygon: np.ndarray) -> np.ndarray:
-    """Vertices (K, 2) of the convex hull of a 2D polygon, counter-clockwise (x right, y up)."""
-    try:
-        hull = ConvexHull(polygon)
-    except QhullError:
+    """Vertices (K, 2) of the convex hull of a 2D polygon, counter-clockwise (x right, y up);
+    empty when the points are collinear or fewer than 3."""
+    pts = np.asarray(polygon, dtype=np.float64)
+    if len(pts) < 3:
         return np.empty((0, 2))
-    return polygon[hull.vertices]  # Qhull lists 2D hull vertices counter-clockwise
+    pts = np.ascontiguousarray(pts[np.lexsort((pts[:, 1], pts[:, 0]))])
+    hull = pts[_monotone_chain(pts)]
+    return hull if len(hull) >= 3 else np.empty((0, 2))
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _inside(x, y, vx, vy):  # pragma: no cover - compiled
+    """Even-odd crossing test of the point (x, y) against the polygon (vx, vy)."""
+    c = False
+    m = vx.shape[0]
+    j = m - 1
+    for k in range(m):
+        yk = vy[k]
+        yj = vy[j]
+        if (yk > y) != (yj > y):
+            if x < vx[k] + (y - yk) * (vx[j] - vx[k]) / (yj - yk):
+                c = not c
+        j = k
+    return c
 
 
 @numba.njit(cache=True, nogil=True)
 def _even_odd(px, py, vx, vy):  # pragma: no cover - compiled
-    n = px.shape[0]
-    m = vx.shape[0]
-    inside = np.zeros(n, np.bool_)
-    for i in range(n):
-        x = px[i]
-        y = py[i]
-        c = False
-        j = m - 1
-        for k in range(m):
-            yk = vy[k]
-            yj = vy[j]
-            if (yk > y) != (yj > y):
-                xc = vx[k] + (y - yk) * (vx[j] - vx[k]) / (yj - yk)
-                if x < xc:
-                    c = not c
-            j = k
-        inside[i] = c
+    inside = np.zeros(px.shape[0], np.bool_)
+    for i in range(px.shape[0]):
+        inside[i] = _inside(px[i], py[i], vx, vy)
     return inside
+
+
+@numba.njit(cache=True, nogil=True)
+def _rays_through_polygon(rays, sides, plane, vx, vy, hit, points):  # pragma: no cover - compiled
+    """Per ray: side operator against every hull side (all negative ⇒ through the hull from the
+    front), then the plane intersection and the even-odd test on the polygon."""
+    n = rays.shape[0]
+    m = sides.shape[0]
+    for i in range(n):
+        xi0, xi1, xi2 = rays[i, 0], rays[i, 1], rays[i, 2]
+        xb0, xb1, xb2 = rays[i, 3], rays[i, 4], rays[i, 5]
+        through = True
+        for j in range(m):
+            s = (
+                sides[j, 0] * xb0 + sides[j, 1] * xb1 + sides[j, 2] * xb2
+                + sides[j, 3] * xi0 + sides[j, 4] * xi1 + sides[j, 5] * xi2
+            )
+            if s >= 0.0:
+                through = False
+                break
+        if not through:
+            continue
+        # a point of the ray: the foot of the perpendicular from the origin, ξ × ξ̄ / |ξ|²
+        nn = xi0 * xi0 + xi1 * xi1 + xi2 * xi2
+        o0 = (xi1 * xb2 - xi2 * xb1) / nn
+        o1 = (xi2 * xb0 - xi0 * xb2) / nn
+        o2 = (xi0 * xb1 - xi1 * xb0) / nn
+        lam = -(plane[0] * o0 + plane[1] * o1 + plane[2] * o2 + plane[3]) / (
+            plane[0] * xi0 + plane[1] * xi1 + plane[2] * xi2
+        )
+        x = o0 + lam * xi0
+        y = o1 + lam * xi1
+        if _inside(x, y, vx, vy):
+            hit[i] = True
+            points[i, 0] = x
+            points[i, 1] = y
 
 
 def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
@@ -152,16 +214,10 @@ def rays_hitting_polygon(
     z = -(u[0] * hull[:, 0] + u[1] * hull[:, 1] + u0) / u[2]
     vertices = np.column_stack([hull, z])
     sides = lines_through_points(vertices, np.roll(vertices, -1, axis=0))
-    s = side(sides, rays)
-    through_hull = np.all(s < 0.0, axis=1)
-    idx = np.flatnonzero(through_hull)
-    xi, xi_bar = rays[idx, :3], rays[idx, 3:]
-    # a point of each ray: the foot of the perpendicular from the origin, ξ × ξ̄ / |ξ|²
-    origin = np.cross(xi, xi_bar) / np.einsum("ij,ij->i", xi, xi)[:, None]
-    lam = -(origin @ u + u0) / (xi @ u)
-    foot = origin + lam[:, None] * xi
-    inside = points_in_polygon(foot[:, :2], polygon_xy)
+    poly = np.asarray(polygon_xy, dtype=np.float64)
     hit = np.zeros(n_rays, bool)
-    hit[idx[inside]] = True
-    points[idx[inside]] = foot[inside, :2]
+    _rays_through_polygon(
+        np.ascontiguousarray(rays, dtype=np.float64), sides, np.asarray(plane, dtype=np.float64),
+        np.ascontiguousarray(poly[:, 0]), np.ascontiguousarray(poly[:, 1]), hit, points,
+    )
     return hit, points

@@ -54,8 +54,11 @@ class DisplayGeometry:
 
 
 @numba.njit(cache=True, nogil=True)
-def _splat(canvas, stamps, rows, cols, values):  # pragma: no cover - compiled
-    n, k, _ = stamps.shape
+def _draw(canvas, gx, gy, rows, cols, values):  # pragma: no cover - compiled
+    """Zero ``canvas`` and add every phosphene's separable stamp v · gy ⊗ gx (one thread: on a
+    shared 2-core machine numba's parallel loops cost more than they save at this size)."""
+    n, k = gx.shape
+    canvas[:, :] = 0.0
     for i in range(n):
         v = values[i]
         if v == 0.0:
@@ -63,12 +66,16 @@ def _splat(canvas, stamps, rows, cols, values):  # pragma: no cover - compiled
         r0 = rows[i]
         c0 = cols[i]
         for a in range(k):
+            w = v * gy[i, a]
+            if w == 0.0:
+                continue
             for b in range(k):
-                canvas[r0 + a, c0 + b] += v * stamps[i, a, b]
+                canvas[r0 + a, c0 + b] += w * gx[i, b]
 
 
 @numba.njit(cache=True, nogil=True)
-def _to_uint8(canvas, pad, height, width, out):  # pragma: no cover - compiled
+def _to_uint8(canvas, pad, out):  # pragma: no cover - compiled
+    height, width = out.shape
     for r in range(height):
         for c in range(width):
             v = canvas[r + pad, c + pad] * 255.0
@@ -78,8 +85,8 @@ def _to_uint8(canvas, pad, height, width, out):  # pragma: no cover - compiled
 class SpriteRenderer:
     """Renders phosphene intensities of one map on one display.
 
-    ``radius_sigma``: each stamp extends ± this many σ around its centre (3 → the tail left out is
-    below 1.2 % of the peak). Phosphenes whose stamp misses the display entirely are skipped.
+    ``radius_sigma``: each stamp covers the square ± this many σ around its centre (3 → the tail
+    left out is below 1.2 % of the peak). Phosphenes whose stamp misses the display entirely are skipped.
     """
 
     def __init__(self, phosphenes: PhospheneMap, display: DisplayGeometry, radius_sigma: float = 3.0):
@@ -94,10 +101,10 @@ class SpriteRenderer:
         offs = np.arange(k, dtype=np.float64) - half
         dc = base[:, 0:1] + offs[None, :] - centres[:, 0:1]  # (N, k) column offsets (px)
         dr = base[:, 1:2] + offs[None, :] - centres[:, 1:2]
-        two_s2 = 2.0 * sigma_px[:, None, None] ** 2
-        stamps = np.exp(-(dr[:, :, None] ** 2 + dc[:, None, :] ** 2) / two_s2)
-        r2 = (dr[:, :, None] ** 2 + dc[:, None, :] ** 2) / sigma_px[:, None, None] ** 2
-        stamps[r2 > radius_sigma**2] = 0.0
+        # the isotropic Gaussian is the product of two 1D Gaussians, cut to ± radius_sigma σ
+        s = sigma_px[:, None]
+        gx = np.where(np.abs(dc) <= radius_sigma * s, np.exp(-(dc**2) / (2 * s**2)), 0.0)
+        gy = np.where(np.abs(dr) <= radius_sigma * s, np.exp(-(dr**2) / (2 * s**2)), 0.0)
         visible = (
             (base[:, 0] + half >= 0)
             & (base[:, 0] - half < display.width)
@@ -105,7 +112,8 @@ class SpriteRenderer:
             & (base[:, 1] - half < display.height)
         )
         self.visible = visible
-        self._stamps = np.ascontiguousarray(stamps[visible], dtype=np.float32)
+        self._gx = np.ascontiguousarray(gx[visible], dtype=np.float32)
+        self._gy = np.ascontiguousarray(gy[visible], dtype=np.float32)
         # top-left corner of each stamp in the padded canvas
         self._rows = (base[visible, 1] - half + self.pad).astype(np.int64)
         self._cols = (base[visible, 0] - half + self.pad).astype(np.int64)
@@ -122,10 +130,9 @@ class SpriteRenderer:
         self._accumulate(intensities)
         if out is None:
             out = np.empty((self.display.height, self.display.width), np.uint8)
-        _to_uint8(self._canvas, self.pad, self.display.height, self.display.width, out)
+        _to_uint8(self._canvas, self.pad, out)
         return out
 
     def _accumulate(self, intensities: np.ndarray) -> None:
         values = np.ascontiguousarray(np.asarray(intensities, dtype=np.float32)[self.visible])
-        self._canvas.fill(0.0)
-        _splat(self._canvas, self._stamps, self._rows, self._cols, values)
+        _draw(self._canvas, self._gx, self._gy, self._rows, self._cols, values)
