@@ -7,7 +7,7 @@ import math
 import numpy as np
 from pydantic import Field
 
-from navaid import Frame, Guidance, Intrinsics, PluginConfig, Scene, Sensor, hookimpl
+from navaid import Frame, Guidance, Intrinsics, Output, PluginConfig, Scene, Sensor, hookimpl
 
 INTR = Intrinsics(width=8, height=6, fx=5.0, fy=5.0, cx=4.0, cy=3.0)
 
@@ -57,7 +57,40 @@ class FixedGuidance(Scene):
         return {"guidance": Guidance(heading=math.radians(self.config.heading_deg), source="test")}
 
 
+
+
+class CaneRecorder(Output):
+    """Remembers the ``cane`` status each state carried (fed back by the rolling-tip output)."""
+
+    name = "cane-recorder"
+    Config = PluginConfig
+    uses = ("cane",)
+    seen: list = []
+
+    def open(self):
+        CaneRecorder.seen = []
+
+    def emit(self, state):
+        CaneRecorder.seen.append((state.frame.index, state.cane))
+
+
 @hookimpl
 def navaid_register_plugins(register):
-    register(PacedFrames)
-    register(FixedGuidance)
+    for cls in (PacedFrames, FixedGuidance, CaneRecorder):
+        register(cls)
+
+
+def build_pipeline(port: str, frames: int, heading_deg: float = 30.0, until_s: float | None = None, out_dir=None, **tip):
+    """paced-frames → fixed-guidance → rolling-tip (the real plugin on ``port``) → cane-recorder."""
+    from navaid.pipeline import Pipeline
+    from navaid.plugin import RunContext
+    from navaid_plugins.rolling_tip import RollingTipOutput
+
+    def ctx():
+        return RunContext(out_dir=out_dir, mode="realtime")
+
+    return Pipeline(
+        sensor=PacedFrames(PacedFrames.Config(frames=frames), ctx()),
+        scene=[FixedGuidance(FixedGuidance.Config(heading_deg=heading_deg, until_s=until_s), ctx())],
+        outputs=[RollingTipOutput(RollingTipOutput.Config(port=port, **tip), ctx()), CaneRecorder(None, ctx())],
+    )

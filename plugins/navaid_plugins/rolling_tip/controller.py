@@ -111,8 +111,8 @@ class CaneController:
         self.passive_reasons: dict[str, int] = {}
         self.guidance: float | None = None
         self.guidance_t: float | None = None
-        self.fault: ModeReason | None = None
-        self.fault_text = ""
+        #: active faults by source ("link", "emit", "control", "shutdown"): (reason, text)
+        self.faults: dict[str, tuple[ModeReason, str]] = {}
         self.pitch: float | None = None
         self.omega_c: float | None = None
         self.omega_g: float | None = None
@@ -135,13 +135,13 @@ class CaneController:
     def set_heading_reference(self, yaw: float, t: float) -> None:
         self.heading.set_reference(yaw, t)
 
-    def set_fault(self, reason: ModeReason, text: str, t: float) -> list[Message]:
-        self.fault, self.fault_text = reason, text
+    def set_fault(self, source: str, reason: ModeReason, text: str, t: float) -> list[Message]:
+        """A fault from ``source`` forces passive until :meth:`clear_fault` of that source."""
+        self.faults[source] = (reason, text)
         return self.tick(t)
 
-    def clear_fault(self, reason: ModeReason) -> None:
-        if self.fault == reason:
-            self.fault, self.fault_text = None, ""
+    def clear_fault(self, source: str) -> None:
+        self.faults.pop(source, None)
 
     def on_keypad(self, event: KeypadEvent, t: float) -> list[Message]:
         if event.pressed:
@@ -178,8 +178,8 @@ class CaneController:
 
     # -- decisions -------------------------------------------------------------------------
     def _decide(self, t: float) -> tuple[bool, ModeReason]:
-        if self.fault is not None:
-            return False, self.fault
+        if self.faults:
+            return False, next(iter(self.faults.values()))[0]
         if self.last_telemetry_t is None or t - self.last_telemetry_t > self.s.telemetry_timeout:
             return False, ModeReason.LINK_FAULT
         if self.last_telemetry.faults & BLOCKING_FAULTS:

@@ -143,7 +143,7 @@ class RollingTipOutput(Output):
             return False
         with self._lock:
             self._link = link
-            self.controller.clear_fault(ModeReason.LINK_FAULT)
+            self.controller.clear_fault("link")
         if not first:
             self.log.warning("serial link to the cane on %s restored", self.config.port)
         self._link_lost_at = None
@@ -157,7 +157,7 @@ class RollingTipOutput(Output):
             self._remember_counters(link)
             self.link_losses += 1
             self._link_lost_at = time.perf_counter()
-            self.controller.set_fault(ModeReason.LINK_FAULT, f"{type(exc).__name__}: {exc}", time.perf_counter())
+            self.controller.set_fault("link", ModeReason.LINK_FAULT, f"{type(exc).__name__}: {exc}", time.perf_counter())
             self._note_mode(quiet=True)
         self.log.warning(
             "serial link to the cane on %s lost (%s: %s): cane switched to passive (white-cane) mode; "
@@ -194,17 +194,17 @@ class RollingTipOutput(Output):
                     self.log.info("keypad key %d pressed", message.key)
                 else:
                     return
-                self.controller.clear_fault(ModeReason.EXCEPTION)
+                self.controller.clear_fault("control")
             except Exception as exc:  # noqa: BLE001 - any control fault → passive
-                commands = self._exception(exc, t)
+                commands = self._exception("control", exc, t)
             self._send(commands)
             self._note_mode()
 
-    def _exception(self, exc: BaseException, t: float) -> list[Message]:
+    def _exception(self, source: str, exc: BaseException, t: float) -> list[Message]:
         self.exceptions += 1
         if self.exceptions <= 3:
-            self.log.error("cane control failed (%s: %s): passive", type(exc).__name__, exc)
-        return self.controller.set_fault(ModeReason.EXCEPTION, f"{type(exc).__name__}: {exc}", t)
+            self.log.error("cane %s failed (%s: %s): passive", source, type(exc).__name__, exc)
+        return self.controller.set_fault(source, ModeReason.EXCEPTION, f"{type(exc).__name__}: {exc}", t)
 
     def _note_mode(self, quiet: bool = False) -> None:
         """Log mode changes (unless ``quiet``: the caller logged it) and account active time
@@ -261,9 +261,10 @@ class RollingTipOutput(Output):
                 yaw = heading_from_state(state)
                 if yaw is not None:
                     self.controller.set_heading_reference(yaw, t_state)
+                self.controller.clear_fault("emit")
                 commands = self.controller.tick(now)
             except Exception as exc:
-                self._send(self._exception(exc, now))
+                self._send(self._exception("emit", exc, now))
                 self._note_mode()
                 raise
             self._send(commands)
@@ -303,7 +304,7 @@ class RollingTipOutput(Output):
         with self._lock:
             link, self._link = self._link, None
             if link is not None:
-                self.controller.set_fault(ModeReason.SHUTDOWN, "closing", time.perf_counter())
+                self.controller.set_fault("shutdown", ModeReason.SHUTDOWN, "closing", time.perf_counter())
                 try:
                     link.send(self.controller.mode_commands())
                 except LinkError:

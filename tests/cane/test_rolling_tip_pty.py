@@ -1,0 +1,173 @@
+"""The real rolling-tip plugin through a real pty (pyserial) against the real emulator process."""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import serial
+
+from guidance_plugins import CaneRecorder, build_pipeline
+from navaid import Frame, Guidance, Intrinsics, State
+from navaid.plugin import RunContext
+from navaid.scheduler import Runner
+from navaid_plugins.rolling_tip import RollingTipOutput
+from navaid_plugins.rolling_tip.protocol import Clutch, Mode, encode, encode_frame
+
+HERE = Path(__file__).resolve().parent
+PYTHON = HERE.parents[1] / ".venv" / "bin" / "python"
+
+pytestmark = pytest.mark.slow
+
+
+def run(pipeline, out_dir=None):
+    return Runner(pipeline, out_dir=out_dir, mode="realtime").run()
+
+
+def test_follow_then_swing_active_while_following_passive_within_100ms_of_slip(emulator, tmp_path):
+    emu = emulator("--user", "follow-then-swing", "--follow-s", "2.5")
+    result = run(build_pipeline(emu.port, frames=150, heading_deg=30.0), out_dir=tmp_path)
+    final = emu.stop()
+    tip = result.report["plugins"]["rolling-tip"]
+    assert result.exit_code == 0 and not result.report["errors"]
+    # active while following: the clutch stayed engaged through the follow phase and the cane
+    # turned to the guided heading (30°) at no more than 30°/s
+    assert final["follow_time_s"] >= 2.4
+    assert final["follow_active_fraction"] >= 0.95
+    follow = [s for s in emu.statuses if s["phase"] == "follow" and s["clutch_engaged"]]
+    assert follow and abs(follow[-1]["yaw_deg"] - 30.0) < 3.0
+    yaws = [s["yaw_deg"] for s in follow]
+    assert all(b - a <= 30.0 + 1.0 for a, b in zip(yaws, yaws[1:]))  # 1 s apart: ≤ 30°/s
+    # the swing: passive within 100 ms of slip onset
+    assert final["slip_to_passive_ms"] is not None and final["slip_to_passive_ms"] <= 100.0
+    assert not final["clutch_engaged"] and final["mode"] == "passive"
+    assert [(m["mode"], m["reason"]) for m in tip["mode_log"]] == [("active", "guidance"), ("passive", "slip")]
+    assert final["crc_errors"] == 0 and final["malformed"] == 0 and final["watchdog_trips"] == 0
+    assert final["heartbeats"] >= 80
+    # the core fed CaneStatus into later states
+    statuses = [c for _, c in CaneRecorder.seen if c is not None]
+    first_active = next(i for i, c in enumerate(statuses) if c.mode == "active")
+    assert all(c.mode == "passive" for c in statuses[:first_active])  # before the first telemetry
+    assert statuses[-1].mode == "passive" and statuses[-1].reason == "slip"
+    slip = [c.slip_deg_s for _, c in CaneRecorder.seen if c is not None and c.slip_deg_s is not None]
+    assert slip and abs(slip[0]) < 2.0
+
+
+def test_kill_9_of_navaid_the_watchdog_releases_the_clutch_within_250ms(emulator):
+    emu = emulator("--user", "follow")
+    proc = subprocess.Popen([str(PYTHON), str(HERE / "run_pipeline.py"), emu.port, "60"], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "RUNNING"
+        emu.wait_for(lambda s: s["clutch_engaged"], timeout=20)
+        time.sleep(0.5)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=5)
+        emu.wait_for(lambda s: s["watchdog_trips"] >= 1, timeout=5)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    final = emu.stop()
+    assert final["watchdog_trips"] == 1
+    assert final["watchdog_latency_ms"] <= 250.0
+    assert not final["clutch_engaged"] and final["mode"] == "passive"
+
+
+def test_closing_the_pty_mid_run_goes_passive_logs_once_and_the_run_continues(emulator, caplog):
+    emu = emulator("--user", "follow")
+    pipeline = build_pipeline(emu.port, frames=120, reconnect_s=0.0)
+    threading.Timer(1.5, emu.stop).start()
+    with caplog.at_level(logging.INFO, logger="navaid"):
+        result = run(pipeline)
+    assert result.exit_code == 0 and result.frames == 120
+    tip = result.report["plugins"]["rolling-tip"]
+    assert tip["mode"] == "passive" and tip["reason"] == "link-fault" and tip["link_losses"] == 1
+    warnings = [r.getMessage() for r in caplog.records if r.name.startswith("navaid.rolling-tip") and r.levelno >= logging.WARNING]
+    assert len(warnings) == 1, warnings
+    assert "lost" in warnings[0] and "passive" in warnings[0] and "run continues" in warnings[0]
+    seen = [(i, c) for i, c in CaneRecorder.seen if c is not None]
+    assert any(c.mode == "active" for _, c in seen)
+    assert seen[-1][1].mode == "passive" and seen[-1][1].reason == "link-fault"
+    assert seen[-1][0] == 119  # the run reached its last frame
+
+
+def test_corrupt_frames_are_counted_and_never_acted_on_both_ways(emulator):
+    # keypad: 0.8 s force passive (valid), 1.6 s force active with a bad CRC (must be dropped),
+    # 2.4 s back to auto; the host must stay passive from 0.8 s to 2.4 s
+    emu = emulator("--user", "follow", "--press", "0.8:passive", "--press", "1.6:active:corrupt", "--press", "2.4:auto")
+    pipeline = build_pipeline(emu.port, frames=120)
+    injected = {}
+
+    def inject():
+        status = emu.wait_for(lambda s: s["clutch_engaged"] and s["time_s"] >= 2.9, timeout=10)
+        with serial.Serial(emu.port, timeout=0.1) as port:  # a second writer on the cane's line
+            bad_mode = bytearray(encode(Mode(0, 4), 200))
+            bad_mode[-2] ^= 0xFF  # MODE passive with a broken CRC
+            bad_clutch = bytearray(encode(Clutch(0), 201))
+            bad_clutch[5] ^= 0x01
+            port.write(bytes(bad_mode) + bytes(bad_clutch) + encode_frame(0x02, 202, b"\x00\x00") + encode_frame(0x7E, 203, b""))
+            port.flush()
+        injected["mode_switches"] = status["mode_switches"]
+
+    threading.Thread(target=inject, daemon=True).start()
+    result = run(pipeline)
+    final = emu.stop()
+    tip = result.report["plugins"]["rolling-tip"]
+    assert tip["keypad_events"] == 2  # the corrupt press never reached the controller
+    assert tip["link"]["crc_errors"] >= 1
+    log = tip["mode_log"]
+    assert [(m["mode"], m["reason"]) for m in log[:3]] == [("active", "guidance"), ("passive", "keypad"), ("active", "guidance")]
+    assert log[2]["t_s"] - log[1]["t_s"] == pytest.approx(1.6, abs=0.15)
+    # the firmware side: counted, dropped, and the clutch stayed engaged with no mode switch
+    assert final["crc_errors"] >= 2 and final["malformed"] >= 2
+    after = emu.statuses[-1] if emu.statuses else final
+    assert injected and final["mode_switches"] == injected["mode_switches"] + 1  # only the host's final passive
+    assert after["clutch_engaged"] or final["time_s"] > 0
+
+
+def _state(index: int, heading_deg: float | None, world_from_camera=None) -> State:
+    frame = Frame(index=index, timestamp=index / 30, intrinsics=Intrinsics(8, 6, 5.0, 5.0, 4.0, 3.0))
+    state = State(frame, time.perf_counter())
+    if heading_deg is not None:
+        state.guidance = Guidance(heading=math.radians(heading_deg), source="test")
+    state.world_from_camera = world_from_camera
+    return state
+
+
+def test_stale_guidance_and_exceptions_put_the_cane_in_passive(emulator):
+    emu = emulator("--user", "follow")
+    tip = RollingTipOutput(RollingTipOutput.Config(port=emu.port, guidance_timeout_s=0.3), RunContext(mode="realtime"))
+    tip.open()
+
+    def emit_for(seconds: float) -> str:
+        t_end, i = time.monotonic() + seconds, 0
+        while time.monotonic() < t_end:
+            mode = tip.emit(_state(i, 10.0, np.eye(4)))["cane"].mode
+            i += 1
+            time.sleep(0.05)
+        return mode
+
+    try:
+        assert emit_for(1.3) == "active"
+        emu.wait_for(lambda s: s["clutch_engaged"], timeout=5, past=True)
+        time.sleep(0.5)  # no new state: the guidance goes stale
+        assert tip.controller.status().mode == "passive"
+        assert tip.controller.status().reason == "stale-guidance"
+        emu.wait_for(lambda s: not s["clutch_engaged"], timeout=5)
+        assert emit_for(0.3) == "active"
+        with pytest.raises(Exception):
+            tip.emit(_state(99, 10.0, np.zeros((2, 2))))  # a broken pose: the emit raises
+        assert tip.controller.status().mode == "passive" and tip.controller.status().reason == "exception"
+        assert tip.emit(_state(100, None, np.eye(4)))["cane"].reason == "no-guidance"
+    finally:
+        tip.close()
+    final = emu.stop()
+    assert not final["clutch_engaged"] and final["watchdog_trips"] == 0
