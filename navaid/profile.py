@@ -15,7 +15,8 @@ The schema is a pydantic model built at run time from the registered plugins' ``
 ``file:line:col: message`` with the valid choices and a did-you-mean; :class:`ProfileError`
 carries them all (the CLI exits with code 2).
 
-``extends`` merges mappings key by key (the child wins) and replaces lists and scalars whole.
+``extends`` merges mappings key by key (the child wins) and replaces lists and scalars whole; a
+plugin entry whose ``plugin`` differs from the base's replaces it whole.
 ``--set KEY=VALUE`` overrides (``scene.1.voxel_size=0.05``) apply after ``extends``; the value is
 parsed as YAML.
 """
@@ -153,7 +154,24 @@ def _node_to_data(node: yaml.Node, file: str, here: Path_, where: dict[Path_, Lo
         return [
             _node_to_data(item, file, here + (i,), where) for i, item in enumerate(node.value)
         ]
-    return yaml.safe_load(yaml.serialize(node))
+    return _scalar(node)
+
+
+def _scalar(node: yaml.Node) -> Any:
+    """The value of a scalar node, resolved as ``yaml.safe_load`` would."""
+    loader = yaml.SafeLoader("")
+    try:
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
+def _yaml_problem(file: str, exc: yaml.YAMLError) -> str:
+    """One line ``file:line:col: invalid YAML: problem`` for a PyYAML error."""
+    mark = getattr(exc, "problem_mark", None)
+    pos = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    return f"{file}{pos}: invalid YAML: {problem}"
 
 
 def _read_yaml(path: Path, where: dict[Path_, Location]) -> dict[str, Any]:
@@ -167,16 +185,17 @@ def _read_yaml(path: Path, where: dict[Path_, Location]) -> dict[str, Any]:
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        pos = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ProfileError([f"{file}{pos}: invalid YAML: {problem}"]) from None
+        raise ProfileError([_yaml_problem(file, exc)]) from None
+    except RecursionError:
+        raise ProfileError([f"{file}: invalid YAML: nested too deeply"]) from None
     if node is None:
         raise ProfileError([f"{file}:1:1: the profile is empty"])
     try:
         data = _node_to_data(node, file, (), where)
-    except (yaml.YAMLError, RecursionError) as exc:
-        raise ProfileError([f"{file}: invalid YAML: {exc}"]) from None
+    except yaml.YAMLError as exc:
+        raise ProfileError([_yaml_problem(file, exc)]) from None
+    except RecursionError:
+        raise ProfileError([f"{file}: invalid YAML: nested too deeply"]) from None
     if not isinstance(data, dict):
         raise ProfileError([f"{file}:1:1: a profile is a mapping (name:, sensor:, ...)"])
     return data
@@ -184,7 +203,8 @@ def _read_yaml(path: Path, where: dict[Path_, Location]) -> dict[str, Any]:
 
 def _merge(base: Any, child: Any, base_where: dict, child_where: dict, here: Path_, where: dict) -> Any:
     """Merge ``child`` over ``base``; positions of the winner are kept in ``where``."""
-    if isinstance(base, dict) and isinstance(child, dict):
+    same_plugin = not (isinstance(base, dict) and isinstance(child, dict) and "plugin" in child and base.get("plugin") != child["plugin"])
+    if isinstance(base, dict) and isinstance(child, dict) and same_plugin:
         out = {}
         for key in list(base) + [k for k in child if k not in base]:
             p = here + (key,)
@@ -227,6 +247,9 @@ def _load_with_extends(path: Path, where: dict, chain: tuple[Path, ...] = ()) ->
     if not isinstance(parent, str):
         file, line, col = own_where.get(("extends",), (str(path), 1, 1))
         raise ProfileError([f"{file}:{line}:{col}: `extends` takes a file name relative to this profile"])
+    if not (path.parent / parent).is_file():
+        file, line, col = own_where.get(("extends",), (str(path), 1, 1))
+        raise ProfileError([f"{file}:{line}:{col}: `extends` names {parent!r}, which is not a profile file ({path.parent / parent})"])
     base_where: dict = {}
     base = _load_with_extends(path.parent / parent, base_where, chain + (path,))
     return _merge(base, data, base_where, own_where, (), where)

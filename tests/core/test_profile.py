@@ -157,3 +157,12 @@ def _sensor_names():
     from navaid.registry import get_registry
 
     return get_registry().available("sensor")
+
+
+def test_extends_with_another_plugin_replaces_the_entry(tmp_path, memory_registry):
+    write(tmp_path / "base.yaml", "name: base\nsensor: {plugin: memory, frames: 5}\nscene: [{plugin: failing-scene}]\n")
+    child = write(tmp_path / "child.yaml", "extends: base.yaml\nsensor: {plugin: memory}\n")
+    assert load_profile(child, memory_registry).sensor.frames == 5
+    write(tmp_path / "other.yaml", "name: other\nsensor: {plugin: null-estimator, anything: 1}\n")
+    child = write(tmp_path / "child2.yaml", "extends: other.yaml\nsensor: {plugin: memory}\n")
+    assert load_profile(child, memory_registry).sensor.frames == 10
