@@ -30,7 +30,7 @@ __all__ = ["FreeSpacePlugin"]
 
 
 class FreeSpaceConfig(PluginConfig):
-    stride: int = Field(4, ge=1, le=16, description="back-project every stride-th depth pixel (px, 1–16)")
+    stride: int = Field(6, ge=1, le=16, description="back-project every stride-th depth pixel (px, 1–16)")
     voxel_m: float = Field(0.10, gt=0.01, le=0.5, description="voxel-grid filter edge (m, 0.01–0.5)")
     max_depth_m: float = Field(8.0, gt=0.5, le=20.0, description="ignore depth beyond this (m, 0.5–20)")
     floor_tol_m: float = Field(0.05, gt=0.0, le=0.3, description="a point within this height of the floor is floor (m at zero depth, 0–0.3)")

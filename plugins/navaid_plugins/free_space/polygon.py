@@ -85,25 +85,26 @@ def _inside_wedge(angles: np.ndarray, heading: float, half_fov: float) -> np.nda
 
 
 def _simplify(poly: np.ndarray, tol: float = 1e-4) -> np.ndarray:
-    """Drop consecutive vertices closer than ``tol`` (m) and vertices collinear with their
-    neighbours."""
-    keep = [poly[0]]
-    for p in poly[1:]:
-        if np.linalg.norm(p - keep[-1]) > tol:
-            keep.append(p)
-    if len(keep) > 1 and np.linalg.norm(keep[0] - keep[-1]) <= tol:
-        keep.pop()
-    pts = np.asarray(keep)
-    changed = True
-    while changed and len(pts) > 3:
+    """Drop vertices closer than ``tol`` (m) to the previous kept one and vertices on the straight
+    segment between their neighbours (the first vertex, the origin, is always kept)."""
+    step = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+    pts = poly[np.r_[True, step > tol]]
+    if len(pts) > 1 and np.linalg.norm(pts[-1] - pts[0]) <= tol:
+        pts = pts[:-1]
+    for _ in range(3):
+        if len(pts) <= 3:
+            break
         prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
         a, b = pts - prev, nxt - pts
         cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
         scale = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1) + 1e-12
         collinear = (np.abs(cross) / scale < 1e-9) & (np.einsum("ij,ij->i", a, b) > 0)
-        collinear[0] = False  # keep the origin
-        changed = bool(collinear.any())
-        pts = pts[~collinear] if changed else pts
+        collinear[0] = False
+        # never drop two neighbours in one pass (their test used each other)
+        collinear[1:] &= ~collinear[:-1]
+        if not collinear.any():
+            break
+        pts = pts[~collinear]
     return pts
 
 

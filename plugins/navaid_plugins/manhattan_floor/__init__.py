@@ -7,9 +7,9 @@ the orientation is carried by the odometry as in the paper: R_{Abs,k} = R_{Abs,0
 t_{Abs,k} = t_{0,k}, i.e. T_abs_camera = T_abs_odom · pose, where T_abs_odom is a rotation fixed at
 the last re-estimation.
 
-Fallbacks (``uses: pose``): without a pose the previous frame's orientation is the prior, the
-normals (floor and walls) update it every frame and the lines every ``lines_every`` frames; the
-translation of ``world_from_camera`` is then zero (a camera-centred absolute frame). The floor is
+Fallbacks (``uses: pose``): without a pose the Manhattan directions are re-estimated every frame
+with the previous frame's orientation as the prior (it picks the axes' labels), and the
+translation of ``world_from_camera`` is zero (a camera-centred absolute frame). The floor is
 measured every frame; when it is not visible, or a horizontal plane that disagrees with the carried
 floor is seen for fewer than ``floor_switch_frames`` frames, the carried floor
 (T_abs_cameraᵀ · plane_abs) is provided.
@@ -37,7 +37,7 @@ class ManhattanFloorConfig(PluginConfig):
     max_range_m: float = Field(8.0, gt=0.5, le=20.0, description="ignore depth beyond this (m, 0.5–20)")
     line_scale: float = Field(0.5, gt=0.1, le=1.0, description="resolution factor at which LSD runs (0.1–1)")
     min_line_px: float = Field(20.0, ge=5.0, description="shortest line segment kept (full-resolution px, ≥ 5)")
-    lines_every: int = Field(10, ge=1, description="re-estimate the Manhattan directions from lines every N frames (frames, ≥ 1)")
+    lines_every: int = Field(10, ge=1, description="with a pose, re-estimate the Manhattan directions from lines every N frames, carrying them by the pose in between (frames, ≥ 1; without a pose: every frame)")
     drift_deg: float = Field(2.0, gt=0.0, le=20.0, description="re-estimate when the measured floor normal departs from the carried z_Abs by more than this (deg, 0–20)")
     assign_deg: float = Field(3.0, gt=0.1, le=10.0, description="line-to-vanishing-point assignment threshold on |d_opt| (deg, 0.1–10)")
     up_weight: float = Field(50.0, ge=0.0, description="weight of the floor normal in the so(3) optimisation, in 100-px lines (≥ 0)")
@@ -114,10 +114,10 @@ class ManhattanFloor(Scene):
 
         drift = prior is not None and np.arccos(np.clip(up @ prior[:, 2], -1, 1)) > np.deg2rad(c.drift_deg)
         self.since_lines += 1
-        run_lines = prior is None or self.since_lines >= c.lines_every or drift
-        if run_lines or pose is None:
+        run_lines = pose is None or prior is None or self.since_lines >= c.lines_every or drift
+        if run_lines:
             lines = LineSet(np.zeros((0, 3)), np.zeros(0))
-            gray = self._gray(state) if run_lines else None
+            gray = self._gray(state)
             if gray is not None:
                 lines = detect_lines(gray, frame.intrinsics, c.line_scale, c.min_line_px)
                 self.since_lines = 0

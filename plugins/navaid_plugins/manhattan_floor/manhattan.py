@@ -14,10 +14,10 @@ Steps, with the paper's symbols:
    well-conditioned lines only (long, clearly closer to one vanishing point than to the others,
    residual below a few degrees).
 
-Where the paper is vague we chose: the measured floor normal and the vertical-plane normal clusters
-enter the optimisation as "pseudo-lines" (two vectors orthogonal to the measured normal, which the
-matching axis must be orthogonal to), so that frames with few lines (floor-only views) are still
-constrained; their weight is a configuration value.
+Where the paper is vague we chose: the measured floor normal (a RANSAC + least-squares plane) enters
+the optimisation as two "pseudo-lines" (vectors orthogonal to it, which z must be orthogonal to),
+and so do the vertical-plane normal clusters when a frame has few lines; their weights are
+configuration values.
 """
 
 from __future__ import annotations
@@ -153,6 +153,7 @@ def fit_manhattan(
     wall_weight: float = 10.0,
     assign_deg: float = 3.0,
     good_length_px: float = 40.0,
+    min_lines: int = 10,
 ) -> ManhattanFit:
     """Manhattan rotation from the measured ``up`` (unit, camera frame), the image ``lines`` and
     the normals of vertical planes ``wall_normals`` (m, 3).
@@ -161,6 +162,9 @@ def fit_manhattan(
     it); without it, x is the horizontal direction nearest the camera's forward. ``up_weight`` and
     ``wall_weight`` weigh the pseudo-lines of the floor normal and of each wall-normal cluster
     against one 100-px line; ``assign_deg`` is the line-to-vanishing-point threshold.
+    The wall normals are biased towards the viewing rays by the depth noise (it runs along the
+    rays), so they only vote for the yaw and, when fewer than ``min_lines`` lines were assigned,
+    constrain the optimisation.
     """
     e1, e2 = horizontal_basis(up)
     tol = np.deg2rad(assign_deg)
@@ -203,7 +207,7 @@ def fit_manhattan(
     lbar.append(_pseudo_lines(up))
     axis.append(np.array([2, 2]))
     wts.append(np.full(2, up_weight))
-    if len(wall_normals):
+    if len(wall_normals) and inlier.sum() < min_lines:
         proj = wall_normals @ R[:, :2]  # (m, 2) cosines to the x and y axes
         j_of = np.argmax(np.abs(proj), axis=1)
         for j in (0, 1):

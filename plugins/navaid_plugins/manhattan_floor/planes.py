@@ -7,7 +7,8 @@
   i.e. the lowest. Choice where the paper is silent: a candidate needs at least
   ``min_support_ratio`` of the best candidate's support, and when a carried floor is known the
   candidate that agrees with it is preferred (so a stairway going down is not taken for the floor
-  once the floor has been seen).
+  once the floor has been seen); a weaker candidate closer than ``min_separation_m`` to a stronger
+  one is the noise of the same surface, not a lower plane.
 * :func:`find_walls`: vertical planes aligned with the absolute x or y axis (1D clustering of the
   points' absolute coordinate along the wall normal).
 """
@@ -85,11 +86,14 @@ def plane_inlier_mask(points: np.ndarray, plane: np.ndarray, base: float, quadra
     return np.abs(points @ plane[:3] + plane[3]) < _threshold(points[:, 2], base, quadratic)
 
 
-def _refine(points: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """Least-squares plane (total least squares) through ``points``, normal signed along ``up``."""
-    c = points.mean(axis=0)
-    _, _, vt = np.linalg.svd(points - c, full_matrices=False)
-    n = vt[2] if vt[2] @ up > 0 else -vt[2]
+def _refine(points: np.ndarray, up: np.ndarray, base: float, quadratic: float) -> np.ndarray:
+    """Weighted total-least-squares plane through ``points``, normal signed along ``up``; each
+    point weighs 1/σ² with σ its inlier distance (the depth noise grows with z²)."""
+    w = 1.0 / _threshold(points[:, 2], base, quadratic) ** 2
+    c = (points * w[:, None]).sum(axis=0) / w.sum()
+    q = points - c
+    _, vecs = np.linalg.eigh((q * w[:, None]).T @ q)
+    n = vecs[:, 0] if vecs[:, 0] @ up > 0 else -vecs[:, 0]
     return np.array([*n, -n @ c])
 
 
@@ -107,6 +111,7 @@ def fit_floor(
     min_points: int = 60,
     min_support_ratio: float = 0.25,
     score_points: int = 1024,
+    min_separation_m: float = 0.10,
 ) -> FloorFit | None:
     """The floor plane from candidate ``points`` with ``normals`` (m, 3) and the full valid cloud
     ``all_points`` (for the inlier ratio); None when no horizontal plane has support."""
@@ -138,7 +143,7 @@ def fit_floor(
             break
         plane = np.array([*n[b], d[b]])
         inl = plane_inlier_mask(remaining, plane, base_m, quadratic)
-        plane = _refine(remaining[inl], up)
+        plane = _refine(remaining[inl], up, base_m, quadratic)
         inl = plane_inlier_mask(remaining, plane, base_m, quadratic)
         planes.append((plane, int(inl.sum())))
         remaining = remaining[~inl]
@@ -146,6 +151,13 @@ def fit_floor(
         return None
     top = max(s for _, s in planes)
     planes = [(p, s) for p, s in planes if s >= min_support_ratio * top]
+    # a weaker plane within min_separation_m of a stronger one is that surface's noise
+    planes.sort(key=lambda ps: -ps[1])
+    distinct: list[tuple[np.ndarray, int]] = []
+    for p, s in planes:
+        if all(abs(p[3] - q[3]) >= min_separation_m for q, _ in distinct):
+            distinct.append((p, s))
+    planes = distinct
     chosen = None
     if carried is not None:
         agree = [
@@ -157,7 +169,7 @@ def fit_floor(
     if chosen is None:
         chosen = max(planes, key=lambda ps: ps[0][3])[0]
     inl_all = plane_inlier_mask(all_points, chosen, base_m, quadratic)
-    chosen = _refine(all_points[inl_all], up)
+    chosen = _refine(all_points[inl_all], up, base_m, quadratic)
     inl_all = plane_inlier_mask(all_points, chosen, base_m, quadratic)
     return FloorFit(plane_camera=chosen, inlier_ratio=float(inl_all.mean()))
 
