@@ -1,0 +1,265 @@
+"""Estimator plugin ``vro-ficp``: the Co-Robotic Cane's 6-DOF pose estimation (Ye et al. 2016, §IV).
+
+Per frame i:
+
+1. The frame becomes a :class:`~.view.View` (Gaussian-filtered intensity and range, validity from
+   the ToF confidence map or the depth).
+2. VRO-FICP against frame i−1 gives z_(i−1)i and its bootstrap Ω (:mod:`.motion`). When it fails,
+   constant motion is assumed: the previous edge's z_(i−2)(i−1) and Ω_(i−2)(i−1) are used for
+   E_(i−1)i (paper §IV.B). The chain of these edges is the dead-reckoning (DR) trajectory.
+3. Edges to recent non-consecutive keyframes (the newest one every frame, then the older ones in
+   turn, at most ``keyframe_edges_per_frame``) are added only when VRO-FICP succeeds on them
+   with feature correspondences and all bootstrap standard deviations are below
+   ``keyframe_max_sigma_rot_deg`` / ``keyframe_max_sigma_trans_m`` ("no edge is created if
+   VRO-FICP fails or the pose change uncertainties are large"). They carry a Huber kernel.
+4. iSAM2 incorporates the new node and edges; ``pose`` is its estimate of x_i.
+5. Frame i becomes a keyframe when it has moved more than ``keyframe_translation_m`` or
+   ``keyframe_rotation_deg`` from the newest keyframe, or when that keyframe could not be matched.
+
+At the end of a run (``finish``) Levenberg–Marquardt optimises the whole graph; its poses replace
+trajectory.tum, and the DR trajectory is written to ``trajectory_dead_reckoning.tum``.
+
+Provides ``pose`` (T_odom_camera, frame 0 = identity), ``pose_information`` (Ω of E_(i−1)i,
+rotation first) and ``tracking`` (``ok`` False when the constant-motion fallback was used;
+``residual`` = final RMS residual divided by ``icp_huber_m``, unitless; ``inlier_ratio`` = VRO
+inliers / ratio-test matches). Uses ``color`` + ``depth`` (RGB-D) or ``amplitude`` + ``points`` +
+``confidence`` (ToF); a frame with neither raises PluginError.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from pydantic import Field
+
+from navaid import Estimator, PluginConfig, Tracking
+from navaid.tum import write_trajectory
+
+from .features import FeatureDetector
+from .geometry import rotation_angle
+from .motion import Measurement, MotionSettings, estimate_motion
+from .pose_graph import PoseGraph
+from .uncertainty import information_from_sigmas
+from .view import View, ViewSettings, build_view
+
+__all__ = ["VroFicpEstimator", "VroFicpConfig"]
+
+
+class VroFicpConfig(PluginConfig):
+    # -- views
+    intensity_sigma_px: float = Field(1.0, ge=0, le=5, description="Gaussian filter σ on the intensity/amplitude image (px, 0 = off, ≤ 5)")
+    range_sigma_px: float = Field(1.0, ge=0, le=5, description="Gaussian filter σ on the range/depth image (px, 0 = off, ≤ 5)")
+    edge_fraction: float = Field(0.03, gt=0, le=0.5, description="range jump, as a fraction of the range, that marks a depth edge (unitless, (0, 0.5])")
+    min_confidence: float = Field(0.3, ge=0, le=1, description="ToF confidence below which a pixel is discarded (unitless, [0, 1])")
+    min_range_m: float = Field(0.2, ge=0, description="nearest valid range/depth (m, ≥ 0)")
+    max_range_m: float = Field(5.0, gt=0, le=20, description="farthest valid range/depth (m, ≤ 20; SR4000: 5)")
+    # -- VRO
+    feature_max_width: int = Field(320, ge=64, description="images wider than this are reduced by an integer factor for SIFT (px, ≥ 64)")
+    sift_contrast_threshold: float = Field(0.02, gt=0, le=0.2, description="OpenCV SIFT contrastThreshold (unitless, (0, 0.2])")
+    ratio: float = Field(0.8, gt=0, le=1, description="Lowe's ratio test: nearest / second-nearest descriptor distance (unitless, (0, 1])")
+    ransac_threshold_m: float = Field(0.03, gt=0, le=0.5, description="RANSAC inlier bound on the 3D residual ‖p − Rq − T‖ (m, ≤ 0.5)")
+    ransac_iterations: int = Field(200, ge=10, le=5000, description="RANSAC 3-point hypotheses per estimate (count, 10–5000)")
+    min_inliers: int = Field(10, ge=4, description="fewest RANSAC inliers for VRO to succeed (count, ≥ 4)")
+    min_inlier_ratio: float = Field(0.2, ge=0, le=1, description="fewest inliers as a fraction of the matches (unitless, [0, 1])")
+    # -- FICP
+    icp: bool = Field(True, description="refine VRO with FICP (point-to-plane ICP in the features' convex hull)")
+    icp_source_points: int = Field(1500, ge=50, description="most current-view points ICP aligns (count, ≥ 50; grid-subsampled)")
+    icp_target_points: int = Field(6000, ge=100, description="most reference-view points with normals (count, ≥ 100; grid-subsampled)")
+    icp_max_distance_m: float = Field(0.05, gt=0, le=1, description="ICP correspondence gate (m, ≤ 1)")
+    icp_huber_m: float = Field(0.01, gt=0, le=0.2, description="Huber threshold of the point-to-plane residual (m, ≤ 0.2)")
+    icp_iterations: int = Field(12, ge=1, le=100, description="most Gauss-Newton steps of ICP (count, 1–100)")
+    icp_damping: float = Field(1e-3, ge=0, le=1, description="Levenberg damping relative to the mean Hessian diagonal (unitless, [0, 1])")
+    min_hull_fraction: float = Field(0.15, ge=0, le=1, description="below this fraction of valid pixels inside the features' hull, ICP uses all points (unitless, [0, 1])")
+    icp_min_overlap: float = Field(0.6, ge=0, le=1, description="ICP-only fallback: fewest source points with a correspondence (fraction, [0, 1])")
+    icp_max_rmse_m: float = Field(0.015, gt=0, le=0.2, description="ICP-only fallback: largest RMS point-to-plane residual (m, ≤ 0.2)")
+    # -- uncertainty
+    bootstrap_draws: int = Field(50, ge=5, le=1000, description="bootstrap pose changes (count, 5–1000; paper: 50)")
+    bootstrap_fraction: float = Field(0.75, gt=0, le=1, description="K = min(fraction·N, cap) correspondences per draw (unitless, (0, 1]; paper: 0.75)")
+    bootstrap_cap: int = Field(40, ge=3, description="K = min(fraction·N, cap) (count, ≥ 3; paper: 40)")
+    min_sigma_rot_deg: float = Field(0.01, gt=0, description="floor on each rotation standard deviation (deg, > 0)")
+    min_sigma_trans_m: float = Field(1e-4, gt=0, description="floor on each translation standard deviation (m, > 0)")
+    # -- pose graph
+    pose_graph: bool = Field(True, description="build and optimise the pose graph (off: pose = dead reckoning)")
+    keyframe_window: int = Field(6, ge=1, le=50, description="recent keyframes kept for non-consecutive edges (count, 1–50)")
+    keyframe_edges_per_frame: int = Field(2, ge=0, le=10, description="most non-consecutive edges tried per frame, bounding the cost (count, 0–10)")
+    keyframe_translation_m: float = Field(0.1, gt=0, description="a frame this far from the newest keyframe becomes one (m, > 0)")
+    keyframe_rotation_deg: float = Field(8.0, gt=0, le=90, description="a frame rotated this much from the newest keyframe becomes one (deg, ≤ 90)")
+    keyframe_max_sigma_rot_deg: float = Field(1.0, gt=0, description="non-consecutive edge only when every rotation σ is below (deg, > 0)")
+    keyframe_max_sigma_trans_m: float = Field(0.02, gt=0, description="non-consecutive edge only when every translation σ is below (m, > 0)")
+    isam2_relinearize_threshold: float = Field(0.01, gt=0, description="iSAM2 relinearisation threshold on the tangent update (rad/m, > 0)")
+    isam2_relinearize_skip: int = Field(10, ge=1, description="iSAM2 checks relinearisation every this many updates (count, ≥ 1)")
+    batch_iterations: int = Field(100, ge=0, le=10000, description="Levenberg-Marquardt iterations at the end of the run (count, 0 = skip)")
+    seed: int = Field(0, ge=0, description="seed of the RANSAC and bootstrap random draws (integer, ≥ 0)")
+
+
+@dataclass
+class _Keyframe:
+    view: View
+    node: int
+
+
+class VroFicpEstimator(Estimator):
+    __doc__ = __doc__
+    name = "vro-ficp"
+    Config = VroFicpConfig
+    uses = ("color", "depth", "amplitude", "confidence", "points")
+    provides = ("pose", "pose_information", "tracking")
+
+    def open(self) -> None:
+        c = self.config
+        self._view_settings = ViewSettings(c.intensity_sigma_px, c.range_sigma_px, c.edge_fraction, c.min_confidence, c.min_range_m, c.max_range_m)
+        self._motion = MotionSettings(
+            ratio=c.ratio,
+            ransac_threshold_m=c.ransac_threshold_m,
+            ransac_iterations=c.ransac_iterations,
+            min_inliers=c.min_inliers,
+            min_inlier_ratio=c.min_inlier_ratio,
+            icp=c.icp,
+            icp_source_points=c.icp_source_points,
+            icp_target_points=c.icp_target_points,
+            icp_max_distance_m=c.icp_max_distance_m,
+            icp_huber_m=c.icp_huber_m,
+            icp_iterations=c.icp_iterations,
+            icp_damping=c.icp_damping,
+            min_hull_fraction=c.min_hull_fraction,
+            icp_min_overlap=c.icp_min_overlap,
+            icp_max_rmse_m=c.icp_max_rmse_m,
+            bootstrap_draws=c.bootstrap_draws,
+            bootstrap_fraction=c.bootstrap_fraction,
+            bootstrap_cap=c.bootstrap_cap,
+            min_sigma_rot_rad=np.radians(c.min_sigma_rot_deg),
+            min_sigma_trans_m=c.min_sigma_trans_m,
+        )
+        self._detector = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold, c.edge_fraction)
+        self._rng = np.random.default_rng(c.seed)
+        self._graph = PoseGraph(c.isam2_relinearize_threshold, c.isam2_relinearize_skip) if c.pose_graph else None
+        self._prev: View | None = None
+        self._keyframes: list[_Keyframe] = []
+        self._round_robin = 0
+        self._last_edge: tuple[np.ndarray, np.ndarray] | None = None
+        self._dr_pose = np.eye(4)
+        self._dead_reckoning: dict[int, tuple[float, np.ndarray]] = {}
+        self._stamps: dict[int, float] = {}
+        self._methods: Counter[str] = Counter()
+        self._kf_attempts = 0
+        self._kf_edges = 0
+
+    # -- per frame -------------------------------------------------------------------------
+    def process(self, state) -> dict[str, Any]:
+        view = build_view(state.frame, self._view_settings)
+        i = view.index
+        self._stamps[i] = view.timestamp
+        if self._prev is None:
+            return self._first(view)
+        prev = self._prev
+        prediction = self._last_edge[0] if self._last_edge is not None else np.eye(4)
+        m = estimate_motion(prev, view, self._detector, self._motion, self._rng, prediction)
+        if m.ok:
+            T, sigmas = m.T, m.sigmas
+            self._last_edge = (T, sigmas)
+            self._methods[m.method] += 1
+        else:
+            T, sigmas = self._constant_motion()
+            self._methods["constant-motion"] += 1
+        self._dr_pose = self._dr_pose @ T
+        self._dead_reckoning[i] = (view.timestamp, self._dr_pose.copy())
+        keyframe_matched = True
+        if self._graph is not None:
+            self._graph.add_node(i, self._graph.estimate(prev.index) @ T)
+            self._graph.add_edge(prev.index, i, T, sigmas)
+            keyframe_matched = self._keyframe_edges(view, prev.index, i)
+            self._graph.update()
+            pose = self._graph.estimate(i)
+        else:
+            pose = self._dr_pose.copy()
+        is_keyframe = self._maybe_keyframe(view, pose, keyframe_matched)
+        self._prev = view
+        tracking = Tracking(
+            ok=m.ok,
+            reason=m.reason if m.ok else f"constant-motion ({m.reason})",
+            residual=None if m.residual_m is None else m.residual_m / self.config.icp_huber_m,
+            inlier_ratio=m.inlier_ratio,
+            keyframe=is_keyframe,
+            iterations=m.icp_iterations,
+        )
+        return {"pose": pose, "pose_information": information_from_sigmas(sigmas), "tracking": tracking}
+
+    def _first(self, view: View) -> dict[str, Any]:
+        if self._graph is not None:
+            self._graph.add_node(view.index, np.eye(4), prior_sigma=1e-6)
+            self._graph.update()
+        self._dead_reckoning[view.index] = (view.timestamp, np.eye(4))
+        self._keyframes.append(_Keyframe(view, view.index))
+        self._prev = view
+        return {"pose": np.eye(4), "tracking": Tracking(ok=True, reason="first frame", keyframe=True)}
+
+    def _constant_motion(self) -> tuple[np.ndarray, np.ndarray]:
+        """z_(i−2)(i−1) and its σ; before any measurement, identity with σ of 1 rad / 1 m."""
+        if self._last_edge is not None:
+            return self._last_edge
+        return np.eye(4), np.ones(6)
+
+    def _keyframe_edges(self, view: View, prev_node: int, node: int) -> bool:
+        """Try edges from recent keyframes to ``node``; False when the newest could not be matched."""
+        c = self.config
+        candidates = [k for k in reversed(self._keyframes) if k.node != prev_node]
+        if not candidates or c.keyframe_edges_per_frame == 0:
+            return True
+        chosen = [candidates[0]]
+        older = candidates[1:]
+        if older and c.keyframe_edges_per_frame > 1:
+            for n in range(min(len(older), c.keyframe_edges_per_frame - 1)):
+                chosen.append(older[(self._round_robin + n) % len(older)])
+            self._round_robin += 1
+        newest_ok = True
+        max_rot = np.radians(c.keyframe_max_sigma_rot_deg)
+        for k, kf in enumerate(chosen):
+            self._kf_attempts += 1
+            m: Measurement = estimate_motion(kf.view, view, self._detector, self._motion, self._rng, allow_icp_only=False)
+            good = m.ok and m.method != "icp" and m.sigmas[:3].max() <= max_rot and m.sigmas[3:].max() <= c.keyframe_max_sigma_trans_m
+            if good:
+                self._graph.add_edge(kf.node, node, m.T, m.sigmas, robust=True)
+                self._kf_edges += 1
+            elif k == 0:
+                newest_ok = False
+        return newest_ok
+
+    def _maybe_keyframe(self, view: View, pose: np.ndarray, newest_matched: bool) -> bool:
+        c = self.config
+        newest = self._keyframes[-1].node
+        newest_pose = self._graph.estimate(newest) if self._graph is not None else self._dead_reckoning[newest][1]
+        rel = np.linalg.inv(newest_pose) @ pose
+        far = np.linalg.norm(rel[:3, 3]) > c.keyframe_translation_m or rotation_angle(rel[:3, :3]) > np.radians(c.keyframe_rotation_deg)
+        if not far and newest_matched:
+            return False
+        self._keyframes.append(_Keyframe(view, view.index))
+        if len(self._keyframes) > c.keyframe_window:
+            self._keyframes.pop(0)
+        return True
+
+    # -- end of run ------------------------------------------------------------------------
+    def finish(self) -> dict[str, Any]:
+        report: dict[str, Any] = {
+            "frames": len(self._dead_reckoning),
+            "measurements": dict(self._methods),
+            "keyframes_kept": len(self._keyframes),
+            "keyframe_edge_attempts": self._kf_attempts,
+            "keyframe_edges": self._kf_edges,
+        }
+        stamps = [self._dead_reckoning[i][0] for i in sorted(self._dead_reckoning)]
+        dr = {i: self._dead_reckoning[i][1] for i in sorted(self._dead_reckoning)}
+        path = self.context.path("trajectory_dead_reckoning.tum")
+        if path is not None and dr:
+            write_trajectory(path, stamps, list(dr.values()))
+            report["dead_reckoning_trajectory"] = path.name
+        if self._graph is None or not dr:
+            return report
+        poses = self._graph.optimize_batch(self.config.batch_iterations) if self.config.batch_iterations else {i: self._graph.estimate(i) for i in self._graph.nodes}
+        report["graph_edges"] = self._graph.edges
+        report["graph_error_dead_reckoning"] = self._graph.error(dr)
+        report["graph_error_optimised"] = self._graph.error(poses)
+        report["poses"] = poses
+        return report

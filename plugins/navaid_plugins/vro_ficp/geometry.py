@@ -1,0 +1,134 @@
+"""Rigid-body geometry for VRO-FICP: Arun's SVD fit, SO(3)/SE(3) exponential and logarithm.
+
+Poses are 4×4 float64 ``T_a_b`` (maps b coordinates into a). Tangent vectors are ordered as
+GTSAM's Pose3 orders them: rotation ω (rad) first, then translation v (m).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "arun",
+    "arun_batch",
+    "make_pose",
+    "transform_points",
+    "so3_exp",
+    "so3_log",
+    "so3_log_batch",
+    "se3_exp_left",
+    "pose_right_delta",
+    "adjoint",
+    "rotation_angle",
+]
+
+
+def arun_batch(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares R, T with p_i ≈ R q_i + T for B sets of K correspondences (Arun et al. 1987).
+
+    ``p``, ``q``: (B, K, 3). Returns R (B, 3, 3) proper rotations (the SVD reflection case is
+    corrected as Umeyama 1991 does) and T (B, 3). This minimises the CRC paper's eq. (1),
+    e² = Σ‖p_i − R q_i − T‖².
+    """
+    p = np.asarray(p, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    p_mean = p.mean(axis=1)
+    q_mean = q.mean(axis=1)
+    H = np.einsum("bki,bkj->bij", q - q_mean[:, None], p - p_mean[:, None])  # Σ q' p'ᵀ
+    U, _, Vt = np.linalg.svd(H)
+    V = np.swapaxes(Vt, 1, 2)
+    d = np.sign(np.linalg.det(V @ np.swapaxes(U, 1, 2)))
+    d[d == 0] = 1.0
+    D = np.zeros((len(p), 3, 3))
+    D[:, 0, 0] = 1.0
+    D[:, 1, 1] = 1.0
+    D[:, 2, 2] = d
+    R = V @ D @ np.swapaxes(U, 1, 2)
+    T = p_mean - np.einsum("bij,bj->bi", R, q_mean)
+    return R, T
+
+
+def arun(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """4×4 T_p_q minimising Σ‖p_i − (R q_i + T)‖² for N×3 point sets (N ≥ 3, not collinear)."""
+    R, T = arun_batch(np.asarray(p)[None], np.asarray(q)[None])
+    return make_pose(R[0], T[0])
+
+
+def make_pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """4×4 pose from a 3×3 rotation and a 3-vector translation (m)."""
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = t
+    return T
+
+
+def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """N×3 points mapped by the 4×4 pose T (float64)."""
+    return points @ T[:3, :3].T + T[:3, 3]
+
+
+def _hat(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def so3_exp(w: np.ndarray) -> np.ndarray:
+    """Rotation matrix of the rotation vector ``w`` (rad), Rodrigues' formula."""
+    w = np.asarray(w, dtype=np.float64)
+    theta = float(np.linalg.norm(w))
+    K = _hat(w)
+    if theta < 1e-9:
+        return np.eye(3) + K
+    return np.eye(3) + np.sin(theta) / theta * K + (1.0 - np.cos(theta)) / theta**2 * (K @ K)
+
+
+def so3_log_batch(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors (B, 3) in rad of rotations (B, 3, 3) with angles below π."""
+    R = np.asarray(R, dtype=np.float64)
+    cos = np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    theta = np.arccos(cos)
+    v = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+    sin = np.sin(theta)
+    scale = np.where(sin > 1e-9, theta / (2.0 * np.where(sin > 1e-9, sin, 1.0)), 0.5)
+    return v * scale[:, None]
+
+
+def so3_log(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (rad) of a 3×3 rotation with angle below π."""
+    return so3_log_batch(np.asarray(R)[None])[0]
+
+
+def se3_exp_left(xi: np.ndarray) -> np.ndarray:
+    """4×4 increment for the tangent ``xi`` = (ω, v): rotation exp(ω), translation v.
+
+    This first-order retraction (translation not coupled to rotation) is what the ICP's
+    Gauss–Newton steps use; for the small steps they take it equals the true exponential to
+    first order.
+    """
+    return make_pose(so3_exp(xi[:3]), xi[3:])
+
+
+def pose_right_delta(T_ref: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Tangent vectors (B, 6) = (ω, v) of T_ref⁻¹·T_k for poses T_k = (R (B,3,3), t (B,3)).
+
+    The perturbation is on the right, in the body frame of T_ref, as GTSAM's
+    BetweenFactor<Pose3> error is; translation is R_refᵀ(t_k − t_ref) (first order).
+    """
+    R_ref = T_ref[:3, :3]
+    dR = np.einsum("ji,bjk->bik", R_ref, R)
+    dt = (t - T_ref[:3, 3]) @ R_ref
+    return np.concatenate([so3_log_batch(dR), dt], axis=1)
+
+
+def adjoint(T: np.ndarray) -> np.ndarray:
+    """6×6 adjoint of T for (ω, v) ordered tangents: Ad_T ξ = log(T exp(ξ) T⁻¹)."""
+    R, t = T[:3, :3], T[:3, 3]
+    A = np.zeros((6, 6))
+    A[:3, :3] = R
+    A[3:, 3:] = R
+    A[3:, :3] = _hat(t) @ R
+    return A
+
+
+def rotation_angle(R: np.ndarray) -> float:
+    """Angle (rad) of a 3×3 rotation."""
+    return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))

@@ -1,0 +1,149 @@
+"""The pose change between two views by VRO-FICP, with its bootstrap uncertainty.
+
+``estimate_motion(ref, cur, ...)`` returns T_ref_cur (maps current-view coordinates into the
+reference view) as a :class:`Measurement`:
+
+1. VRO: ratio-test matches of the two views' SIFT features, RANSAC + Arun SVD on their 3D points.
+2. FICP: point-to-plane ICP from the VRO estimate on the current view's points inside the convex
+   hull of the inlier features (all points when the hull is too small: feature-sparse views).
+   The ICP result is kept only when it does not spoil the feature alignment (the inliers' RMS
+   residual under it stays below the RANSAC threshold); otherwise VRO's estimate is kept.
+3. Uncertainty: the bootstrap (K = min(0.75 N, 40), 50 draws) over the N inlier correspondences.
+
+When VRO fails (too few inliers) and ``allow_icp_only`` is set, ICP alone runs on all points from
+the caller's prediction (constant motion); it counts as success only when most points overlap
+and the residual is small; its σ come from the Gauss–Newton covariance scaled to the bootstrap's
+sample size (see :meth:`~.ficp.IcpResult.covariance_right`), as there are no correspondences to
+resample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .features import FeatureDetector, ratio_matches
+from .ficp import icp_target, point_to_plane_icp, source_points
+from .geometry import transform_points
+from .uncertainty import bootstrap_sigmas
+from .view import View
+from .vro import ransac_arun
+
+__all__ = ["Measurement", "MotionSettings", "estimate_motion"]
+
+
+@dataclass(frozen=True)
+class MotionSettings:
+    """Parameters of one VRO-FICP estimate (see the estimator's Config for their meanings)."""
+
+    ratio: float = 0.8
+    ransac_threshold_m: float = 0.03
+    ransac_iterations: int = 200
+    min_inliers: int = 10
+    min_inlier_ratio: float = 0.2
+    icp: bool = True
+    icp_source_points: int = 1500
+    icp_target_points: int = 6000
+    icp_max_distance_m: float = 0.05
+    icp_huber_m: float = 0.01
+    icp_iterations: int = 12
+    icp_damping: float = 1e-3
+    min_hull_fraction: float = 0.15
+    icp_min_overlap: float = 0.6
+    icp_max_rmse_m: float = 0.015
+    bootstrap_draws: int = 50
+    bootstrap_fraction: float = 0.75
+    bootstrap_cap: int = 40
+    min_sigma_rot_rad: float = 1e-4
+    min_sigma_trans_m: float = 1e-4
+
+
+@dataclass
+class Measurement:
+    """A pose change T_ref_cur and how it was obtained.
+
+    ``ok`` False: no estimate (``reason`` says why; ``T`` and ``sigmas`` are None).
+    ``method``: ``vro-ficp``, ``vro`` (ICP rejected/disabled), ``vro-icp`` (feature-sparse
+    fallback: ICP on all points) or ``icp`` (no VRO; ICP alone from the prediction).
+    ``sigmas`` (6,) = (rotation rad ×3, translation m ×3) standard deviations.
+    ``inliers``/``matches``: VRO counts; ``residual_m``: final RMS residual (ICP point-to-plane,
+    or the VRO inliers' 3D residual); ``icp_iterations``.
+    """
+
+    ok: bool
+    T: np.ndarray | None = None
+    sigmas: np.ndarray | None = None
+    method: str = ""
+    reason: str = ""
+    inliers: int = 0
+    matches: int = 0
+    residual_m: float | None = None
+    icp_iterations: int = 0
+
+    @property
+    def inlier_ratio(self) -> float:
+        return self.inliers / self.matches if self.matches else 0.0
+
+
+def _feature_rmse(T: np.ndarray, p: np.ndarray, q: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.sum((p - transform_points(T, q)) ** 2, axis=1))))
+
+
+def _icp(ref: View, cur: View, hull_pixels, T0, s: MotionSettings):
+    source, used_hull = source_points(cur, hull_pixels, s.icp_source_points, s.min_hull_fraction)
+    if len(source) < 20:
+        return None, used_hull
+    target = icp_target(ref, s.icp_target_points)
+    if len(target.points) < 20:
+        return None, used_hull
+    result = point_to_plane_icp(
+        source, target, T0, s.icp_max_distance_m, s.icp_huber_m, s.icp_iterations, s.icp_damping
+    )
+    return result, used_hull
+
+
+def estimate_motion(
+    ref: View,
+    cur: View,
+    detector: FeatureDetector,
+    settings: MotionSettings,
+    rng: np.random.Generator,
+    prediction: np.ndarray | None = None,
+    allow_icp_only: bool = True,
+) -> Measurement:
+    """VRO-FICP estimate of T_ref_cur; ``prediction`` (T_ref_cur guess) seeds the ICP-only fallback."""
+    s = settings
+    fa, fb = detector.detect(ref), detector.detect(cur)
+    pairs = ratio_matches(fb.descriptors, fa.descriptors, s.ratio)
+    p = fa.points[pairs[:, 1]]
+    q = fb.points[pairs[:, 0]]
+    vro = ransac_arun(p, q, rng, s.ransac_threshold_m, s.ransac_iterations, s.min_inliers)
+    matches = len(pairs)
+    vro_ok = vro.T is not None and vro.count >= s.min_inlier_ratio * matches
+    if vro_ok:
+        inl = vro.inliers
+        T = vro.T
+        method, residual, iters = "vro", vro.rmse_m, 0
+        if s.icp:
+            result, used_hull = _icp(ref, cur, fb.pixels[pairs[inl, 0]], vro.T, s)
+            if result is not None and _feature_rmse(result.T, p[inl], q[inl]) <= s.ransac_threshold_m:
+                T = result.T
+                method = "vro-ficp" if used_hull else "vro-icp"
+                residual, iters = result.rmse_m, result.iterations
+        sigmas = bootstrap_sigmas(
+            p[inl], q[inl], rng, s.bootstrap_draws, s.bootstrap_fraction, s.bootstrap_cap,
+            (s.min_sigma_rot_rad, s.min_sigma_trans_m),
+        )
+        return Measurement(True, T, sigmas, method, "", vro.count, matches, residual, iters)
+    reason = f"vro: {vro.count} inliers of {matches} matches"
+    if not (allow_icp_only and s.icp and prediction is not None):
+        return Measurement(False, method="", reason=reason, inliers=vro.count, matches=matches)
+    result, _ = _icp(ref, cur, None, prediction, s)
+    if result is None or result.overlap < s.icp_min_overlap or result.rmse_m > s.icp_max_rmse_m:
+        why = "no overlap" if result is None else f"overlap {result.overlap:.2f}, rmse {result.rmse_m * 1e3:.1f} mm"
+        return Measurement(False, reason=f"{reason}; icp: {why}", inliers=vro.count, matches=matches)
+    cov = result.covariance_right(s.bootstrap_cap)
+    floor = np.array([s.min_sigma_rot_rad] * 3 + [s.min_sigma_trans_m] * 3)
+    sigmas = np.maximum(np.sqrt(np.clip(np.diag(cov), 0.0, None)), floor)
+    return Measurement(True, result.T, sigmas, "icp", reason, vro.count, matches, result.rmse_m, result.iterations)

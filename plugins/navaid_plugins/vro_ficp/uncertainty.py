@@ -1,0 +1,56 @@
+"""Pose-change uncertainty by the bootstrap of CRC paper §IV.B, and the information matrix Ω.
+
+"(1) Compute a pose change using K = min(0.75N, 40) samples randomly drawn from the N
+correspondences given by VRO-FICP; (2) Compute 50 pose changes by repeating step (1) and
+calculate the standard deviation. Finally, Ω_ij is computed as the inverse of the diagonal matrix
+of the pose change uncertainties."
+
+Choices where the paper is vague: the K samples are drawn without replacement (with replacement a
+pose from 0.75 N of N points would mostly repeat points); the pose changes are expressed as
+GTSAM Pose3 tangents (rotation vector, then translation) relative to their mean, in the body frame,
+as the BetweenFactor error is, rather than as X, Y, Z and yaw-pitch-roll (the same to first
+order); "the inverse of the diagonal matrix of the pose change uncertainties" is read as the
+inverse of the variances; each standard deviation is floored (``min_sigma``) so that Ω stays
+finite when the samples agree exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import arun_batch, make_pose, pose_right_delta
+
+__all__ = ["bootstrap_sample_size", "bootstrap_sigmas", "information_from_sigmas"]
+
+
+def bootstrap_sample_size(n: int, fraction: float = 0.75, cap: int = 40) -> int:
+    """K = min(0.75 N, 40), at least 3 (a pose needs three correspondences)."""
+    return max(3, min(int(fraction * n), cap))
+
+
+def bootstrap_sigmas(
+    p: np.ndarray,
+    q: np.ndarray,
+    rng: np.random.Generator,
+    draws: int = 50,
+    fraction: float = 0.75,
+    cap: int = 40,
+    min_sigma: tuple[float, float] = (1e-4, 1e-4),
+) -> np.ndarray:
+    """(6,) standard deviations (rad ×3, m ×3) of T_ref_cur from N ≥ 4 inlier correspondences
+    p (ref) ↔ q (cur), each (N, 3) in metres. ``min_sigma`` = (rotation rad, translation m)."""
+    n = len(p)
+    k = bootstrap_sample_size(n, fraction, cap)
+    # K distinct indices per draw: the first K of a random permutation
+    idx = np.argsort(rng.random((draws, n)), axis=1)[:, :k]
+    R, T = arun_batch(p[idx], q[idx])
+    # tangents relative to the first draw; the standard deviation removes their mean
+    xi = pose_right_delta(make_pose(R[0], T[0]), R, T)
+    sigma = xi.std(axis=0, ddof=1)
+    floor = np.array([min_sigma[0]] * 3 + [min_sigma[1]] * 3)
+    return np.maximum(sigma, floor)
+
+
+def information_from_sigmas(sigmas: np.ndarray) -> np.ndarray:
+    """Ω = diag(σ²)⁻¹ (6×6), rotation first then translation."""
+    return np.diag(1.0 / np.asarray(sigmas, dtype=np.float64) ** 2)

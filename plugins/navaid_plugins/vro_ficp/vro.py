@@ -1,0 +1,76 @@
+"""Visual Range Odometry: RANSAC over 3-point samples + Arun's SVD (CRC paper §IV.A).
+
+Given matched 3D feature points p_i (reference view) and q_i (current view), find R, T with
+p_i ≈ R q_i + T, rejecting wrong matches. Hypotheses come from random minimal samples of three
+correspondences solved in one batch; the one with most inliers (3D residual ‖p − Rq − T‖ below
+``threshold_m``) is refitted on its inliers and the inlier set recomputed, twice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import arun, arun_batch, make_pose
+
+__all__ = ["VroResult", "ransac_arun"]
+
+
+@dataclass
+class VroResult:
+    """``T`` = T_ref_cur (4×4) or None when no hypothesis reached ``min_inliers``;
+    ``inliers`` (N,) bool; ``rmse_m`` the inliers' RMS 3D residual."""
+
+    T: np.ndarray | None
+    inliers: np.ndarray
+    rmse_m: float
+
+    @property
+    def count(self) -> int:
+        return int(self.inliers.sum())
+
+
+def _residuals(T: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(p - q @ T[:3, :3].T - T[:3, 3], axis=1)
+
+
+def ransac_arun(
+    p: np.ndarray,
+    q: np.ndarray,
+    rng: np.random.Generator,
+    threshold_m: float = 0.03,
+    iterations: int = 200,
+    min_inliers: int = 8,
+) -> VroResult:
+    """RANSAC + SVD estimate of T_ref_cur from (N, 3) correspondences p (ref) ↔ q (cur)."""
+    n = len(p)
+    none = VroResult(None, np.zeros(n, dtype=bool), float("inf"))
+    if n < max(3, min_inliers):
+        return none
+    samples = rng.integers(0, n, size=(iterations, 3))
+    samples = samples[(samples[:, 0] != samples[:, 1]) & (samples[:, 0] != samples[:, 2]) & (samples[:, 1] != samples[:, 2])]
+    P = p[samples]
+    Q = q[samples]
+    # reject degenerate (near-collinear) samples: the triangle area must be ≥ 1 cm²
+    area = np.linalg.norm(np.cross(Q[:, 1] - Q[:, 0], Q[:, 2] - Q[:, 0]), axis=1)
+    good = area > 2e-4
+    if not good.any():
+        return none
+    R, T = arun_batch(P[good], Q[good])
+    pred = np.einsum("bij,nj->bni", R, q) + T[:, None, :]
+    counts = (np.linalg.norm(pred - p[None], axis=2) < threshold_m).sum(axis=1)
+    best = int(np.argmax(counts))
+    if counts[best] < max(3, min_inliers):
+        return none
+    model = make_pose(R[best], T[best])
+    inliers = _residuals(model, p, q) < threshold_m
+    for _ in range(2):
+        if inliers.sum() < 3:
+            return none
+        model = arun(p[inliers], q[inliers])
+        inliers = _residuals(model, p, q) < threshold_m
+    if inliers.sum() < min_inliers:
+        return none
+    res = _residuals(model, p[inliers], q[inliers])
+    return VroResult(model, inliers, float(np.sqrt(np.mean(res**2))))
