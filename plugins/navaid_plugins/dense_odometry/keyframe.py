@@ -135,7 +135,7 @@ class KeyframePolicy:
     """
 
     min_overlap: float = 0.8
-    max_rotation: float = np.radians(8.0)
+    max_rotation: float = np.radians(4.0)
     max_translation: float = 0.08
     min_inlier_ratio: float = 0.5
 

@@ -58,7 +58,7 @@ class DenseOdometryConfig(PluginConfig):
         0.1, gt=0, description="relative spread of inverse depth (fraction) above which 2×2 pixels straddle a depth edge"
     )
     keyframe_min_overlap: float = Field(0.8, ge=0, le=1, description="new keyframe below this fraction of keyframe points in view (0–1)")
-    keyframe_max_rotation_deg: float = Field(8.0, gt=0, description="new keyframe beyond this rotation from the keyframe (deg)")
+    keyframe_max_rotation_deg: float = Field(4.0, gt=0, description="new keyframe beyond this rotation from the keyframe (deg)")
     keyframe_max_translation: float = Field(0.08, gt=0, description="new keyframe beyond this translation from the keyframe (m)")
     keyframe_min_inlier_ratio: float = Field(0.5, ge=0, le=1, description="new keyframe below this fraction of residuals within 3σ (0–1)")
     lost_min_overlap: float = Field(0.3, ge=0, le=1, description="tracking lost below this fraction of keyframe points in view (0–1)")
