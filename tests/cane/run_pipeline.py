@@ -5,7 +5,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from guidance_plugins import build_pipeline  # noqa: E402
+from cane_guidance_plugins import build_pipeline  # noqa: E402
 
 from navaid.scheduler import Runner  # noqa: E402
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import serial
 
-from guidance_plugins import CaneRecorder, build_pipeline
+from cane_guidance_plugins import CaneRecorder, build_pipeline
 from navaid import Frame, Guidance, Intrinsics, State
 from navaid.plugin import RunContext
 from navaid.scheduler import Runner

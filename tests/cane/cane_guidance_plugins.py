@@ -80,8 +80,11 @@ def navaid_register_plugins(register):
         register(cls)
 
 
-def build_pipeline(port: str, frames: int, heading_deg: float = 30.0, until_s: float | None = None, out_dir=None, **tip):
-    """paced-frames → fixed-guidance → rolling-tip (the real plugin on ``port``) → cane-recorder."""
+def build_pipeline(
+    port: str, frames: int, heading_deg: float = 30.0, until_s: float | None = None, out_dir=None, extra_outputs=(), **tip
+):
+    """paced-frames → fixed-guidance → rolling-tip (the real plugin on ``port``) → cane-recorder
+    (→ ``extra_outputs``: output classes with their config objects, built with the same context)."""
     from navaid.pipeline import Pipeline
     from navaid.plugin import RunContext
     from navaid_plugins.rolling_tip import RollingTipOutput
@@ -92,5 +95,9 @@ def build_pipeline(port: str, frames: int, heading_deg: float = 30.0, until_s: f
     return Pipeline(
         sensor=PacedFrames(PacedFrames.Config(frames=frames), ctx()),
         scene=[FixedGuidance(FixedGuidance.Config(heading_deg=heading_deg, until_s=until_s), ctx())],
-        outputs=[RollingTipOutput(RollingTipOutput.Config(port=port, **tip), ctx()), CaneRecorder(None, ctx())],
+        outputs=[
+            RollingTipOutput(RollingTipOutput.Config(port=port, **tip), ctx()),
+            CaneRecorder(None, ctx()),
+            *(cls(config, ctx()) for cls, config in extra_outputs),
+        ],
     )
