@@ -255,40 +255,47 @@ def _load_with_extends(path: Path, where: dict, chain: tuple[Path, ...] = ()) ->
     return _merge(base, data, base_where, own_where, (), where)
 
 
+def _printable(text: str) -> str:
+    """``text`` with newlines and other control characters escaped, for one-line messages."""
+    return text if text.isprintable() else text.encode("unicode_escape").decode("ascii")
+
+
 def parse_override(text: str) -> tuple[list[Any], Any]:
     """``scene.1.voxel_size=0.05`` → (["scene", 1, "voxel_size"], 0.05)."""
+    shown = _printable(text)
     if "=" not in text:
-        raise ProfileError([f"--set {text}: expected KEY=VALUE (e.g. scene.1.voxel_size=0.05)"])
+        raise ProfileError([f"--set {shown}: expected KEY=VALUE (e.g. scene.1.voxel_size=0.05)"])
     key, _, raw = text.partition("=")
-    parts: list[Any] = [int(p) if p.isdigit() else p for p in key.strip().split(".") if p]
+    parts: list[Any] = [int(p) if p.isdecimal() else p for p in key.strip().split(".") if p]
     if not parts:
-        raise ProfileError([f"--set {text}: empty key"])
+        raise ProfileError([f"--set {shown}: empty key"])
     try:
         value = yaml.safe_load(raw) if raw.strip() else ""
-    except yaml.YAMLError:
+    except (yaml.YAMLError, RecursionError):
         value = raw
     return parts, value
 
 
 def _apply_override(data: dict, text: str, where: dict) -> None:
     parts, value = parse_override(text)
+    shown = _printable(text)
     node: Any = data
     for i, part in enumerate(parts[:-1]):
         nxt = parts[i + 1]
         if isinstance(node, list):
             if not isinstance(part, int) or part >= len(node):
-                raise ProfileError([f"--set {text}: {'.'.join(map(str, parts[: i + 1]))} is not an item of the list (it has {len(node)})"])
+                raise ProfileError([f"--set {shown}: {'.'.join(map(str, parts[: i + 1]))} is not an item of the list (it has {len(node)})"])
             node = node[part]
         elif isinstance(node, dict):
             if part not in node or not isinstance(node[part], (dict, list)):
                 node[part] = [] if isinstance(nxt, int) else {}
             node = node[part]
         else:
-            raise ProfileError([f"--set {text}: {'.'.join(map(str, parts[:i]))} is not a mapping or list"])
+            raise ProfileError([f"--set {shown}: {'.'.join(map(str, parts[:i]))} is not a mapping or list"])
     last = parts[-1]
     if isinstance(node, list):
         if not isinstance(last, int) or last > len(node):
-            raise ProfileError([f"--set {text}: index {last} is out of range (the list has {len(node)})"])
+            raise ProfileError([f"--set {shown}: index {last} is out of range (the list has {len(node)})"])
         if last == len(node):
             node.append(value)
         else:
@@ -296,8 +303,8 @@ def _apply_override(data: dict, text: str, where: dict) -> None:
     elif isinstance(node, dict):
         node[last] = value
     else:
-        raise ProfileError([f"--set {text}: cannot set a key inside a scalar"])
-    loc = (f"--set {text}", 0, 0)
+        raise ProfileError([f"--set {shown}: cannot set a key inside a scalar"])
+    loc = (f"--set {shown}", 0, 0)
     where[tuple(parts)] = loc
     where[tuple(parts) + ("<key>",)] = loc
 
@@ -447,7 +454,7 @@ def _strip_tags(loc: tuple, data: Any) -> tuple:
 
 def _describe(err: dict, data: dict, registry: Registry, where: dict) -> str:
     loc = _strip_tags(tuple(err["loc"]), data)
-    dotted = ".".join(map(str, loc))
+    dotted = _printable(".".join(map(str, loc)))
     if err["type"] == "extra_forbidden":
         model = _model_at(data, loc[:-1], registry)
         valid = [k for k in (model.model_fields if model else {}) if k != "source"]
