@@ -160,3 +160,19 @@ def test_a_run_speaks_the_stairway_and_the_obstacle(tmp_path):
     assert report["utterances"] == len({r["utterance"] for r in spoken})
     for r in spoken:
         assert Path(r["wav"]).exists()
+
+
+@pytest.mark.skipif(Path("/dev/snd").exists(), reason="this machine has a sound card: the device path would work")
+def test_without_an_audio_device_messages_are_logged_as_errors_and_the_output_carries_on(tmp_path, caplog):
+    out = SpeechOutput(SpeechOutput.Config(), RunContext(out_dir=tmp_path))
+    out.open()
+    try:
+        out.emit(obstacle_state(0, 1.0, 30))
+        out.emit(obstacle_state(1, 0.5, -30))
+        extra = out.finish()
+    finally:
+        out.close()
+    recs = records(tmp_path)
+    assert recs and all(not r["spoken"] and r["reason"] == "error" and "espeak-ng failed" in r["error"] for r in recs)
+    assert extra["errors"] == len({r["utterance"] for r in recs})
+    assert any("speech synthesis failed" in r.getMessage() for r in caplog.records)

@@ -25,7 +25,7 @@ from navaid import Output, PluginConfig, State
 
 from .messages import Message, MessageComposer, Priority
 from .policy import Dropped, SpeechQueue
-from .synth import Espeak, SynthesisError, wav_duration
+from .synth import Espeak, SynthesisError, check_result, wav_duration
 
 __all__ = ["SpeechOutput", "SpeechConfig"]
 
@@ -205,9 +205,8 @@ class SpeechOutput(Output):
                 proc.wait(timeout=5)
             else:
                 proc.wait(timeout=30)
-            stderr = proc.stderr.read().decode("utf-8", "replace").strip() if proc.stderr else ""
-            if proc.returncode not in (0, None) and not interrupted:
-                raise SynthesisError(f"espeak-ng exited with {proc.returncode}: {stderr[-300:]}")
+            if not interrupted:
+                check_result(proc)
             if wav is not None:
                 duration = wav_duration(wav)
                 if self.config.wav_realtime:

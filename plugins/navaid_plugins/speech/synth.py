@@ -1,6 +1,7 @@
 """espeak-ng through its command-line program: speak to the audio device or write a WAV file.
 
-The text goes on stdin (``--stdin``) so that no phrase can be mistaken for an option. Voice:
+The text goes on stdin (``--stdin``) so that no phrase can be mistaken for an option; without
+``-w`` espeak-ng plays through its own audio back-end (pcaudiolib: ALSA/PulseAudio). Voice:
 ``-v LANGUAGE[+VARIANT]`` (e.g. ``en-gb``, ``en+f3``), ``-s`` rate (words per minute), ``-p``
 pitch (0–99), ``-a`` amplitude (0–200).
 """
@@ -13,7 +14,7 @@ import wave
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["Espeak", "SynthesisError", "wav_duration"]
+__all__ = ["Espeak", "SynthesisError", "check_result", "wav_duration"]
 
 
 class SynthesisError(RuntimeError):
@@ -52,6 +53,16 @@ class Espeak:
             proc.kill()
             raise SynthesisError(f"espeak-ng exited at once: {exc}") from exc
         return proc
+
+
+def check_result(proc: subprocess.Popen) -> None:
+    """Raise :class:`SynthesisError` when a finished espeak-ng failed. espeak-ng exits 0 even
+    when it cannot open the audio device; it then prints a line starting with ``error:``."""
+    stderr = proc.stderr.read().decode("utf-8", "replace") if proc.stderr else ""
+    errors = [line for line in stderr.splitlines() if line.lower().startswith("error")]
+    if proc.returncode != 0 or errors:
+        detail = errors[-1] if errors else stderr.strip()[-300:]
+        raise SynthesisError(f"espeak-ng failed (exit {proc.returncode}): {detail}")
 
 
 def wav_duration(path: Path) -> float:
