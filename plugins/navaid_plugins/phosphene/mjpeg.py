@@ -1,6 +1,7 @@
 """Live MJPEG stream of the phosphene images on 127.0.0.1, with a small HTML page to watch it.
 
-Routes: ``/`` the page (the stream in an ``<img>``), ``/stream.mjpg`` the multipart JPEG stream
+Routes: ``/`` the page (an ``<img>`` showing the latest frame, switched to the stream once the page
+has loaded, so the page's load completes), ``/stream.mjpg`` the multipart JPEG stream
 (``multipart/x-mixed-replace``), ``/frame.jpg`` the latest frame. The server runs on daemon
 threads; :meth:`MjpegServer.close` ends open streams and frees the port.
 """
@@ -22,7 +23,13 @@ _PAGE = """<!doctype html>
 <style>html,body{{margin:0;background:#000;color:#aaa;font:14px sans-serif}}
 img{{display:block;margin:0 auto;height:100vh;image-rendering:pixelated}}
 p{{position:fixed;top:4px;left:8px;margin:0}}</style></head>
-<body><p>navaid · phosphene stream · {mode}</p><img id="stream" src="/stream.mjpg" alt="phosphenes"></body></html>
+<body><p>navaid · phosphene stream · {mode}</p><img id="stream" src="/frame.jpg" alt="phosphenes">
+<script>
+// show the latest frame first, then switch to the endless MJPEG stream once the page has loaded
+window.addEventListener("load", function () {{
+  document.getElementById("stream").src = "/stream.mjpg";
+}});
+</script></body></html>
 """
 
 

@@ -1,7 +1,8 @@
 """The research panel: RGB | depth | top-view floor plan | phosphenes, side by side (Fig. 4/5).
 
-The floor plan is a top view of the absolute frame centred on the camera (+x up, +y left, as on a
-map whose top is the user's initial front): the free-space polygon in green, obstacle footprints
+The floor plan is a top view of the absolute frame around the camera (+x up, +y left, as on a
+map whose top is the user's initial front; the camera sits at 80 % of the height, so most of the
+tile lies ahead): the free-space polygon in green, obstacle footprints
 in blue, the camera's trajectory in white and the camera as a red dot with its viewing direction.
 """
 
@@ -18,12 +19,12 @@ _LABEL = dict(fontFace=cv2.FONT_HERSHEY_SIMPLEX, fontScale=0.45, thickness=1, li
 
 
 class ResearchPanel:
-    """Composes panel images of height ``size`` px; the floor plan spans ± ``plan_range_m``."""
+    """Composes panel images of height ``size`` px; the floor plan's side spans ``plan_span_m``."""
 
-    def __init__(self, size: int, max_range_m: float, plan_range_m: float = 6.0):
+    def __init__(self, size: int, max_range_m: float, plan_span_m: float = 10.0):
         self.size = size
         self.max_range_m = max_range_m
-        self.plan_range_m = plan_range_m
+        self.plan_span_m = plan_span_m
         self.trajectory: list[np.ndarray] = []
 
     def compose(self, state: State, phosphenes: np.ndarray) -> np.ndarray:
@@ -77,18 +78,18 @@ class ResearchPanel:
             cv2.putText(tile, "no pose", (6, 40), color=(200, 200, 200), **_LABEL)
             return tile
         centre = T[:3, 3]
-        scale = self.size / (2.0 * self.plan_range_m)
+        scale = self.size / self.plan_span_m
 
         def px(xy: np.ndarray) -> np.ndarray:
             xy = np.atleast_2d(xy)
             col = self.size / 2.0 - (xy[:, 1] - centre[1]) * scale  # +y (left) to the left
-            row = self.size / 2.0 - (xy[:, 0] - centre[0]) * scale  # +x up
+            row = 0.8 * self.size - (xy[:, 0] - centre[0]) * scale  # +x up
             return np.column_stack([col, row]).round().astype(np.int32)
 
         if state.free_space is not None and len(state.free_space.polygon_abs) >= 3:
             poly = px(np.asarray(state.free_space.polygon_abs)[:, :2])
             fill = tile.copy()
-            cv2.fillPoly(fill, [poly], (0, 140, 0))
+            cv2.fillPoly(fill, [poly], (0, 200, 0))
             tile = cv2.addWeighted(fill, 0.6, tile, 0.4, 0)
             cv2.polylines(tile, [poly], True, (0, 255, 0), 1, cv2.LINE_AA)
         for ob in state.obstacles or ():
