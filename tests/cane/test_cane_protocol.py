@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import binascii
 import struct
+from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
@@ -153,3 +154,18 @@ def test_a_flipped_bit_is_never_acted_on(indices, data):
     expected = [m for m in sent if m[0] != victim]
     assert [g for g in got if g[0] != 99] == expected
     assert decoder.crc_errors + decoder.malformed >= 1 or decoder.discarded_bytes > 0  # damaged start byte: skipped as garbage
+
+
+def test_the_protocol_document_examples_are_what_the_code_sends():
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "cane-protocol.md").read_text()
+    examples = [
+        (Heartbeat(1000), 0),
+        (Clutch(1), 1),
+        (MotorTarget(1, 366000), 2),
+        (Mode(0, 4), 3),
+        (KeypadEvent(2, 1), 7),
+        (Telemetry(10000, 2048, -5, 0, 8, -6304, 0, 7513, 1, 1, 0, 3), 5),
+    ]
+    for message, seq in examples:
+        assert encode(message, seq).hex(" ").upper() in doc, message
+    assert "0x29B1" in doc and "CRC-16/CCITT-FALSE" in doc
