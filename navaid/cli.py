@@ -322,6 +322,60 @@ def eval_trajectory(estimate: str, groundtruth: str, as_json: bool, plot: str | 
             click.echo(f"{key:>24}: {value if not isinstance(value, float) else f'{value:.4f}'}")
 
 
+@cli.command()
+@click.argument("profiles", nargs=-1, type=click.Path(dir_okay=False))
+@click.option("--recording", "recordings", multiple=True, type=click.Path(exists=True), help="Replay on this recording instead of the manifest's (repeatable).")
+@click.option("--all", "all_cases", is_flag=True, help="Every replay of the manifest.")
+@click.option("--manifest", type=click.Path(dir_okay=False, exists=True), default="profiles/regress.yaml", show_default=True, help="The replays of the shipped profiles.")
+@click.option("--golden", type=click.Path(file_okay=False), help="Golden folder (default: the manifest's).")
+@click.option("--update", is_flag=True, help="Rewrite the goldens from this run.")
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True, help="Replays in parallel (one process each).")
+@click.option("--cluster", metavar="tcp://HOST:PORT", help="Run the replays on a Dask distributed cluster (extra navaid[cluster]).")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a value in every replayed profile.")
+@click.option("--sweep", "sweeps", multiple=True, metavar="KEY=v1,v2", help="Replay once per value (repeatable: the product).")
+@click.option("--junit", type=click.Path(dir_okay=False), help="Write a JUnit XML report.")
+@click.option("-V", "--verbose-table", is_flag=True, help="Show every metric, not only the failing ones.")
+def regress(profiles, recordings, all_cases, manifest, golden, update, jobs, cluster, sets, sweeps, junit, verbose_table):
+    """Replay PROFILES (or --all) offline on their recordings, compare the metrics with the goldens
+    within the tolerances in GOLDEN/tolerances.yaml, print a table; exit 1 on a regression."""
+    from .regress import Manifest, format_table, plan_replays, run_regress, write_junit
+
+    spec = Manifest.load(Path(manifest))
+    if all_cases:
+        cases = spec.cases
+    else:
+        if not profiles:
+            _fail("give PROFILE... or --all")
+        wanted = {Path(p).resolve() for p in profiles}
+        cases = [c for c in spec.cases if Path(c.profile).resolve() in wanted]
+        known = {Path(c.profile).resolve() for c in cases}
+        from .regress import ManifestCase
+
+        for p in profiles:
+            if Path(p).resolve() not in known:
+                if not recordings:
+                    _fail(f"{p} is not in {manifest}; give --recording PATH")
+                cases.append(ManifestCase(profile=p))
+    try:
+        replays = plan_replays(cases, list(recordings) or None, list(sets), list(sweeps))
+    except ValueError as exc:
+        _fail(str(exc))
+    golden_dir = Path(golden or spec.golden)
+    done = []
+
+    def progress(result):
+        done.append(result)
+        click.echo(f"[{len(done)}/{len(replays)}] {result.replay.id}: {result.metrics.get('frames', 0)} frames", err=True)
+
+    outcome = run_regress(replays, golden_dir, update=update, jobs=jobs, cluster=cluster, progress=progress)
+    click.echo(format_table(outcome, verbose=verbose_table))
+    if junit:
+        write_junit(outcome, Path(junit))
+    if update:
+        click.echo(f"goldens updated in {golden_dir}", err=True)
+    sys.exit(0 if outcome.ok else 1)
+
+
 @cli.group("plugin")
 def plugin_group() -> None:
     """Tools for plugin authors."""

@@ -1,0 +1,103 @@
+"""Output plugin ``truth-metrics``: scores a run's scene estimates against the simulator's truth.
+
+Per frame, when the frame carries ``truth`` (the ``sim`` sensor) and the state has the estimate:
+
+* ``iou``: free-space polygon IoU (``free_space.polygon_abs`` vs ``truth["free_space_abs"]``);
+* ``unsafe_fraction``: the part of the predicted polygon that the truth does not call free;
+* ``floor_err_deg``: angle between the estimated and true floor normals (camera frame);
+* ``manhattan_err_deg``: rotation error of ``world_from_camera`` against the true
+  ``truth["world_from_camera"]`` (modulo quarter turns about z: which horizontal Manhattan axis is
+  called x is a convention);
+* ``classes``: the recognised object labels seen in the run, against the true labels in view.
+
+Both poses are compared in the absolute frame, which the sim's world frame is by contract, so only
+the rotation matters (the translation of ``world_from_camera`` is the odometry's). The summary
+(medians, the 99th percentile of the unsafe fraction, frame counts) goes into report.json under
+``metrics``, which ``navaid regress`` compares with golden values.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import Field
+
+from navaid import Output, PluginConfig, hookimpl
+from navaid.metrics.polygon import (
+    manhattan_error_deg,
+    plane_normal_error_deg,
+    polygon_iou,
+    unsafe_area,
+)
+
+__all__ = ["TruthMetrics"]
+
+
+class TruthMetricsConfig(PluginConfig):
+    rows: int = Field(2000, ge=100, le=20000, description="scanlines of the polygon intersection (count; more = finer, ~0.1 % at 4000)")
+    min_visible_fraction: float = Field(
+        0.001, ge=0, le=1, description="a true label counts as in view when it covers at least this fraction of the image (0-1)"
+    )
+
+
+class TruthMetrics(Output):
+    """Free-space IoU, unsafe area, floor and Manhattan errors and object classes against sim truth."""
+
+    name = "truth-metrics"
+    Config = TruthMetricsConfig
+    needs = ("truth",)
+    uses = ("free_space", "floor", "world_from_camera", "objects")
+
+    def open(self) -> None:
+        self.values: dict[str, list[float]] = {k: [] for k in ("iou", "unsafe_fraction", "floor_err_deg", "manhattan_err_deg")}
+        self.classes_seen: set[str] = set()
+        self.classes_true: set[str] = set()
+        self.frames = 0
+
+    def emit(self, state) -> None:
+        truth = state.frame.truth or {}
+        self.frames += 1
+        true_poly = truth.get("free_space_abs")
+        if state.free_space is not None and true_poly is not None and len(true_poly) >= 3:
+            pred = np.asarray(state.free_space.polygon_abs)
+            if len(pred) >= 3:
+                self.values["iou"].append(polygon_iou(pred, true_poly, rows=self.config.rows))
+                self.values["unsafe_fraction"].append(unsafe_area(pred, true_poly, rows=self.config.rows)[1])
+            else:
+                self.values["iou"].append(0.0)
+        if state.floor is not None and truth.get("floor_plane_camera") is not None:
+            self.values["floor_err_deg"].append(plane_normal_error_deg(state.floor.plane_camera, truth["floor_plane_camera"]))
+        if state.world_from_camera is not None and truth.get("world_from_camera") is not None:
+            R_est = np.asarray(state.world_from_camera)[:3, :3]
+            R_true = np.asarray(truth["world_from_camera"])[:3, :3]
+            self.values["manhattan_err_deg"].append(manhattan_error_deg(R_est, R_true, symmetry="yaw"))
+        for obj in state.objects or []:
+            self.classes_seen.add(obj.label)
+        labels, names = truth.get("labels"), truth.get("label_names")
+        if labels is not None and names:
+            ids, counts = np.unique(np.asarray(labels), return_counts=True)
+            total = np.asarray(labels).size
+            for i, c in zip(ids.tolist(), counts.tolist()):
+                name = names.get(i) or names.get(str(i))
+                if i and name and c / total >= self.config.min_visible_fraction:
+                    self.classes_true.add(name)
+
+    def finish(self) -> dict:
+        metrics: dict[str, object] = {"frames_scored": self.frames}
+        for key, values in self.values.items():
+            if not values:
+                continue
+            a = np.asarray(values, dtype=np.float64)
+            if key == "unsafe_fraction":
+                metrics["unsafe_p99"] = float(np.percentile(a, 99))
+            else:
+                metrics[f"{key}_median"] = float(np.median(a))
+                metrics[f"{key}_max" if key != "iou" else "iou_min"] = float(a.max() if key != "iou" else a.min())
+        if self.classes_seen or self.classes_true:
+            metrics["classes_recognised"] = sorted(self.classes_seen)
+            metrics["classes_in_view"] = sorted(self.classes_true)
+        return {"metrics": metrics}
+
+
+@hookimpl
+def navaid_register_plugins(register):
+    register(TruthMetrics)
