@@ -30,7 +30,7 @@ __all__ = ["select_points", "make_keyframe", "KeyframePolicy"]
 
 
 @numba.njit(cache=True, nogil=True)
-def _select_pixels(gray, rho, border, max_points):
+def _select_pixels(gray, rho, border, max_points, uniform):
     """(rows, cols) of the selected pixels: every valid one when they are at most ``max_points``,
     else the ``max_points`` of highest score (threshold from a 1024-bin score histogram; ties of
     the threshold bin in raster order)."""
@@ -62,15 +62,19 @@ def _select_pixels(gray, rho, border, max_points):
     n_out = min(count, max_points)
     rows = np.empty(n_out, np.int64)
     cols = np.empty(n_out, np.int64)
-    if count <= max_points:
+    if count <= max_points or uniform:
+        stride = (count + n_out - 1) // n_out
         k = 0
+        seen = 0
         for y in range(h):
             for x in range(w):
                 if valid[y, x]:
-                    rows[k] = y
-                    cols[k] = x
-                    k += 1
-        return rows, cols
+                    if seen % stride == 0 and k < n_out:
+                        rows[k] = y
+                        cols[k] = x
+                        k += 1
+                    seen += 1
+        return rows[:k], cols[:k]
     inv_i = count / max(sum_i, 1e-12)
     inv_d = count / max(sum_d, 1e-12)
     top = 0.0
@@ -107,9 +111,10 @@ def _select_pixels(gray, rho, border, max_points):
     return rows[:k], cols[:k]
 
 
-def select_points(level: Level, max_points: int, border: int = 2) -> KeyLevel:
-    """The keyframe's points at one level: back-projected pixels chosen as the module docstring says."""
-    ys, xs = _select_pixels(level.gray, level.inv_depth, border, max_points)
+def select_points(level: Level, max_points: int, border: int = 2, uniform: bool = False) -> KeyLevel:
+    """The keyframe's points at one level: back-projected pixels chosen as the module docstring says
+    (``uniform``: every k-th valid pixel instead, for comparison)."""
+    ys, xs = _select_pixels(level.gray, level.inv_depth, border, max_points, uniform)
     K = level.intrinsics
     z = 1.0 / level.inv_depth[ys, xs].astype(np.float64)
     points = np.empty((ys.size, 3))
@@ -119,10 +124,10 @@ def select_points(level: Level, max_points: int, border: int = 2) -> KeyLevel:
     return KeyLevel(points=points, gray=level.gray[ys, xs].astype(np.float64))
 
 
-def make_keyframe(pyramid: list[Level], max_points: tuple[int, ...]) -> list[KeyLevel]:
+def make_keyframe(pyramid: list[Level], max_points: tuple[int, ...], uniform: bool = False) -> list[KeyLevel]:
     """Selected points of every level, finest first; ``max_points`` per level (finest first, the
     last entry repeats for coarser levels)."""
-    return [select_points(level, max_points[min(i, len(max_points) - 1)]) for i, level in enumerate(pyramid)]
+    return [select_points(level, max_points[min(i, len(max_points) - 1)], uniform=uniform) for i, level in enumerate(pyramid)]
 
 
 @dataclass(frozen=True)

@@ -53,6 +53,9 @@ class DenseOdometryConfig(PluginConfig):
         min_length=1,
         description="most keyframe pixels tracked per level, finest first (count ≥ 6; the last repeats)",
     )
+    selection: Literal["gradient", "uniform"] = Field(
+        "gradient", description="which pixels fill the budget: highest gradient score, or every k-th valid pixel"
+    )
     student_t_nu: float = Field(5.0, gt=0, description="degrees of freedom of the Student-t robust weights (> 0)")
     edge_ratio: float = Field(
         0.1, gt=0, description="relative spread of inverse depth (fraction) above which 2×2 pixels straddle a depth edge"
@@ -93,6 +96,7 @@ class DenseOdometry(Estimator):
             raise PluginError(f"dense-odometry: depth_max ({c.depth_max} m) must exceed depth_min ({c.depth_min} m)")
         return TrackerSettings(
             max_points=tuple(c.max_points),
+            uniform_selection=c.selection == "uniform",
             solver=SolverSettings(
                 iterations=tuple(c.iterations),
                 nu=c.student_t_nu,

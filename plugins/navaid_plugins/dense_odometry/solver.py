@@ -96,7 +96,11 @@ class SolverSettings:
     """``iterations`` per level, finest first; ``nu`` Student-t degrees of freedom; ``min_step``
     convergence threshold on |δ| (m and rad); ``edge_ratio`` of the inverse-depth sampler;
     ``finest_level`` the finest level optimised (0 = full resolution); ``photometric`` /
-    ``geometric`` switch either residual kind off (for ablations)."""
+    ``geometric`` switch either residual kind off (for ablations); ``min_sigma_intensity`` and
+    ``min_sigma_inverse_depth`` (1/m) floor the Student-t scales at the sensor's noise floor (the
+    8-bit quantisation of intensity, 1/(255·√12); a fraction of the Kinect's inverse-depth step
+    1/(8·f·b) ≈ 0.003 m⁻¹), so that on near-perfect data the scale does not collapse to 0 and make
+    the weights, and the relative weighting of the two residual kinds, degenerate."""
 
     iterations: tuple[int, ...] = (4, 6, 8, 10, 12)
     nu: float = 5.0
@@ -105,6 +109,8 @@ class SolverSettings:
     finest_level: int = 0
     photometric: bool = True
     geometric: bool = True
+    min_sigma_intensity: float = 1.0 / (255.0 * np.sqrt(12.0))
+    min_sigma_inverse_depth: float = 1e-3
 
 
 class _Workspace:
@@ -128,10 +134,15 @@ class _Workspace:
 
 
 def _scales(ws: _Workspace, settings: SolverSettings, s_i: float, s_d: float, iterations: int) -> tuple[float, float]:
-    """Re-estimated Student-t scales (σ_I, σ_ρ); 0 for a residual kind that is switched off."""
+    """Re-estimated Student-t scales (σ_I, σ_ρ), floored at the sensor's noise floor; 0 for a
+    residual kind that is switched off or has no residuals."""
     nu = settings.nu
     s_i = student_t_scale(ws.r_i, ws.ok_i, nu, s_i, iterations) if settings.photometric else 0.0
     s_d = student_t_scale(ws.r_d, ws.ok_d, nu, s_d, iterations) if settings.geometric else 0.0
+    if s_i > 0:
+        s_i = max(s_i, settings.min_sigma_intensity)
+    if s_d > 0:
+        s_d = max(s_d, settings.min_sigma_inverse_depth)
     return s_i, s_d
 
 

@@ -60,6 +60,7 @@ class TrackerSettings:
     solver: SolverSettings = field(default_factory=SolverSettings)
     keyframe: KeyframePolicy = field(default_factory=KeyframePolicy)
     loss: LossCriteria = field(default_factory=LossCriteria)
+    uniform_selection: bool = False
     max_extrapolated: int = 3
     relocalise_after: int = 5
 
@@ -100,7 +101,7 @@ class DenseTracker:
         return float(np.mean(pyramid[0].inv_depth > 0)) >= self.settings.loss.min_valid_depth
 
     def _take_keyframe(self, pyramid: list[Level], T_odom_cur: np.ndarray) -> None:
-        self.keyframe = make_keyframe(pyramid, self.settings.max_points)
+        self.keyframe = make_keyframe(pyramid, self.settings.max_points, self.settings.uniform_selection)
         self.T_odom_key = T_odom_cur.copy()
         self.keyframes += 1
 
