@@ -6,7 +6,8 @@ voxel-grid filtered (``voxel_m``, 0.10 m as in the paper) in the absolute frame
 obstacle (not floor and below the head + 0.5 m; points below the floor, e.g. a stairway going down,
 are obstacles too) or out of reach; obstacles are grouped into vertical Manhattan planes and
 Euclidean clusters (:mod:`.obstacles`); the axis-aligned bounding boxes of their floor projections
-(grown by ``box_margin_m``) bound the free-space polygon built by steps (a)–(d) (:mod:`.polygon`).
+(of the group's points, not of its voxel centroids, grown by ``box_margin_m``; across a plane the
+box is the plane's surface ± ``box_margin_m``, so the depth noise does not thicken walls) bound the free-space polygon built by steps (a)–(d) (:mod:`.polygon`).
 
 Choices where the paper is silent: the origin of the polygon is the camera's floor projection; the
 field of view is the wedge of the camera's horizontal FoV (atan(W/2 / fx) each side) about its
@@ -35,7 +36,7 @@ class FreeSpaceConfig(PluginConfig):
     max_depth_m: float = Field(8.0, gt=0.5, le=20.0, description="ignore depth beyond this (m, 0.5–20)")
     floor_tol_m: float = Field(0.05, gt=0.0, le=0.3, description="a point within this height of the floor is floor (m at zero depth, 0–0.3)")
     floor_tol_z2: float = Field(0.003, ge=0.0, le=0.05, description="growth of the floor tolerance with depth² (m/m², 0–0.05)")
-    box_margin_m: float = Field(0.05, ge=0.0, le=0.5, description="grow every obstacle box by this on each side (m, 0–0.5)")
+    box_margin_m: float = Field(0.03, ge=0.0, le=0.5, description="grow every obstacle box by this on each side (m, 0–0.5)")
     max_range_m: float = Field(10.0, gt=0.5, le=50.0, description="rays that meet no box end at this range (m, 0.5–50)")
     arc_step_deg: float = Field(2.0, gt=0.1, le=15.0, description="vertex spacing along the maximum-range arc (deg, 0.1–15)")
     min_cluster_voxels: int = Field(3, ge=1, description="smallest Euclidean cluster kept as an obstacle (voxels, ≥ 1)")
@@ -83,20 +84,34 @@ class FreeSpacePlugin(Scene):
         pts = _frame_points(state, c.stride, c.max_depth_m)
         # voxel grid in the absolute frame (the paper filters, then transforms; the grid is aligned
         # with the Manhattan axes so wall planes fall into voxel layers)
-        vox_abs = voxel_downsample(pts @ R.T + t, c.voxel_m)
+        pts_abs = pts @ R.T + t
+        vox_abs, voxel_of = voxel_downsample(pts_abs, c.voxel_m)
         vox_cam = (vox_abs - t) @ R
         heights = vox_cam @ plane[:3] + plane[3]
         head = float(plane[3])  # the camera's height above the floor
         _, obstacle = classify_heights(heights, vox_cam[:, 2], head, c.floor_tol_m, c.floor_tol_z2)
         obs_abs, obs_cam, obs_h = vox_abs[obstacle], vox_cam[obstacle], heights[obstacle]
         groups = group_obstacles(obs_abs, c.voxel_m, min_cluster_points=c.min_cluster_voxels)
+        # the boxes come from the points themselves, not the voxel centroids: group of each point
+        group_of_voxel = np.full(len(vox_abs), -1)
+        obstacle_voxels = np.flatnonzero(obstacle)
+        for gi, g in enumerate(groups):
+            group_of_voxel[obstacle_voxels[g.indices]] = gi
+        group_of_point = group_of_voxel[voxel_of]
+        order = np.argsort(group_of_point, kind="stable")
+        bounds = np.searchsorted(group_of_point[order], np.arange(len(groups) + 1))
 
         origin_cam = -plane[3] * plane[:3]  # camera centre projected on the floor
         origin = (R @ origin_cam + t)[:2]
         boxes, obstacles = [], []
-        for g in groups:
-            xy = obs_abs[g.indices, :2]
-            lo, hi = xy.min(axis=0) - c.voxel_m / 2 - c.box_margin_m, xy.max(axis=0) + c.voxel_m / 2 + c.box_margin_m
+        for gi, g in enumerate(groups):
+            xy = pts_abs[order[bounds[gi] : bounds[gi + 1]], :2]
+            lo, hi = xy.min(axis=0) - c.box_margin_m, xy.max(axis=0) + c.box_margin_m
+            if g.plane_axis is not None:
+                # a plane's box across it: its surface (median) ± the margin, not the noise's spread
+                a = g.plane_axis
+                surface = float(np.median(xy[:, a]))
+                lo[a], hi[a] = surface - c.box_margin_m, surface + c.box_margin_m
             corners = box_corners(lo, hi)
             contains_origin = bool(np.all(origin > lo) and np.all(origin < hi))
             if not contains_origin:
@@ -105,7 +120,7 @@ class FreeSpacePlugin(Scene):
             top = float(h.max()) if h.max() > 0 else float(h.min())
             is_wall = (
                 g.plane_axis is not None
-                and np.ptp(xy[:, 1 - g.plane_axis]) + c.voxel_m >= c.wall_length_m
+                and np.ptp(xy[:, 1 - g.plane_axis]) >= c.wall_length_m
                 and top >= c.wall_height_m
             )
             if is_wall:

@@ -6,9 +6,10 @@
   (higher than the head + 0.5 m) from the height above the floor plane.
 * :func:`group_obstacles`: planes first, then Euclidean clusters of the rest. The plane step is a
   RANSAC for planes restricted to the vertical Manhattan planes x = c and y = c of the absolute
-  frame (the hypotheses are the occupied voxel layers, scored by their point count, which is an
-  exhaustive RANSAC over the one free parameter); each plane's inliers are split into connected
-  pieces. Euclidean cluster extraction joins voxels that touch (26-neighbourhood on the voxel grid,
+  frame (the hypotheses are the occupied voxel layers, scored by the point count of the layer and
+  its two neighbours, which is an exhaustive RANSAC over the one free parameter); the plane sits at
+  the median coordinate of those points, its inliers are the points within ``plane_inlier_m`` of it,
+  split into connected pieces. Euclidean cluster extraction joins voxels that touch (26-neighbourhood on the voxel grid,
   i.e. a distance tolerance of one voxel); scipy's ``ndimage.label`` does the joining.
 """
 
@@ -22,10 +23,11 @@ from scipy import ndimage
 __all__ = ["voxel_downsample", "classify_heights", "Group", "group_obstacles"]
 
 
-def voxel_downsample(points: np.ndarray, size: float) -> np.ndarray:
-    """Centroids (m, 3) of the points (n, 3) falling in each cubic voxel of edge ``size`` (m)."""
+def voxel_downsample(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centroids (m, 3) of the points (n, 3) falling in each cubic voxel of edge ``size`` (m), and
+    the voxel index (n,) of every point."""
     if len(points) == 0:
-        return points
+        return points, np.zeros(0, dtype=np.int64)
     keys = np.floor(points / size).astype(np.int64)
     keys -= keys.min(axis=0)
     dims = keys.max(axis=0) + 1
@@ -35,7 +37,9 @@ def voxel_downsample(points: np.ndarray, size: float) -> np.ndarray:
     starts = np.flatnonzero(np.r_[True, flat[1:] != flat[:-1]])
     counts = np.diff(np.r_[starts, len(flat)])
     sums = np.add.reduceat(points[order], starts, axis=0)
-    return sums / counts[:, None]
+    voxel_of = np.empty(len(points), dtype=np.int64)
+    voxel_of[order] = np.repeat(np.arange(len(starts)), counts)
+    return sums / counts[:, None], voxel_of
 
 
 def classify_heights(
@@ -77,6 +81,7 @@ def group_obstacles(
     min_plane_length_m: float = 0.6,
     min_cluster_points: int = 3,
     max_planes: int = 8,
+    plane_inlier_m: float = 0.06,
 ) -> list[Group]:
     """Groups of the obstacle voxel centroids ``points_abs`` (n, 3, absolute frame)."""
     n = len(points_abs)
@@ -100,8 +105,9 @@ def group_obstacles(
         if best is None or best[0] < min_plane_points:
             break
         _, axis, c = best
-        inl = free & (np.abs(cells[:, axis] - c) <= 1)
-        idx = np.flatnonzero(inl)
+        layer = free & (np.abs(cells[:, axis] - c) <= 1)
+        surface = float(np.median(points_abs[layer, axis]))
+        idx = np.flatnonzero(free & (np.abs(points_abs[:, axis] - surface) <= plane_inlier_m))
         # split the plane into connected pieces along its two in-plane axes
         other = 1 - axis
         pieces = _components(cells[idx][:, [other, 2]], np.ones((3, 3), bool))
