@@ -2,7 +2,9 @@
 
 Per frame, when the frame carries ``truth`` (the ``sim`` sensor) and the state has the estimate:
 
-* ``iou``: free-space polygon IoU (``free_space.polygon_abs`` vs ``truth["free_space_abs"]``);
+* ``iou``: free-space polygon IoU: ``free_space.polygon_camera`` taken into the sim's world frame
+  through the true camera pose, against ``truth["free_space_abs"]`` (so odometry drift does not
+  count against the free space);
 * ``unsafe_fraction``: the part of the predicted polygon that the truth does not call free;
 * ``floor_err_deg``: angle between the estimated and true floor normals (camera frame);
 * ``manhattan_err_deg``: rotation error of ``world_from_camera`` against the true
@@ -25,6 +27,7 @@ from navaid import Output, PluginConfig, hookimpl
 from navaid.metrics.polygon import (
     manhattan_error_deg,
     plane_normal_error_deg,
+    polygon_camera_to_world,
     polygon_iou,
     unsafe_area,
 )
@@ -57,8 +60,9 @@ class TruthMetrics(Output):
         truth = state.frame.truth or {}
         self.frames += 1
         true_poly = truth.get("free_space_abs")
-        if state.free_space is not None and true_poly is not None and len(true_poly) >= 3:
-            pred = np.asarray(state.free_space.polygon_abs)
+        T_world_camera = truth.get("world_from_camera")
+        if state.free_space is not None and true_poly is not None and len(true_poly) >= 3 and T_world_camera is not None:
+            pred = polygon_camera_to_world(state.free_space.polygon_camera, T_world_camera)
             if len(pred) >= 3:
                 self.values["iou"].append(polygon_iou(pred, true_poly, rows=self.config.rows))
                 self.values["unsafe_fraction"].append(unsafe_area(pred, true_poly, rows=self.config.rows)[1])
