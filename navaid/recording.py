@@ -776,6 +776,7 @@ class RecordingReader:
         if self._file.read(8) != MCAP_MAGIC:
             raise RecordingError(f"{self.path}: not an MCAP file (bad magic bytes)")
         pos, data_end = 8, False
+        top_channels: list[tuple[int, Any]] = []  # (offset, record): trusted once the summary checks out
         while True:
             if pos == self.size:
                 self._break = _Break(pos, "unfinished", after_data_end=data_end)
@@ -802,7 +803,12 @@ class RecordingReader:
                         break
                     self.damage.append(f"byte {pos}: {exc}")
                 else:
-                    self._keep(opcode, record, body)
+                    if opcode == _CHANNEL:
+                        top_channels.append((pos, record))
+                    elif opcode == _FOOTER:
+                        self._drop_unverified_summary(record, pos, body, top_channels)
+                    else:
+                        self._keep(opcode, record, body)
                 if opcode == _FOOTER:
                     if self._read_at(pos + 9 + length, min(8, self.size - pos - 9 - length)) != MCAP_MAGIC:
                         self._break = _Break(pos + 9 + length, "damaged", 8, True)
@@ -810,8 +816,20 @@ class RecordingReader:
             elif opcode == _DATA_END:
                 data_end = True
             pos += 9 + length
+        for _, record in top_channels:
+            self._keep(_CHANNEL, record, b"")
         if self._break is not None and not self._break.after_data_end:
             self._resume_from_summary(self._break.offset)
+
+    def _drop_unverified_summary(self, footer: Any, pos: int, body: bytes, top_channels: list) -> None:
+        """Forget the summary's channel records when the footer's summary CRC does not match."""
+        start = footer.summary_start
+        if not footer.summary_crc or not 8 <= start <= pos:
+            return
+        crc = zlib.crc32(struct.pack("<BQ", _FOOTER, len(body)) + body[:-4], zlib.crc32(self._read_at(start, pos - start)))
+        if crc != footer.summary_crc:
+            self.damage.append(f"summary at byte {start}: CRC mismatch (its channel records are ignored)")
+            top_channels[:] = [(p, r) for p, r in top_channels if p < start]
 
     def _keep(self, opcode: int, record: Any, body: bytes) -> None:
         if opcode == _CHANNEL:

@@ -79,6 +79,12 @@ def read_table(path: Path, columns: int) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(stamps, dtype=np.float64)[order], np.asarray(rows, dtype=np.float64).reshape(-1, columns - 1)[order]
 
 
+def _finite(stamps: np.ndarray, rows: list) -> tuple[np.ndarray, list]:
+    """The lines whose timestamp is a finite number (nan/inf lines can pair with nothing)."""
+    keep = np.isfinite(stamps)
+    return stamps[keep], [row for row, k in zip(rows, keep) if k]
+
+
 def _intrinsics(path: Path, config) -> Intrinsics:
     if config.intrinsics is not None:
         c = config.intrinsics
@@ -104,8 +110,11 @@ class TumSource:
         self.depth_scale = config.depth_scale or DEPTH_SCALE
         rgb_t, rgb_rows = read_list(path / "rgb.txt", 2)
         depth_t, depth_rows = read_list(path / "depth.txt", 2)
+        rgb_t, rgb_rows = _finite(rgb_t, rgb_rows)
+        depth_t, depth_rows = _finite(depth_t, depth_rows)
         pairs = associate(rgb_t, depth_t, MAX_DIFFERENCE)
-        self.items = [(rgb_t[i], rgb_rows[i][0], depth_rows[j][0]) for i, j in pairs]
+        # in colour-time order even when a list file is not sorted (stable for equal times)
+        self.items = sorted(((rgb_t[i], rgb_rows[i][0], depth_rows[j][0]) for i, j in pairs), key=lambda item: item[0])
         self.expected_frames = len(self.items)
         self.corrupt_frames = 0
         self.lost = ""
