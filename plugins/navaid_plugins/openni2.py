@@ -61,7 +61,7 @@ _init_lock = threading.Lock()
 class OpenNI2Config(PluginConfig):
     uri: str = Field(
         "any",
-        description="device to open: `any` (the first one found), `Dummy` (OpenNI2's synthetic "
+        description="device to open: `any` (the first camera found, never the Dummy), `Dummy` (OpenNI2's synthetic "
         "device), a device URI (e.g. `1d27/0601@1/5`), or the path of an .oni recording",
     )
     width: int = Field(640, gt=0, le=4096, description="requested image width (px)")
@@ -206,9 +206,12 @@ class OpenNI2Sensor(Sensor):
     def _open_device(self):
         try:
             if self.uri == "any":
-                if not openni2.Device.enumerate_uris():
+                # OpenNI2 lists the Dummy device once it has been opened in the process: not a camera
+                uris = [u for u in openni2.Device.enumerate_uris() if u != b"Dummy"]
+                if not uris:
                     raise SensorError("no OpenNI2 device found (uri: any); is the camera plugged in?")
-                return openni2.Device.open_any()
+                self.uri = uris[0].decode(errors="replace")
+                return openni2.Device(uris[0])
             if self.is_file and not Path(self.uri).is_file():
                 raise SensorError(f"OpenNI2 recording {self.uri} does not exist")
             return openni2.Device(self.uri.encode())
