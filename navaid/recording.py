@@ -96,7 +96,7 @@ import json
 import logging
 import struct
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Iterator, Literal, Mapping
 
@@ -201,7 +201,11 @@ def _decode_image(data: bytes, shape: tuple[int, ...], mode: str) -> np.ndarray:
     """Decode PNG/JPEG bytes into an array of ``shape``; ValueError when they do not match."""
     from PIL import Image
 
-    with Image.open(io.BytesIO(data)) as image:
+    try:
+        image = Image.open(io.BytesIO(data))
+    except Image.DecompressionBombError as exc:
+        raise ValueError(str(exc)) from None
+    with image:
         if image.size != (shape[1], shape[0]):
             raise ValueError(f"image is {image.size[0]}×{image.size[1]}, the frame record says {shape[1]}×{shape[0]}")
         if mode == "RGB":
@@ -930,10 +934,10 @@ class RecordingReader:
             for message in messages:
                 channel = self.channels.get(message.channel_id)
                 if channel is None:
-                    pending.setdefault(message.sequence, {})["?"] = message
+                    pending.setdefault(message.sequence, {})["?"] = (None, message)
                     continue
                 if channel.topic != FRAME_TOPIC:
-                    pending.setdefault(message.sequence, {})[channel.topic] = message
+                    pending.setdefault(message.sequence, {})[channel.topic] = (channel, message)
                     continue
                 parts = pending.pop(message.sequence, {})
                 for seq in [s for s in pending if s < message.sequence]:  # never completed
@@ -941,7 +945,7 @@ class RecordingReader:
                     self.corrupt_frames += 1
                 try:
                     frame = self._assemble(message, parts)
-                except (_Damaged, ValueError, TypeError, KeyError, OSError, SyntaxError, struct.error) as exc:
+                except (_Damaged, ValueError, TypeError, KeyError, OverflowError, OSError, SyntaxError, struct.error) as exc:
                     # Pillow raises OSError/SyntaxError/ValueError on damaged images
                     self.corrupt_frames += 1
                     self.damage.append(f"frame {message.sequence}: {type(exc).__name__}: {exc}")
@@ -967,13 +971,13 @@ class RecordingReader:
             topic = STREAM_TOPICS.get(name)
             if topic is None or not isinstance(spec, dict):
                 raise ValueError(f"unknown stream {name!r}")
-            message = parts.get(topic)
-            if message is None:
+            if topic not in parts:
                 raise ValueError(f"stream {name} is missing")
-            setattr(frame, name, self._decode(name, spec, message.data))
+            channel, message = parts[topic]
+            setattr(frame, name, self._decode(name, spec, message.data, channel.metadata))
         return frame
 
-    def _decode(self, name: str, spec: dict[str, Any], data: bytes) -> Any:
+    def _decode(self, name: str, spec: dict[str, Any], data: bytes, channel_metadata: Mapping[str, str]) -> Any:
         encoding = spec.get("encoding")
         shape = tuple(int(n) for n in spec.get("shape", ()))
         if name == "color":
@@ -987,8 +991,7 @@ class RecordingReader:
                 return _decode_f32(data, shape)
             if encoding != "png16":
                 raise ValueError(f"depth encoding {encoding!r}")
-            channel = next(c for c in self.channels.values() if c.topic == "/depth")
-            scale = np.float32(float(channel.metadata["depth_scale"]))
+            scale = np.float32(float(channel_metadata["depth_scale"]))
             return _decode_image(data, shape, "I;16").astype(np.float32) * scale
         if name in ("amplitude", "confidence", "points"):
             if encoding != "f32le":

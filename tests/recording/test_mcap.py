@@ -252,3 +252,41 @@ def test_newer_format_version_is_refused(tmp_path):
         w.finish()
     with pytest.raises(RecordingError, match="newer"):
         RecordingReader(tmp_path / "future.mcap")
+
+
+def test_a_file_written_from_the_format_description_with_corrupt_messages(tmp_path):
+    """Written with the bare mcap library following navaid.recording's docstring: frame 0 is
+    whole, frame 1's depth PNG is cut short and frame 2 lists a stream it lacks (both are skipped
+    and counted), frame 3 has raw float32 depth."""
+    import io
+
+    from mcap.writer import Writer
+    from PIL import Image
+
+    units = (np.arange(12, dtype=np.uint16).reshape(3, 4) + 1000)
+    png = io.BytesIO()
+    Image.fromarray(units).save(png, format="PNG")
+    intr = {"width": 4, "height": 3, "fx": 2.0, "fy": 2.0, "cx": 1.5, "cy": 1.0, "distortion": []}
+    with open(tmp_path / "hand.mcap", "wb") as f:
+        w = Writer(f)
+        w.start(profile="navaid", library="test")
+        w.add_metadata("navaid", {"format": "navaid-recording", "format_version": "1", "streams": "depth"})
+        frame_ch = w.register_channel("/frame", "json", 0)
+        depth_ch = w.register_channel("/depth", "navaid-depth", 0, {"depth_scale": "0.001", "unit": "m"})
+        bodies = [png.getvalue(), png.getvalue()[:40], None, np.full((3, 4), 1.25, "<f4").tobytes()]
+        for k, body in enumerate(bodies):
+            t = 10.0 + k / 30
+            if body is not None:
+                w.add_message(depth_ch, round(t * 1e9), body, round(t * 1e9), k)
+            encoding = "f32le" if k == 3 else "png16"
+            record = {"index": k, "timestamp": t, "receive_time": t, "intrinsics": intr,
+                      "streams": {"depth": {"encoding": encoding, "shape": [3, 4]}}}
+            w.add_message(frame_ch, round(t * 1e9), json.dumps(record).encode(), round(t * 1e9), k)
+            w.flush()
+        w.finish()
+    reader, frames = read(tmp_path / "hand.mcap")
+    assert [f.timestamp for f in frames] == [10.0, 10.0 + 3 / 30]
+    np.testing.assert_array_equal(frames[0].depth, units.astype(np.float32) * np.float32(0.001))
+    np.testing.assert_array_equal(frames[1].depth, np.full((3, 4), 1.25, np.float32))
+    assert reader.corrupt_frames == 2 and reader.lost == ""
+    assert reader.streams == ("depth",) and frames[0].color is None
