@@ -145,3 +145,20 @@ def test_chess_floor_without_scene_is_dark():
     assert PhospheneRenderer(PhospheneConfig(mode="chess-floor")).intensities(sensor_only).max() == 0
     # the combined mode still shows the walls and the box from the depth image
     assert PhospheneRenderer(PhospheneConfig(mode="chess-floor-wall-obstacles")).intensities(sensor_only).max() > 0
+
+
+def test_wall_planes_light_only_above_the_floor():
+    from navaid import WallPlane
+
+    state = corridor_state(0.0, images=False)
+    state.obstacles = []
+    state.walls = [WallPlane(plane_abs=np.array([0.0, 1.0, 0.0, WALL_Y]))]  # y = −1.2 (right wall)
+    r = PhospheneRenderer(PhospheneConfig(mode="wall-obstacles", levels=7))
+    values = r.intensities(state)
+    T = state.world_from_camera
+    d = r.modes.camera.rays_camera @ T[:3, :3].T
+    t_wall = (-WALL_Y - T[1, 3]) / d[:, 1]
+    z_wall = T[2, 3] + t_wall * d[:, 2]
+    sees_wall = (t_wall > 0) & (z_wall > 0) & (z_wall < T[2, 3] + 0.5) & (t_wall * np.linalg.norm(d, axis=1) < 4.0)
+    assert sees_wall.sum() > 50
+    np.testing.assert_array_equal(values > 0, sees_wall)

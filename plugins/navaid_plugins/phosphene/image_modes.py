@@ -8,8 +8,10 @@ Each phosphene takes the mean over its pixel box in the real image (:class:`Imag
   floor plane), so obstacles and trip hazards stand out against a dark floor (McCarthy et al.'s
   augmented depth); without a floor plane it equals ``depth``;
 * ``canny-intensity`` / ``canny-depth``: OpenCV Canny edges of the 8-bit intensity, or of the depth
-  mapped to 8 bits over the depth range (invalid pixels as far); a phosphene's brightness is the
-  edge-pixel count in its box over the box side, so one edge crossing the box lights it fully.
+  mapped to 8 bits over the depth range (invalid pixels as far), after a Gaussian blur of σ = an
+  eighth of a phosphene's box (our choice: texture finer than a phosphene is not an edge the
+  user can use); a phosphene's brightness is the edge-pixel count in its box over the box side,
+  so one edge crossing the box lights it fully.
 """
 
 from __future__ import annotations
@@ -56,7 +58,9 @@ def augmented_depth(view: SceneView, cfg: PhospheneConfig, boxes: ImageBoxes | N
     return _depth_intensity(view, cfg, boxes, valid)
 
 
-def _edge_intensity(edges: np.ndarray, boxes: ImageBoxes) -> np.ndarray:
+def _edge_intensity(image8: np.ndarray, cfg: PhospheneConfig, boxes: ImageBoxes) -> np.ndarray:
+    smooth = cv2.GaussianBlur(image8, (0, 0), max(0.5, 0.125 * boxes.side_px))
+    edges = cv2.Canny(smooth, cfg.canny_low, cfg.canny_high)
     counts = boxes.sums((edges > 0).astype(np.float32))
     return np.clip(counts / max(boxes.side_px, 1.0), 0.0, 1.0)
 
@@ -66,7 +70,7 @@ def canny_intensity(view: SceneView, cfg: PhospheneConfig, boxes: ImageBoxes | N
     if gray is None or boxes is None:
         return _off(view)
     gray8 = np.clip(gray * 255.0 + 0.5, 0, 255).astype(np.uint8)
-    return _edge_intensity(cv2.Canny(gray8, cfg.canny_low, cfg.canny_high), boxes)
+    return _edge_intensity(gray8, cfg, boxes)
 
 
 def canny_depth(view: SceneView, cfg: PhospheneConfig, boxes: ImageBoxes | None) -> np.ndarray:
@@ -76,4 +80,4 @@ def canny_depth(view: SceneView, cfg: PhospheneConfig, boxes: ImageBoxes | None)
     span = cfg.max_range_m - cfg.min_range_m
     scaled = np.where(d > 0, (np.clip(d, cfg.min_range_m, cfg.max_range_m) - cfg.min_range_m) / span, 1.0)
     depth8 = (scaled * 255.0 + 0.5).astype(np.uint8)
-    return _edge_intensity(cv2.Canny(depth8, cfg.canny_low, cfg.canny_high), boxes)
+    return _edge_intensity(depth8, cfg, boxes)

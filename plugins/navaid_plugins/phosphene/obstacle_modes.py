@@ -4,7 +4,8 @@ For each phosphene ray the nearest of (our combination; the paper leaves the cod
 
 * the ``obstacles`` of the state, each a vertical prism (its floor footprint, from the floor up to
   its height), hit by Cyrus–Beck clipping of the absolute-frame ray;
-* the ``walls`` of the state (vertical planes in the absolute frame);
+* the ``walls`` of the state (vertical planes in the absolute frame, unbounded sideways as
+  WallPlane gives them, from the floor up to head height);
 * the depth image's points that are neither floor (within ``floor_tolerance_m`` of the floor
   plane) nor above the head (:data:`~.scene_view.HEAD_CLEARANCE_M` over the camera, the paper's
   obstacle cut-off), averaged over the phosphene's pixel box: this is how walls and undetected obstacles appear when the scene
@@ -21,7 +22,7 @@ import numpy as np
 from .config import PhospheneConfig
 from .intensity import distance_to_intensity
 from .plucker import convex_hull_ccw
-from .scene_view import SceneView
+from .scene_view import HEAD_CLEARANCE_M, SceneView
 from .virtual_camera import ImageBoxes
 
 __all__ = ["wall_obstacles", "obstacle_distances", "non_floor_depth_distances"]
@@ -29,7 +30,7 @@ __all__ = ["wall_obstacles", "obstacle_distances", "non_floor_depth_distances"]
 
 def obstacle_distances(view: SceneView) -> np.ndarray:
     """(N,) distance (m) along each phosphene ray to the nearest obstacle prism or wall plane of
-    the state (inf where none; obstacles need the floor, which their prisms stand on)."""
+    the state (inf where none; both need the floor, which they stand on)."""
     n = len(view.camera)
     best = np.full(n, np.inf)
     if view.rays_abs is None:
@@ -63,12 +64,17 @@ def obstacle_distances(view: SceneView) -> np.ndarray:
             t_out = np.where(~parallel & (den > 0), np.minimum(t_out, t), t_out)
         hit = ok & (t_in <= t_out) & (t_out > 0)
         best = np.where(hit, np.minimum(best, t_in * ray_len), best)
-    for wall in view.state.walls or ():
-        u = np.asarray(wall.plane_abs, dtype=np.float64)
-        den = xi @ u[:3]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = -(u[:3] @ C + u[3]) / den
-        best = np.where((t > 0) & np.isfinite(t), np.minimum(best, t * ray_len), best)
+    if plane is not None and view.state.walls:
+        top = view.camera_height_m + HEAD_CLEARANCE_M
+        for wall in view.state.walls:
+            u = np.asarray(wall.plane_abs, dtype=np.float64)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = -(u[:3] @ C + u[3]) / (xi @ u[:3])
+            # the wall stands on the floor up to head height: hits below the floor (the ray went
+            # through the floor first) or above the head do not count
+            height = (C + t[:, None] * xi) @ plane[:3] + plane[3]
+            ok = (t > 0) & np.isfinite(t) & (height > 0.0) & (height < top)
+            best = np.where(ok, np.minimum(best, t * ray_len), best)
     return best
 
 
