@@ -10,8 +10,9 @@ each ``--sweep``. Its metrics are compared with golden values:
 * every plugin's ``metrics`` section of report.json, as ``<plugin>.<metric>`` (the ``truth-metrics``
   output scores free space, floor and Manhattan frame against the simulator's truth; recognised
   classes are lists compared exactly);
-* ``phosphene.<frame>.mad``: the mean absolute difference (0-255 gray levels) between the run's
-  phosphene frames (``phosphenes/NNNNNN.png``, every ``image_every``-th) and the golden frames.
+* ``phosphene.<frame>.changed``: the fraction of pixels whose gray level differs by more than 24
+  (of 255) between the run's phosphene frames (``phosphenes/NNNNNN.png``, every
+  ``image_every``-th) and the golden frames: a phosphene that moved, vanished or changed level.
 
 The manifest (``profiles/regress.yaml``) lists the replays of the shipped profiles and how outputs
 that need hardware are replaced. Goldens live in ``<golden>/<replay id>/`` (``metrics.yaml`` and
@@ -209,15 +210,17 @@ def run_replay(replay: Replay, work_dir: str, golden_dir: str | None = None) -> 
             golden_png = Path(golden_dir) / replay.id / "phosphenes" / png.name if golden_dir else None
             if golden_png is not None and golden_png.exists():
                 a, b = _read_gray(png), _read_gray(golden_png)
-                metrics[f"{name}.mad"] = float(np.abs(a - b).mean()) if a.shape == b.shape else 255.0
+                metrics[f"{name}.changed"] = float((np.abs(a - b) > CHANGED_GRAY_LEVELS).mean()) if a.shape == b.shape else 1.0
             else:
-                metrics[f"{name}.mad"] = None
+                metrics[f"{name}.changed"] = None
     return ReplayResult(replay, metrics, images, str(out), result.exit_code, report.get("sensor_error") or "")
 
 
 # -- goldens and comparison -------------------------------------------------------------------
 
 DEFAULT_TOLERANCE = {"abs": 1e-9, "rel": 0.0}
+#: a pixel of a phosphene frame has changed when its gray level moved by more than this (of 255).
+CHANGED_GRAY_LEVELS = 24
 
 
 def load_tolerances(golden: Path) -> dict[str, dict[str, float]]:
@@ -247,14 +250,14 @@ class Check:
 
 
 def compare(metrics: dict[str, Any], golden: dict[str, Any], tolerances: dict[str, dict[str, float]]) -> list[Check]:
-    """Compare every golden and every measured metric. Image metrics (``*.mad``) have golden 0."""
+    """Compare every golden and every measured metric. Image metrics (``*.changed``) have golden 0."""
     checks = []
     for name in sorted(set(metrics) | set(golden)):
         value = metrics.get(name)
-        if name.endswith(".mad"):
+        if name.endswith(".changed"):
             tol = tolerance_for(name, tolerances)
             ok = value is not None and value <= tol["abs"]
-            note = "no golden frame" if value is None else f"≤ {tol['abs']:g} gray levels"
+            note = "no golden frame" if value is None else f"≤ {tol['abs']:g} of the pixels"
             checks.append(Check(name, 0.0, value, ok, note))
             continue
         if name not in golden:
@@ -287,7 +290,7 @@ def update_golden(golden: Path, result: ReplayResult) -> None:
     if folder.exists():
         shutil.rmtree(folder)
     (folder / "phosphenes").mkdir(parents=True)
-    metrics = {k: v for k, v in result.metrics.items() if not k.endswith(".mad")}
+    metrics = {k: v for k, v in result.metrics.items() if not k.endswith(".changed")}
     (folder / "metrics.yaml").write_text(yaml.safe_dump(metrics, sort_keys=True))
     for path in result.images.values():
         shutil.copy2(path, folder / "phosphenes" / Path(path).name)

@@ -1,5 +1,7 @@
 # The replays `navaid regress --all` runs: each shipped profile on the recordings it is checked on,
-# with the outputs that need hardware replaced by file sinks or emulators.
+# with the outputs that need hardware replaced by file sinks (phosphene PNG frames, speech WAVs) or
+# left to fall back safely (the rolling tip without a cane stays passive). `profile` as a recording
+# keeps the profile's own sensor (the simulator).
 golden: tests/golden
 cases:
   - profile: profiles/helmet-replay.yaml
@@ -7,3 +9,12 @@ cases:
     max_frames: 40
     set: ["outputs.0.sinks=[png]"]
     image_every: 10
+  - profile: profiles/helmet-sim.yaml
+    recordings: [profile]
+    max_frames: 40
+    set: ["outputs.0.sinks=[png]"]
+    image_every: 10
+  - profile: profiles/crc-sim.yaml
+    recordings: [profile]
+    max_frames: 40
+    set: ["outputs.1.wav_dir=speech"]

@@ -11,4 +11,4 @@ plugin_errors: {abs: 0}
 "*_err_deg_median": {abs: 0.3}
 "*_err_deg_max": {abs: 1.0}
 "*.frames_scored": {abs: 0}
-"phosphene.*.mad": {abs: 2.0}
+"phosphene.*.changed": {abs: 0.002}
