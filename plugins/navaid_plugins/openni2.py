@@ -50,9 +50,10 @@ __all__ = ["OpenNI2Sensor", "OpenNI2Config", "runtime_dir", "choose_mode", "XTIO
 #: reports for its depth and colour streams at 640×480.
 XTION_FOV_RAD = (1.0225, 0.7949)
 
+#: depth pixel format → depth units per metre
 _DEPTH_FORMATS = {
-    openni2.PIXEL_FORMAT_DEPTH_1_MM: 1e-3,
-    openni2.PIXEL_FORMAT_DEPTH_100_UM: 1e-4,
+    openni2.PIXEL_FORMAT_DEPTH_1_MM: 1000.0,
+    openni2.PIXEL_FORMAT_DEPTH_100_UM: 10000.0,
 }
 _COLOR_FORMATS = (openni2.PIXEL_FORMAT_RGB888,)
 _init_lock = threading.Lock()
@@ -167,7 +168,7 @@ class OpenNI2Sensor(Sensor):
         self._device = None
         self._depth = None
         self._color = None
-        self._depth_scale = 1e-3
+        self._units_per_m = 1000.0
         self._period_us = 1e6 / self.config.fps
         self._frames = 0
         self._file_frames: int | None = None
@@ -184,7 +185,7 @@ class OpenNI2Sensor(Sensor):
         info = self._device.get_device_info()
         self.device_name = f"{info.vendor.decode(errors='replace')} {info.name.decode(errors='replace')}".strip()
         self._depth = self._create_stream(openni2.SENSOR_DEPTH, _DEPTH_FORMATS, "depth")
-        self._depth_scale = _DEPTH_FORMATS[self._depth.get_video_mode().pixelFormat]
+        self._units_per_m = _DEPTH_FORMATS[self._depth.get_video_mode().pixelFormat]
         if self.config.color:
             self._color = self._create_stream(openni2.SENSOR_COLOR, _COLOR_FORMATS, "color")
         self._configure_device()
@@ -302,7 +303,7 @@ class OpenNI2Sensor(Sensor):
         try:
             raw = np.frombuffer(frame.get_buffer_as_uint8(), dtype=np.uint8)
             rows = raw.reshape(frame.height, frame.stride)[:, : frame.width * 2]
-            depth = rows.copy().view(np.uint16).astype(np.float32) * np.float32(self._depth_scale)
+            depth = rows.copy().view(np.uint16).astype(np.float32) / np.float32(self._units_per_m)
             return int(frame.timestamp), depth
         finally:
             frame.close()
