@@ -2,9 +2,9 @@
 clutter and its textures, reproducibly.
 
 Every scene is axis-aligned (the Manhattan axes are the world axes), has a floor at z = 0, walls,
-a ceiling, a start pose facing +x, and the paths ``straight``, ``turn`` (a 90° left or right
-turn) and ``loop`` (closed, counter-clockwise, starting mid-edge heading +x), all keeping at
-least 0.5 m from every wall and obstacle, and named destinations for the floorplan.
+a ceiling, a start pose facing +x, the paths ``straight``, ``turn`` (a 90° left or right
+turn) and ``loop`` (closed, counter-clockwise, starting mid-edge heading +x), and named destinations for the floorplan. Paths keep at least 0.45 m from walls and obstacles
+except through doorways (half the door's width, ≥ 0.35 m).
 
 * ``corridor``: a rectangular ring of hallways (1.4–2.2 m wide) around a central block, a side
   room through a doorway; the loop is 20–36 m long.
@@ -186,7 +186,7 @@ def office(rng: np.random.Generator, style: _Style, clutter: float) -> Scene:
             if rng.uniform() < 0.7:
                 items.append(b.monitor((cx + rng.uniform(-0.2, 0.2) * dw, cy - dd / 2 + 0.2), rng.uniform(19, 32), height, math.pi, rng))
             items.append(b.chair((cx + rng.uniform(-0.15, 0.15), y0 + dd + 0.3), -math.pi / 2 + rng.uniform(-0.4, 0.4), rng=rng))
-            desks.append((cx, y0 + dd + 0.85))
+            desks.append((cx, y0 + dd + 1.05))
             x += dw + rng.uniform(0.0, 0.9)
     # cabinets against the east and south walls, between the loop and the wall
     for _ in range(int(round(rng.integers(1, 3) * clutter))):
@@ -255,7 +255,7 @@ def doorway(rng: np.random.Generator, style: _Style, clutter: float) -> Scene:
         items.append(b.cuboid((0.35, dy - 0.35), (0.5, 0.5, rng.uniform(0.4, 0.9)), rng=rng))
     items += _ceiling_and_floor([(-t, -t, xb + x2 + t, dy + t), (alcove[0] - t, alcove[1] - t, alcove[2] + t, 0.0)], h, style, rng)
     start = (max(0.8, x1 / 2 - 0.8), y1)
-    xr = xb + 1.2
+    xr = xb + 1.35  # clear of the open door leaves (0.88 m into room B)
     return Scene(
         "doorway",
         items,
@@ -265,7 +265,7 @@ def doorway(rng: np.random.Generator, style: _Style, clutter: float) -> Scene:
             "turn": Path2D([start, (xr, y1), (xr, dy - 0.9)]),
             "loop": _loop(0.9, y1, xr, y2, start[0]),
         },
-        destinations={"start": start, "room-b": (xb + x2 / 2, dy / 2), "door-1": (xb + 0.6, y1), "door-2": (xb + 0.6, y2)},
+        destinations={"start": start, "room-b": (xb + x2 / 2, dy / 2), "door-1": (xr, y1), "door-2": (xr, y2)},
     )
 
 
@@ -322,7 +322,7 @@ def _stairs_scene(rng: np.random.Generator, style: _Style, clutter: float, up: b
     items += b.wall((xs + length + t / 2, ya - t), (xs + length + t / 2, yb + t), top, t, well, name="well-end", z0=z_low, rng=rng)
     items += b.stairs((xs, yc), "+x", ws, n, riser, tread, up, landing, rng=rng)
     for _ in range(int(round(rng.integers(0, 3) * clutter))):
-        items.append(b.cuboid((rng.uniform(1.5, x1 - 2.0), dy - 0.3), (rng.uniform(0.3, 0.7), 0.45, rng.uniform(0.3, 0.9)), rng=rng))
+        items.append(b.cuboid((rng.uniform(1.5, x1 - 2.0), dy - 0.17), (rng.uniform(0.3, 0.7), 0.3, rng.uniform(0.3, 0.9)), rng=rng))
     items.append(b.floor([(-t, -t, xs, dy + t)], style.floor(), rng=rng))
     items.append(b.ceiling([(-t, -t, x1 + t, dy + t)], h, rng=rng))
     items.append(b.ceiling([(x1, ya - t, xs + length + t, yb + t)], top, rng=rng))

@@ -232,6 +232,21 @@ class SimSensor(Sensor):
         x, y, yaw = self.motion.body(t)
         return self.head.pose(x, y, yaw, t, self.motion.walking(t))
 
+    def view(self, world_from_camera: np.ndarray, index: int = 0, t: float = 0.0) -> Frame:
+        """The frame seen from any camera pose T_world_camera (4×4), with its truth, noise drawn
+        for (seed, ``index``) and no IMU; the walk is not advanced (for training sets, tests)."""
+        if self._geom is None:
+            self.open()
+        T = np.asarray(world_from_camera, np.float64)
+        return self._render(index, t, T, np.random.default_rng([self.config.seed, index, 0xF4A3]))
+
+    def frame_at(self, index: int) -> Frame:
+        """Frame ``index`` of a scripted walk without reading the ones before it (no IMU)."""
+        if self.walker is not None:
+            raise SensorError("frame_at needs a scripted walker (walker: trajectory)")
+        t = index * self.dt
+        return self.view(self.pose_at(t), index, t)
+
     def read(self) -> Frame | None:
         if self._geom is None:
             self.open()

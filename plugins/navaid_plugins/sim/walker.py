@@ -32,6 +32,7 @@ class GuidedWalker:
         # current interval: starts at t0 from (x0, y0, yaw0) with yaw rate w and speed v
         self.t0, self.x0, self.y0, self.yaw0 = 0.0, x, y, yaw
         self.w, self.v = 0.0, 0.0
+        #: metres walked up to the end of the current interval
         self.distance = 0.0
 
     def steer(self, heading: float | None, arrived: bool) -> None:
@@ -45,12 +46,12 @@ class GuidedWalker:
         """Start the interval [t_start, t_start + dt] from where the previous one ended, turning
         towards the latest heading (or stopping once arrived)."""
         x, y, yaw = self.body(t_start)
-        self.distance += self.v * max(t_start - self.t0, 0.0)
         self.t0, self.x0, self.y0, self.yaw0 = t_start, x, y, yaw
         if self.arrived:
             self.v, self.w = 0.0, 0.0
             return
         self.v = self.speed
+        self.distance += self.v * self.dt
         if self.heading is None:
             self.w = 0.0
         else:

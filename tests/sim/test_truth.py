@@ -1,0 +1,140 @@
+"""Ground truth: the free-space polygon (FoV wedge, range, disjoint from walls and obstacles, and
+agreeing with an independent line-of-sight test), the floor plane against the depth, labels,
+obstacles, the floorplan, and the built-in paths' clearance."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import LineString, Point, Polygon
+
+from navaid_plugins.sim import make_scene
+from navaid_plugins.sim.scene import CLASS_NAMES
+from navaid_plugins.sim.trajectory import PathWalk
+from navaid_plugins.sim.truth import MAX_RANGE_M, SceneTruth
+
+from .conftest import SCENES
+from .test_render import backproject
+
+
+def solids(scene) -> list[Polygon]:
+    """Floor-plan polygons of everything that blocks walking: walls below the clearance height
+    and the obstacles (computed here from the scene's boxes, not from SceneTruth)."""
+    out = []
+    for item in scene.items:
+        if item.role == "wall":
+            out += [Polygon(b.footprint()) for b in item.boxes if b.z_min < scene.clearance_height]
+        elif item.role == "obstacle" and item.z_min < scene.clearance_height:
+            out += [Polygon(b.footprint()) for b in item.boxes] if item.footprint_each else [Polygon(item.footprint())]
+    return out
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_free_space_polygon_is_sane(straight_frames, name):
+    sensor, frames = straight_frames[name]
+    solid = shapely.union_all(solids(sensor.scene))
+    rng = np.random.default_rng(0)
+    for f in frames:
+        t = f.truth
+        poly_xy = t["free_space_abs"]
+        assert poly_xy.ndim == 2 and poly_xy.shape[1] == 2 and len(poly_xy) >= 3
+        poly = Polygon(poly_xy)
+        assert poly.is_valid and poly.area > 0.3
+        assert poly.exterior.is_ccw
+        o = t["camera_floor_xy"]
+        yaw = t["camera_yaw"]
+        right, left = t["fov_half_angles"]
+        rel = poly_xy - o
+        far = np.hypot(rel[:, 0], rel[:, 1])
+        ang = (np.arctan2(rel[:, 1], rel[:, 0]) - yaw + np.pi) % (2 * np.pi) - np.pi
+        assert far.max() <= MAX_RANGE_M + 1e-6
+        off = far > 1e-6
+        assert (ang[off] >= -right - 1e-5).all() and (ang[off] <= left + 1e-5).all()
+        # disjoint from walls and obstacles
+        assert poly.intersection(solid).area < 1e-4
+        for ob in t["obstacles"]:
+            assert poly.intersection(Polygon(ob["footprint_abs"])).area < 1e-6
+        # an independent visibility test: a point of the wedge within range is in the polygon
+        # exactly when the sight line from the camera's floor point crosses no solid
+        agree, n = 0, 0
+        for _ in range(300):
+            a = rng.uniform(-right, left) + yaw
+            r = rng.uniform(0.05, MAX_RANGE_M)
+            p = o + r * np.array([math.cos(a), math.sin(a)])
+            line = LineString([o, p])
+            visible = line.intersection(solid).length < 1e-9
+            if abs(poly.exterior.distance(Point(p))) < 0.02:
+                continue  # on the boundary within numerical tolerance
+            n += 1
+            agree += visible == poly.contains(Point(p))
+        assert agree / n > 0.99, f"{name}: the polygon agrees with line of sight on {agree}/{n} points"
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_floor_plane_matches_depth(straight_frames, name):
+    sensor, frames = straight_frames[name]
+    floor_ids = [i for i, it in sensor.scene.item_label_ids().items() if sensor.scene.items[i].role == "ground" and abs(sensor.scene.items[i].z_max) < 1e-9]
+    ids = [sensor.scene.item_label_ids()[i][0] for i in floor_ids]
+    for f in frames:
+        plane = np.asarray(f.truth["floor_plane_camera"])
+        n, d = plane[:3], plane[3]
+        assert np.linalg.norm(n) == pytest.approx(1.0)
+        assert n[1] < -0.5, "the floor normal points up (−y in the camera frame)"
+        assert d == pytest.approx(f.ground_truth_pose[2, 3])
+        mask = np.isin(f.truth["labels"], ids)
+        clean = backproject(np.where(mask, f.truth["depth_clean"], 0), f.intrinsics)
+        assert len(clean) > 1000
+        assert np.abs(clean @ n + d).max() < 1e-4
+        noisy = backproject(np.where(mask, f.depth, 0), f.intrinsics)
+        centred = noisy - noisy.mean(axis=0)
+        normal = np.linalg.svd(centred, full_matrices=False)[2][2]
+        normal *= np.sign(normal @ n)
+        assert math.degrees(math.acos(min(1.0, normal @ n))) < 1.0
+        assert abs(-noisy.mean(axis=0) @ normal - d) < 0.02
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_labels_obstacles_walls(straight_frames, name):
+    sensor, frames = straight_frames[name]
+    for f in frames:
+        t = f.truth
+        names = t["label_names"]
+        assert set(names.values()) <= set(CLASS_NAMES)
+        assert set(np.unique(t["labels"])) <= {0, *names}
+        assert "ground" in {names[i] for i in np.unique(t["labels"]) if i}
+        for ob in t["obstacles"]:
+            assert ob["footprint_abs"].shape == (4, 2)
+            assert ob["label"] in CLASS_NAMES and names[ob["id"]] == ob["label"]
+            assert ob["height"] > ob["z_min"]
+        assert t["walls"] and all(np.asarray(w).shape == (2, 2) for w in t["walls"])
+        plan = t["floorplan"]
+        assert len(plan["walls"]) == len(t["walls"]) and plan["destinations"]
+    if name.startswith("stairs"):
+        steps = [o for o in frames[0].truth["obstacles"] if o["label"] == "stairway"]
+        assert len(steps) >= 3
+        tops = sorted(o["height"] for o in steps)
+        risers = np.diff(tops)
+        assert ((risers > 0.149) & (risers < 0.201)).all()
+        if name == "stairs-down":
+            assert max(tops) < 0
+
+
+@pytest.mark.parametrize("name", SCENES)
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
+def test_paths_and_destinations_are_clear(name, seed):
+    scene = make_scene(name, seed)
+    truth = SceneTruth(scene)
+    assert abs(scene.start[2]) < math.radians(30)
+    for kind, path in scene.paths.items():
+        walk = PathWalk(path, 1.0, 0.64, 1)
+        first_yaw = walk.body(0.0)[2]
+        assert abs(first_yaw) < math.radians(30), f"{kind} starts facing {math.degrees(first_yaw):.0f}°"
+        ts = np.arange(0.0, walk.duration, 0.05)
+        clear = min(truth.clearance(walk.body(t)[:2]) for t in ts)
+        # 0.45 m everywhere but in doorways (≥ 0.76 m wide: half of it, less the door leaf)
+        assert clear > 0.34, f"{name}/{kind} (seed {seed}) passes {clear:.2f} m from an obstacle"
+    for dest, xy in scene.destinations.items():
+        assert truth.clearance(xy) > 0.4, f"{name}: destination {dest} is {truth.clearance(xy):.2f} m from an obstacle"
