@@ -34,28 +34,26 @@ def run_output(tmp_path: Path, states, **config) -> PhospheneOutput:
     return out
 
 
-def pattern_phase(frame: np.ndarray, out: PhospheneOutput, reference) -> float:
-    """The chess pattern's shift along x (m, modulo two tiles) in a decoded video frame.
-
-    Classifies each floor phosphene of the frame as white or gray from the pixel at its centre and
-    finds the x offset δ for which the chess parity of the reference pose's floor points shifted by
-    δ explains them best: for a camera translated by dx from the reference, δ = dx."""
-    renderer = out.renderer
+def pattern_phase(frame: np.ndarray, renderer, T_abs_camera: np.ndarray, plane_abs: np.ndarray) -> float:
+    """The chess pattern's phase along x (m, modulo two tiles) in a decoded phosphene image,
+    relative to the camera: the offset δ for which parity(⌊(X − C_x + δ)/tile⌋ + ⌊Y/tile⌋) of the
+    floor points (X, Y) seen by the phosphenes under the pose explains the observed white/gray
+    phosphenes best. A floor fixed in the absolute frame has δ = C_x (mod 2 tiles): it slides
+    past a translating camera and stands still for a static one."""
     gray = frame[..., 0] if frame.ndim == 3 else frame
     cols, rows = np.rint(renderer.display.to_pixels(renderer.map.positions_deg)).astype(int).T
     ok = (rows >= 0) & (rows < gray.shape[0]) & (cols >= 0) & (cols < gray.shape[1])
     value = np.zeros(len(cols))
     value[ok] = gray[rows[ok], cols[ok]]
     white, lit = value > 240, value > 100
-    T = reference.world_from_camera
-    d = renderer.modes.camera.rays_camera @ T[:3, :3].T
-    t = -T[2, 3] / d[:, 2]
-    xy = (T[:3, 3] + t[:, None] * d)[:, :2]
+    d = renderer.modes.camera.rays_camera @ T_abs_camera[:3, :3].T
+    C = T_abs_camera[:3, 3]
+    t = -(C @ plane_abs[:3] + plane_abs[3]) / (d @ plane_abs[:3])
+    xy = (C + t[:, None] * d)[:, :2]
     use = lit & (t > 0)
+    rel_x, y = xy[use, 0] - C[0], xy[use, 1]
     offsets = np.arange(0.0, 2 * TILE, 0.005)
-    scores = np.array(
-        [np.mean(((np.floor((xy[use, 0] + dx) / TILE) + np.floor(xy[use, 1] / TILE)) % 2 == 0) == white[use]) for dx in offsets]
-    )
+    scores = np.array([np.mean(((np.floor((rel_x + dx) / TILE) + np.floor(y / TILE)) % 2 == 0) == white[use]) for dx in offsets])
     # the best offsets form a plateau (phosphenes sample the floor sparsely): take its circular mean
     best = offsets[scores >= scores.max() - 1e-12]
     angle = np.angle(np.mean(np.exp(2j * np.pi * best / (2 * TILE))))
@@ -80,9 +78,10 @@ def test_mp4_chess_floor_moves_only_when_the_camera_translates(tmp_path, moving)
     out = run_output(tmp_path, states, mode="chess-floor", ceiling_lines=False, sinks=["mp4"])
     frames = read_video(tmp_path / "phosphenes.mp4")
     assert len(frames) == len(states) and frames[0].shape[:2] == (480, 480)
-    phases = [pattern_phase(f, out, states[0]) for f in frames]
+    floor_abs = np.array([0.0, 0.0, 1.0, 0.0])
+    phases = [pattern_phase(f, out.renderer, s.world_from_camera, floor_abs) for f, s in zip(frames, states)]
     for x, phase in zip(xs, phases):
-        assert circular_error(phase, x - xs[0]) <= 0.03, (x, phase)
+        assert circular_error(phase, x) <= 0.03, (x, phase)
     spread = max(circular_error(p, phases[0]) for p in phases)
     if moving:
         assert spread > 0.4  # the pattern has travelled most of a chess period
