@@ -10,7 +10,10 @@
   its two neighbours, which is an exhaustive RANSAC over the one free parameter); the plane sits at
   the median coordinate of those points, its inliers are the points within ``plane_inlier_m`` of it,
   split into connected pieces. Euclidean cluster extraction joins voxels that touch (26-neighbourhood on the voxel grid,
-  i.e. a distance tolerance of one voxel); scipy's ``ndimage.label`` does the joining.
+  i.e. a distance tolerance of one voxel); scipy's ``ndimage.label`` does the joining. A cluster is
+  kept when the connected piece of the whole obstacle set it belongs to has at least
+  ``min_cluster_points`` voxels (isolated specks are noise; the voxels between two planes at a
+  corner are not).
 """
 
 from __future__ import annotations
@@ -88,6 +91,10 @@ def group_obstacles(
     if n == 0:
         return []
     cells = np.floor(points_abs / voxel).astype(np.int64)
+    # the size filter applies to the connected pieces of the whole obstacle set, so that the few
+    # voxels left between two planes at a corner stay (they are part of a large structure)
+    whole = _components(cells, np.ones((3, 3, 3), bool))
+    whole_size = np.bincount(whole)[whole]
     free = np.ones(n, dtype=bool)
     groups: list[Group] = []
     for _ in range(max_planes):
@@ -108,6 +115,8 @@ def group_obstacles(
         layer = free & (np.abs(cells[:, axis] - c) <= 1)
         surface = float(np.median(points_abs[layer, axis]))
         idx = np.flatnonzero(free & (np.abs(points_abs[:, axis] - surface) <= plane_inlier_m))
+        if len(idx) < min_plane_points:
+            break
         # split the plane into connected pieces along its two in-plane axes
         other = 1 - axis
         pieces = _components(cells[idx][:, [other, 2]], np.ones((3, 3), bool))
@@ -126,6 +135,6 @@ def group_obstacles(
         labels = _components(cells[rest], np.ones((3, 3, 3), bool))
         for lab in np.unique(labels):
             members = rest[labels == lab]
-            if len(members) >= min_cluster_points:
+            if whole_size[members[0]] >= min_cluster_points:
                 groups.append(Group(members))
     return groups

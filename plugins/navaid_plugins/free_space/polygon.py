@@ -91,7 +91,7 @@ def _simplify(poly: np.ndarray, tol: float = 1e-4) -> np.ndarray:
     pts = poly[np.r_[True, step > tol]]
     if len(pts) > 1 and np.linalg.norm(pts[-1] - pts[0]) <= tol:
         pts = pts[:-1]
-    for _ in range(3):
+    for _ in range(64):
         if len(pts) <= 3:
             break
         prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
