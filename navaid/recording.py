@@ -30,31 +30,34 @@ File layout, in order:
 
 Every message carries ``publish_time`` = the capture time (``Frame.timestamp``, sensor clock),
 ``log_time`` = the receive time (``Frame.receive_time``, host Unix clock; for a converted recording,
-which has no receive times, the capture time), ``sequence`` = the frame's index. All channels are
-schemaless (schema id 0); ``message_encoding`` and the channel metadata describe the bytes:
+which has no receive times, the capture time), ``sequence`` = the frame's index (uint32). All
+channels are schemaless (schema id 0); ``message_encoding`` and the channel metadata describe the
+bytes:
 
-==================== ================ ========================================================
-topic                message_encoding payload
-==================== ================ ========================================================
-``/frame``           ``json``         the frame record (below)
-``/color``           ``navaid-image`` PNG (8-bit RGB, lossless) or JPEG (lossy, compact) bytes;
-                                      channel metadata ``format`` = ``png`` or ``jpeg``
-``/depth``           ``navaid-depth`` ``png16``: a 16-bit grayscale PNG of depth units, metres =
-                                      float32(unit) × float32(``depth_scale``), 0 = invalid;
-                                      ``f32le``: raw little-endian float32 metres, row-major.
-                                      Channel metadata ``depth_scale`` (metres per unit, a
-                                      decimal float; "" when no frame used png16), ``unit`` = m
-``/amplitude``       ``navaid-array`` raw little-endian float32 H×W (``f32le``)
-``/confidence``      ``navaid-array`` raw little-endian float32 H×W in [0, 1] (``f32le``)
-``/points``          ``navaid-array`` raw little-endian float32 H×W×3, camera-frame XYZ in metres
-``/imu``             ``json``         a list of ``{"t": s, "gyro": [x, y, z] | null,
-                                      "accel": [x, y, z] | null}`` (rad/s, m/s², camera frame)
-``/ground_truth_pose`` ``json``       T_world_camera as a 4×4 nested list (row-major)
-``/truth``           ``navaid-json``  the simulator's truth dict as JSON, with numpy arrays as
-                                      ``{"$ndarray": {"dtype": "<f8", "shape": [..],
-                                      "data": base64 of the C-order bytes}}`` and mappings with
-                                      non-string keys as ``{"$dict": [[key, value], ...]}``
-==================== ================ ========================================================
+======================== ================ ========================================================
+topic                    message_encoding payload
+======================== ================ ========================================================
+``/frame``               ``json``         the frame record (below)
+``/color``               ``navaid-image`` PNG (8-bit RGB, lossless) or JPEG (lossy, compact) bytes;
+                                          channel metadata ``format`` = ``png`` or ``jpeg``
+``/depth``               ``navaid-depth`` ``png16``: a 16-bit grayscale PNG of depth units, metres =
+                                          float32(unit) × float32(``depth_scale``), 0 = invalid;
+                                          ``f32le``: raw little-endian float32 metres, row-major.
+                                          Channel metadata ``depth_scale`` (metres per unit, a
+                                          decimal float; "" when the first depth frame fits no
+                                          16-bit grid, and then every frame is f32le), ``unit`` = m
+``/amplitude``           ``navaid-array`` raw little-endian float32 H×W (``f32le``)
+``/confidence``          ``navaid-array`` raw little-endian float32 H×W in [0, 1] (``f32le``)
+``/points``              ``navaid-array`` raw little-endian float32 H×W×3, camera-frame XYZ in metres
+``/imu``                 ``json``         a list of ``{"t": s, "gyro": [x, y, z] | null,
+                                          "accel": [x, y, z] | null}`` (rad/s, m/s², camera frame)
+``/ground_truth_pose``   ``json``         T_world_camera as a 4×4 nested list (row-major)
+``/truth``               ``navaid-json``  the simulator's truth dict as JSON, with numpy arrays as
+                                          ``{"$ndarray": {"dtype": "<f8", "shape": [..],
+                                          "data": base64 of the C-order bytes}}`` and mappings with
+                                          non-string keys as ``{"$dict": [[key, value], ...]}``
+                                          (tuples come back as lists)
+======================== ================ ========================================================
 
 The frame record (``/frame``) is a JSON object::
 

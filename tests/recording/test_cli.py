@@ -123,3 +123,45 @@ def test_sensor_only_profile_on_tum_fr1_rpy_replays_all_150_frames(tmp_path):
     assert len((out / "state.jsonl").read_text().splitlines()) == 150
     assert [s["frame"] for s in states] == list(range(150))
     assert report["fps"] > 0 and report["errors"] == []
+
+
+def _same_data(a, b, where="truth") -> None:
+    if isinstance(a, np.ndarray):
+        assert isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape, where
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), where
+    elif isinstance(a, dict):
+        assert set(a) == set(b), where
+        for key in a:
+            _same_data(a[key], b[key], f"{where}.{key}")
+    elif isinstance(a, (list, tuple)):  # tuples come back as lists
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same_data(x, y, f"{where}[{i}]")
+    else:
+        assert a == b or (a != a and b != b), where
+
+
+@pytest.mark.slow
+def test_record_the_sim_sensor_keeps_its_ground_truth_exactly(tmp_path):
+    from navaid.pipeline import Pipeline
+    from navaid.profile import load_profile
+    from navaid.registry import get_registry
+
+    registry = get_registry()
+    if "sim" not in registry.available("sensor"):
+        pytest.skip("the sim sensor is not installed")
+    profile = ROOT / "profiles" / "sim-replay.yaml"
+    done = run_navaid("record", str(profile), "--out", str(tmp_path / "sim.mcap"), "--max-frames", "2")
+    assert done.returncode == 0, done.stderr
+    sensor = Pipeline.build(load_profile(profile, registry), registry).sensor
+    sensor.open()
+    replayed = read_frames(tmp_path / "sim.mcap")
+    assert len(replayed) == 2
+    for frame in replayed:
+        original = sensor.read()
+        assert frame.timestamp == original.timestamp
+        np.testing.assert_array_equal(frame.depth.view(np.uint32), original.depth.view(np.uint32))
+        np.testing.assert_array_equal(frame.color, original.color)
+        np.testing.assert_array_equal(frame.ground_truth_pose, original.ground_truth_pose)
+        _same_data(original.truth, frame.truth)
+    sensor.close()
