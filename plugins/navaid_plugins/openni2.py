@@ -171,6 +171,7 @@ class OpenNI2Sensor(Sensor):
         self._units_per_m = 1000.0
         self._period_us = 1e6 / self.config.fps
         self._frames = 0
+        self._started = False
         self._file_frames: int | None = None
         self._last_color: tuple[int, np.ndarray] | None = None
         self.intrinsics: Intrinsics | None = None
@@ -201,6 +202,7 @@ class OpenNI2Sensor(Sensor):
         for stream in (self._depth, self._color):
             if stream is not None:
                 stream.start()
+                self._started = True
         if self.unsupported:
             self.log.warning("%s (%s) does not support: %s", self.uri, self.device_name, "; ".join(self.unsupported))
 
@@ -365,14 +367,21 @@ class OpenNI2Sensor(Sensor):
 
     def _close(self) -> None:
         streams = [s for s in (self._depth, self._color) if s is not None]
+        # The Dummy device's stream threads (Debian 2.2.0.33) miss a stop that comes before their
+        # first frame, and only notice one at their next frame tick; a stream destroyed while its
+        # thread runs is written to after it was freed (a segfault, often at exit). So: let each
+        # stream deliver a frame, stop them, wait two frame periods, then destroy them.
+        for stream in streams if self._started else ():
+            try:
+                openni2.wait_for_any_stream([stream], timeout=min(1.0, self.config.timeout_s))
+            except Exception:  # noqa: BLE001 - a lost device delivers nothing
+                pass
         for stream in streams:
             try:
                 stream.stop()
             except Exception:  # noqa: BLE001 - a lost device cannot be stopped
                 pass
         if streams:
-            # Drivers' stream threads (the Dummy device's for one) only notice the stop at their
-            # next frame tick; destroying the stream earlier lets them write into freed memory.
             time.sleep(max(0.1, 2e-6 * self._period_us))
         for stream in streams:
             try:
