@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .config import PhospheneConfig
-from .plucker import lines_through_points, transform_lines
+from .plucker import cross, lines_through_points, transform_lines
 from .scene_view import SceneView
 
 __all__ = ["chess_floor", "ceiling_lines", "floor_border"]
@@ -75,7 +75,7 @@ def ceiling_lines(view: SceneView, cfg: PhospheneConfig) -> np.ndarray:
         dist_px = view.camera.focal_px * np.abs(m @ l_bar) / norm_xy
         # m = α p0 + β l on the line's plane; α > 0 (in front) and β ≥ 0 (ahead of the start):
         # α |l̄|² = (m × l)·l̄ = m·(l × l̄), β |l̄|² = (p0 × m)·l̄ = m·(l̄ × p0)
-        alpha = m @ np.cross(l, l_bar)
-        beta = m @ np.cross(l_bar, p0)
+        alpha = m @ cross(l, l_bar)
+        beta = m @ cross(l_bar, p0)
         on_line |= (dist_px <= 0.5 * view.camera.spacing_px) & (alpha > 0) & (beta >= 0)
     return on_line

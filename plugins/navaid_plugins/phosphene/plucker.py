@@ -27,6 +27,7 @@ import numba
 import numpy as np
 
 __all__ = [
+    "cross",
     "skew",
     "line_transform",
     "transform_lines",
@@ -37,6 +38,18 @@ __all__ = [
     "points_in_polygon",
     "rays_hitting_polygon",
 ]
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b over the last axis (3) of broadcastable arrays; np.cross without its per-call
+    overhead, which dominates for the handful of vectors per frame here."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
 
 
 def skew(t: np.ndarray) -> np.ndarray:
@@ -68,7 +81,7 @@ def lines_through_points(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """(M, 6) Plücker lines from points p (M, 3) towards q (M, 3): l = q − p, l̄ = p × q."""
     p = np.asarray(p, dtype=np.float64)
     q = np.asarray(q, dtype=np.float64)
-    return np.concatenate([q - p, np.cross(p, q)], axis=-1)
+    return np.concatenate([q - p, cross(p, q)], axis=-1)
 
 
 def side(lines: np.ndarray, rays: np.ndarray) -> np.ndarray:

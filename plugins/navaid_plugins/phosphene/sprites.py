@@ -53,7 +53,7 @@ class DisplayGeometry:
         return np.column_stack([col, row])
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=True)
 def _draw(canvas, gx, gy, rows, cols, values):  # pragma: no cover - compiled
     """Zero ``canvas`` and add every phosphene's separable stamp v · gy ⊗ gx (one thread: on a
     shared 2-core machine numba's parallel loops cost more than they save at this size)."""

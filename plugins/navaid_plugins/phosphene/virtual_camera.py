@@ -41,6 +41,7 @@ class PhospheneCamera:
         uv = phosphenes.positions_deg * np.array([self.px_per_deg, -self.px_per_deg])
         self.normalised = uv / self.focal_px
         self.rays_camera = np.column_stack([self.normalised, np.ones(len(uv))])
+        self._rays_plucker_camera = np.column_stack([self.rays_camera, np.zeros_like(self.rays_camera)])
         self.spacing_px = phosphenes.spacing_deg * self.px_per_deg
 
     def __len__(self) -> int:
@@ -49,8 +50,7 @@ class PhospheneCamera:
     def rays_plucker(self, T_abs_camera: np.ndarray) -> np.ndarray:
         """(N, 6) Plücker rays (ξ, ξ̄) of the phosphenes in the absolute frame: the camera-frame
         rays through the origin, (ξ, 0), moved by G(T_abs_camera) (§2)."""
-        local = np.column_stack([self.rays_camera, np.zeros_like(self.rays_camera)])
-        return transform_lines(T_abs_camera, local)
+        return transform_lines(T_abs_camera, self._rays_plucker_camera)
 
     def boxes(self, intrinsics: Intrinsics) -> ImageBoxes:
         """The pixel box of the real camera's image that each phosphene covers."""
