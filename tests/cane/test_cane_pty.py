@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import os
@@ -171,3 +172,61 @@ def test_stale_guidance_and_exceptions_put_the_cane_in_passive(emulator):
         tip.close()
     final = emu.stop()
     assert not final["clutch_engaged"] and final["watchdog_trips"] == 0
+
+
+def test_a_firmware_fault_flag_forces_passive_until_it_clears(emulator):
+    emu = emulator("--user", "follow", "--fault", "1.5:motor:1.0")
+    result = run(build_pipeline(emu.port, frames=120))
+    final = emu.stop()
+    log = [(m["mode"], m["reason"]) for m in result.report["plugins"]["rolling-tip"]["mode_log"]]
+    assert log[:3] == [("active", "guidance"), ("passive", "firmware-fault"), ("active", "guidance")]
+    assert final["watchdog_trips"] == 0
+
+
+def test_a_lost_port_is_reopened_and_the_cane_resumes(emulator, caplog):
+    emu = emulator("--user", "follow")
+    tip = RollingTipOutput(RollingTipOutput.Config(port=emu.port, reconnect_s=0.3), RunContext(mode="realtime"))
+    tip.open()
+
+    def emit_for(seconds: float) -> list[str]:
+        modes, t_end, i = [], time.monotonic() + seconds, 0
+        while time.monotonic() < t_end:
+            modes.append(tip.emit(_state(i, 0.0, np.eye(4)))["cane"].reason)
+            i += 1
+            time.sleep(0.03)
+        return modes
+
+    try:
+        with caplog.at_level(logging.INFO, logger="navaid"):
+            assert emit_for(0.8)[-1] == "guidance"
+            tip._link.serial.close()  # the handle dies under the reader, as when the USB cable is pulled
+            reasons = emit_for(1.5)
+        assert "link-fault" in reasons and reasons[-1] == "guidance"
+        assert tip.link_losses == 1
+        messages = [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]
+        assert sum("lost" in m for m in messages) == 1 and sum("restored" in m for m in messages) == 1
+    finally:
+        tip.close()
+    emu.stop()
+
+
+def test_a_profile_with_rolling_tip_and_speech_runs(emulator, tmp_path):
+    from navaid.registry import Registry
+    from navaid.testing import run_profile
+
+    emu = emulator("--user", "follow")
+    registry = Registry.from_modules("cane_guidance_plugins", "navaid_plugins.rolling_tip", "navaid_plugins.speech")
+    profile = {
+        "name": "crc-outputs",
+        "sensor": {"plugin": "paced-frames", "frames": 60},
+        "scene": [{"plugin": "fixed-guidance", "heading_deg": -20}],
+        "outputs": [{"plugin": "rolling-tip", "port": emu.port, "max_yaw_rate_deg_s": 20}, {"plugin": "speech", "wav_dir": "wav"}],
+        "run": {"mode": "realtime"},
+    }
+    result = run_profile(profile, out_dir=tmp_path, registry=registry)
+    final = emu.stop()
+    assert result.exit_code == 0 and not result.report["errors"]
+    assert result.report["plugins"]["rolling-tip"]["mode_log"][0]["mode"] == "active"
+    assert final["yaw_deg"] < -10
+    spoken = [r for r in map(json.loads, (tmp_path / "speech.jsonl").read_text().splitlines()) if r["spoken"]]
+    assert spoken and spoken[0]["text"] == "cane active", (spoken, result.report["plugins"]["rolling-tip"])

@@ -28,5 +28,5 @@ def test_cane_mode_changes_are_spoken(tmp_path):
     assert final["slip_to_passive_ms"] is not None
     recs = [json.loads(line) for line in (tmp_path / "speech.jsonl").read_text().splitlines()]
     spoken = [r["text"] for r in recs if r["spoken"]]
-    assert spoken[:2] == ["cane active", "cane passive"]
+    assert spoken[:2] == ["cane active", "cane passive"], (recs, result.report["plugins"]["rolling-tip"])
     assert all(r["latency_ms"] <= 300.0 for r in recs if r["spoken"])

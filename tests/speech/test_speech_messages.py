@@ -81,3 +81,8 @@ def test_guidance_and_cane_mode_changes():
     assert [(m.text, m.priority) for m in msgs] == [("cane fault, white cane mode", Priority.SAFETY)]
     msgs = c.compose(state(4, guidance=Guidance(0.0, "t", arrived=True), cane=CaneStatus("passive", "link-fault")), now=0.4)
     assert [m.text for m in msgs] == ["you have arrived"]
+
+
+def test_a_cane_already_active_when_first_seen_is_announced():
+    c = composer()
+    assert [m.text for m in c.compose(state(0, cane=CaneStatus("active", "guidance")), now=0.0)] == ["cane active"]

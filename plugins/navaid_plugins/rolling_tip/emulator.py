@@ -27,9 +27,9 @@ from typing import TextIO
 import click
 
 from .cane_model import CaneModel, UserModel
-from .firmware import Firmware, KeyPress
+from .firmware import FaultWindow, Firmware, KeyPress
 from .kinematics import TipGeometry
-from .protocol import Key
+from .protocol import Fault, Key
 
 __all__ = ["Emulator", "cane_emulator_command", "DEFAULT_GEOMETRY"]
 
@@ -129,6 +129,17 @@ def _parse_press(text: str) -> KeyPress:
     return KeyPress(t=float(parts[0]), key=int(key), corrupt=len(parts) == 3)
 
 
+_HARDWARE_FAULTS = ("motor", "encoder", "imu", "power")
+
+
+def _parse_fault(text: str) -> FaultWindow:
+    """``T:NAME:DURATION`` (s; NAME motor, encoder, imu or power)."""
+    parts = text.split(":")
+    if len(parts) != 3 or parts[1] not in _HARDWARE_FAULTS:
+        raise click.BadParameter(f"{text!r}: expected T:NAME:DURATION with NAME one of {', '.join(_HARDWARE_FAULTS)}")
+    return FaultWindow(t=float(parts[0]), fault=Fault[parts[1].upper()], duration=float(parts[2]))
+
+
 @click.command("cane-emulator")
 @click.option("--user", type=click.Choice(["follow", "swing", "follow-then-swing"]), default="follow", show_default=True, help="What the simulated user does with the cane.")
 @click.option("--follow-s", type=click.FloatRange(min=0), default=3.0, show_default=True, help="follow-then-swing: seconds of following before the swing.")
@@ -136,10 +147,11 @@ def _parse_press(text: str) -> KeyPress:
 @click.option("--swing-deg", type=click.FloatRange(min=0), default=20.0, show_default=True, help="Swing amplitude (degrees either side).")
 @click.option("--swing-hz", type=click.FloatRange(min=0.01), default=1.0, show_default=True, help="Swing frequency (Hz).")
 @click.option("--press", "presses", multiple=True, metavar="T:KEY[:corrupt]", help="Press a keypad key at T seconds (active, passive, auto); ':corrupt' sends it with a bad CRC. Repeatable.")
+@click.option("--fault", "faults", multiple=True, metavar="T:NAME:DURATION", help="Raise a hardware fault flag (motor, encoder, imu, power) at T seconds for DURATION seconds. Repeatable.")
 @click.option("--watchdog-ms", type=click.FloatRange(min=1), default=200.0, show_default=True, help="Clutch released when heartbeats stop for this long (ms).")
 @click.option("--duration", type=click.FloatRange(min=0), help="Stop after this many seconds (default: until SIGTERM/SIGINT).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the IMU noise.")
-def cane_emulator_command(user, follow_s, swing_s, swing_deg, swing_hz, presses, watchdog_ms, duration, seed) -> None:
+def cane_emulator_command(user, follow_s, swing_s, swing_deg, swing_hz, presses, faults, watchdog_ms, duration, seed) -> None:
     """Reference cane firmware speaking the navaid cane protocol over a new pty.
 
     First stdout line: PORT /dev/pts/N. Then STATUS {json} every second and, on SIGTERM, a last
@@ -157,7 +169,12 @@ def cane_emulator_command(user, follow_s, swing_s, swing_deg, swing_hz, presses,
         ),
         seed=seed,
     )
-    firmware = Firmware(model=model, watchdog_s=watchdog_ms * 1e-3, presses=[_parse_press(p) for p in presses])
+    firmware = Firmware(
+        model=model,
+        watchdog_s=watchdog_ms * 1e-3,
+        presses=[_parse_press(p) for p in presses],
+        fault_windows=[_parse_fault(f) for f in faults],
+    )
     emulator = Emulator(firmware)
     signal.signal(signal.SIGTERM, emulator.stop)
     signal.signal(signal.SIGINT, emulator.stop)

@@ -9,6 +9,8 @@ Rules (``docs/cane-protocol.md`` §Firmware behaviour):
 * CLUTCH engage is accepted only in ACTIVE mode with a heartbeat younger than the watchdog
   period; MOTOR_TARGET only drives the motor while the clutch is engaged.
 * MODE PASSIVE releases the clutch and stops the motor.
+* A hardware fault (MOTOR, ENCODER, IMU, POWER; scripted with :class:`FaultWindow`) releases
+  the clutch and refuses to engage it while the fault lasts.
 * Watchdog: no HEARTBEAT for ``watchdog_s`` (200 ms) while the clutch is engaged or the mode is
   ACTIVE → clutch released, motor stopped, mode PASSIVE, fault flag WATCHDOG until the host
   engages the clutch again.
@@ -38,13 +40,22 @@ from .protocol import (
     parse_message,
 )
 
-__all__ = ["Firmware", "KeyPress"]
+__all__ = ["Firmware", "KeyPress", "FaultWindow"]
 
 SLIP_ONSET = math.radians(2.0)  # rad/s: |true slip| above which the user's swing has begun
 
 
 def _i16(value: float) -> int:
     return max(-32768, min(32767, int(round(value))))
+
+
+@dataclass(frozen=True)
+class FaultWindow:
+    """A scripted hardware fault: flag ``fault`` raised from ``t`` for ``duration`` s."""
+
+    t: float
+    fault: Fault
+    duration: float
 
 
 @dataclass(frozen=True)
@@ -64,6 +75,7 @@ class Firmware:
     watchdog_s: float = 0.2
     telemetry_period_s: float = 0.01
     presses: list[KeyPress] = field(default_factory=list)
+    fault_windows: list[FaultWindow] = field(default_factory=list)
     angle_max_rate: float = 400.0  # rad/s, motor-shaft slew in ANGLE mode
     angle_gain: float = 50.0  # 1/s, ANGLE mode proportional gain
 
@@ -139,7 +151,7 @@ class Firmware:
         elif isinstance(message, Clutch):
             if message.engage:
                 fresh = self.last_heartbeat is not None and t - self.last_heartbeat < self.watchdog_s
-                if self.mode != ModeCode.ACTIVE or not fresh:
+                if self.mode != ModeCode.ACTIVE or not fresh or self._hardware_faults():
                     self.counters["rejected_commands"] += 1
                     return
                 if not self.clutch:
@@ -154,6 +166,13 @@ class Firmware:
                 self.counters["rejected_commands"] += 1
                 return
             self.motor_kind, self.motor_value = MotorKind(message.kind), message.value
+
+    def _hardware_faults(self) -> Fault:
+        present = Fault.NONE
+        for window in self.fault_windows:
+            if window.t <= self.t < window.t + window.duration:
+                present |= window.fault
+        return present
 
     def _release(self, t: float) -> None:
         if self._slip_onset is not None:
@@ -188,6 +207,8 @@ class Firmware:
         """Advance the simulation to time ``t`` (s); the telemetry/keypad bytes due by then."""
         dt, self.t = t - self.t, t
         self._watchdog(t)
+        if self.clutch and self._hardware_faults():
+            self._release(t)
         model = self.model
         model.step(t, dt, self._motor_rate_target(), self.clutch, self._first_engage)
         if self.clutch and abs(model.slip) > SLIP_ONSET and self._slip_onset is None:
@@ -212,7 +233,7 @@ class Firmware:
 
     def _telemetry(self, t: float) -> Telemetry:
         errors = self.decoder.crc_errors + self.decoder.malformed
-        faults = self.faults | (Fault.RX_ERRORS if errors > self._rx_errors_seen else Fault.NONE)
+        faults = self.faults | self._hardware_faults() | (Fault.RX_ERRORS if errors > self._rx_errors_seen else Fault.NONE)
         self._rx_errors_seen = errors
         g = self.model.gyro()
         a = self.model.accel(t)

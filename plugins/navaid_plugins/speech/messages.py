@@ -149,8 +149,8 @@ class MessageComposer:
         if cane is None:
             return None
         previous, self._cane_mode = self._cane_mode, cane.mode
-        if previous is None or previous == cane.mode:
-            return None
+        if previous == cane.mode or (previous is None and cane.mode == "passive"):
+            return None  # the cane starts as a white cane: only leaving that is news
         if cane.mode == "active":
             return "cane active", Priority.NAVIGATION
         if cane.reason in _FAULT_REASONS:
