@@ -15,8 +15,8 @@ viewing direction projected on the floor; a box that contains the origin (the us
 body) does not bound the polygon but is still reported as an obstacle; obstacles that are pieces
 of a wall (a vertical plane at least ``wall_length_m`` long reaching ``wall_height_m`` above the
 floor) bound the polygon but are not listed in ``obstacles`` (``manhattan-floor`` reports walls);
-a vertical plane at least ``wall_length_m`` long whose end was cut by the image border or the depth
-range (not ended) is assumed to continue there (``extend_walls``), so rays do not slip past the end of what the camera saw of it.
+a vertical plane at least ``wall_length_m`` long whose end the camera does not see past (cut by the
+image border or the depth range, or hidden) is assumed to continue there (``extend_walls``), so rays do not slip past the end of what the camera saw of it.
 """
 
 from __future__ import annotations
@@ -43,25 +43,22 @@ class FreeSpaceConfig(PluginConfig):
     arc_step_deg: float = Field(2.0, gt=0.1, le=15.0, description="vertex spacing along the maximum-range arc (deg, 0.1–15)")
     min_cluster_voxels: int = Field(3, ge=1, description="smallest Euclidean cluster kept as an obstacle (voxels, ≥ 1)")
     wall_length_m: float = Field(1.0, gt=0.0, description="a vertical plane at least this long (m, > 0) reaching wall_height_m is a wall: it bounds the polygon but is not listed as an obstacle")
-    extend_walls: bool = Field(True, description="a vertical plane at least wall_length_m long cut by the image border or the depth range continues: its box is extended by max_range_m there")
+    extend_walls: bool = Field(True, description="a vertical plane at least wall_length_m long that the view cut (the camera does not see past its end) continues: its box is extended by max_range_m there")
     wall_height_m: float = Field(1.5, gt=0.0, description="height above the floor (m, > 0) the top of a vertical plane must reach to be a wall")
 
 
-def _frame_points(state: State, stride: int, max_depth: float) -> tuple[np.ndarray, np.ndarray]:
-    """Valid camera-frame points (n, 3) of the frame on a pixel grid (m) and their pixels (n, 2)."""
+def _frame_points(state: State, stride: int, max_depth: float) -> np.ndarray:
+    """Valid camera-frame points (n, 3) of the frame on a pixel grid (m)."""
     frame = state.frame
-    source = frame.points if frame.points is not None else frame.depth
-    h, w = np.asarray(source).shape[:2]
-    v, u = np.mgrid[0:h:stride, 0:w:stride]
     if frame.points is not None:
         pts = np.asarray(frame.points, dtype=np.float64)[::stride, ::stride].reshape(-1, 3)
     else:
         z = np.asarray(frame.depth)[::stride, ::stride].astype(np.float64)
         k = frame.intrinsics
+        v, u = np.mgrid[0 : z.shape[0], 0 : z.shape[1]] * stride
         pts = np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], axis=-1).reshape(-1, 3)
     z = pts[:, 2]
-    ok = np.isfinite(z) & (z > 0.05) & (z < max_depth)
-    return pts[ok], np.stack([u.ravel(), v.ravel()], axis=1)[ok]
+    return pts[np.isfinite(z) & (z > 0.05) & (z < max_depth)]
 
 
 def camera_heading(R_abs_cam: np.ndarray) -> float:
@@ -71,6 +68,34 @@ def camera_heading(R_abs_cam: np.ndarray) -> float:
         if np.hypot(axis[0], axis[1]) > 0.2:
             return float(np.arctan2(axis[1], axis[0]))
     return float(np.arctan2(R_abs_cam[1, 2], R_abs_cam[0, 2]))
+
+
+class _View:
+    """What the camera saw: answers whether a point (absolute frame) is seen through."""
+
+    def __init__(self, state: State, T_abs_cam: np.ndarray, plane_cam: np.ndarray, z_limit: float):
+        frame = state.frame
+        self.depth = frame.depth if frame.depth is not None else np.asarray(frame.points)[..., 2]
+        self.k = frame.intrinsics
+        self.T_cam_abs = np.linalg.inv(T_abs_cam)
+        self.plane_abs = self.T_cam_abs.T @ plane_cam
+        self.z_limit = z_limit
+
+    def floor_z(self, x: float, y: float) -> float:
+        a, b, c, d = self.plane_abs
+        return float(-(a * x + b * y + d) / c)
+
+    def sees_beyond(self, p_abs: np.ndarray, margin: float = 0.1) -> bool:
+        q = self.T_cam_abs[:3, :3] @ p_abs + self.T_cam_abs[:3, 3]
+        if q[2] <= 0.05 or q[2] >= self.z_limit - 0.25:
+            return False
+        u = int(round(self.k.fx * q[0] / q[2] + self.k.cx))
+        v = int(round(self.k.fy * q[1] / q[2] + self.k.cy))
+        h, w = self.depth.shape[:2]
+        if not (0 <= u < w and 0 <= v < h):
+            return False
+        measured = float(self.depth[v, u])
+        return bool(np.isfinite(measured) and measured > q[2] + margin)
 
 
 class FreeSpacePlugin(Scene):
@@ -87,7 +112,7 @@ class FreeSpacePlugin(Scene):
         R, t = T[:3, :3], T[:3, 3]
         plane = np.asarray(state.floor.plane_camera, dtype=np.float64)
         plane = plane / np.linalg.norm(plane[:3])
-        pts, pixels = _frame_points(state, c.stride, c.max_depth_m)
+        pts = _frame_points(state, c.stride, c.max_depth_m)
         if len(pts) == 0:
             return None
         # voxel grid in the absolute frame (the paper filters, then transforms; the grid is aligned
@@ -109,7 +134,7 @@ class FreeSpacePlugin(Scene):
         order = np.argsort(group_of_point, kind="stable")
         bounds = np.searchsorted(group_of_point[order], np.arange(len(groups) + 1))
 
-        limits = (state.frame.intrinsics.width, state.frame.intrinsics.height, float(np.percentile(pts[:, 2], 99.5)))
+        view = _View(state, T, plane, float(np.percentile(pts[:, 2], 99.5)))
         origin_cam = -plane[3] * plane[:3]  # camera centre projected on the floor
         origin = (R @ origin_cam + t)[:2]
         boxes, obstacles = [], []
@@ -122,8 +147,7 @@ class FreeSpacePlugin(Scene):
                 surface = float(np.median(xy[:, a]))
                 lo[a], hi[a] = surface - c.box_margin_m, surface + c.box_margin_m
                 if c.extend_walls and np.ptp(xy[:, 1 - a]) >= c.wall_length_m:
-                    idx = order[bounds[gi] : bounds[gi + 1]]
-                    self._extend_cut_ends(lo, hi, 1 - a, pts_abs[idx, 1 - a], pixels[idx], pts[idx, 2], limits)
+                    self._extend_cut_ends(lo, hi, 1 - a, a, surface, xy[:, 1 - a], view)
             corners = box_corners(lo, hi)
             contains_origin = bool(np.all(origin > lo) and np.all(origin < hi))
             if not contains_origin:
@@ -156,18 +180,26 @@ class FreeSpacePlugin(Scene):
         obstacles.sort(key=lambda o: o.distance)
         return {"free_space": FreeSpace(polygon_abs=poly, polygon_camera=poly_cam), "obstacles": obstacles}
 
-    def _extend_cut_ends(self, lo, hi, axis, along, pixels, depth, limits) -> None:
-        """Extend (in place) the box [lo, hi] of a wall along its ``axis`` by ``max_range_m`` at
-        each end whose last points (within 0.15 m) touch the image border (within two grid steps)
-        or lie within 0.25 m of the frame's sensing limit (its 99.5th depth percentile): there the
-        wall was cut by the view, not ended."""
-        width, height, z_limit = limits
-        m = 2 * self.config.stride
+    def _extend_cut_ends(self, lo, hi, axis: int, wall_axis: int, surface: float, along: np.ndarray,
+                         view: "_View") -> None:
+        """Extend (in place) the box [lo, hi] of a vertical plane (``surface`` on absolute axis
+        ``wall_axis``, running along ``axis``) by ``max_range_m`` at each end where the view cut it.
+
+        Test points 0.15 m beyond the end, on the plane at 0.3 m and 0.8 m above the floor, are
+        projected into the image: when one of them falls inside the image, nearer than the sensing
+        limit, and the depth measured there lies beyond it (the camera sees past the end, e.g.
+        through a doorway), the plane really ends; otherwise (outside the image, beyond the range,
+        no depth, or something in front) the plane is assumed to continue."""
         for end, sign, bound in ((along.min(), -1.0, lo), (along.max(), 1.0, hi)):
-            near = np.abs(along - end) <= 0.15
-            u, v = pixels[near, 0], pixels[near, 1]
-            cut = (u < m) | (u >= width - m) | (v >= height - m) | (v < m) | (depth[near] >= z_limit - 0.25)
-            if cut.any():
+            ended = False
+            for height in (0.3, 0.8):
+                p = np.zeros(3)
+                p[axis], p[wall_axis] = end + sign * 0.15, surface
+                p[2] = view.floor_z(p[0], p[1]) + height
+                if view.sees_beyond(p):
+                    ended = True
+                    break
+            if not ended:
                 bound[axis] += sign * self.config.max_range_m
 
     @staticmethod
