@@ -249,14 +249,23 @@ def profile_schema_cmd() -> None:
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override profile values.")
 def record(profile: str, out_file: str, max_frames: int | None, sets: tuple[str, ...]) -> None:
     """Record PROFILE's sensor into a native MCAP recording (lossless depth)."""
+    import os
+
     from .plugin import RunContext
     from .recording import RecordingOutput
 
     prof = load(profile, sets)
+    target = Path(out_file)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _fail(f"{out_file}: cannot create its folder: {exc}", 1)
+    if not os.access(target.parent, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+        _fail(f"{out_file}: not writable", 1)
     sensor_only = prof.model_copy(update={"estimators": [], "scene": [], "outputs": []})
     pipeline = build(sensor_only, None, prof.run.mode)
     recorder = RecordingOutput(
-        Path(out_file),
+        target,
         profile=prof.to_dict(),
         streams=tuple(pipeline.sensor.provides),
         context=RunContext(mode=prof.run.mode, profile=prof.to_dict()),

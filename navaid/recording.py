@@ -340,6 +340,7 @@ class RecordingWriter:
         self._channels: dict[str, int] = {}
         self._depth_scale: float | None = None
         self._started = False
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")
         # chunks are cut by flush() after each frame; the size limit only bounds a huge frame.
         self._mcap = Writer(self._file, chunk_size=1 << 28, compression=CompressionType.ZSTD)

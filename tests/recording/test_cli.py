@@ -38,14 +38,15 @@ def read_frames(path):
 def test_record_a_tum_folder_then_replay_it(tmp_path):
     folder = regular_tum_folder(tmp_path / "rgbd_dataset_freiburg1_synth", frames=5)
     profile = sensor_only_profile(tmp_path / "p.yaml", folder)
-    done = run_navaid("record", profile, "--out", str(tmp_path / "r.mcap"), "--max-frames", "4")
+    recording = tmp_path / "new" / "r.mcap"  # its folder is created
+    done = run_navaid("record", profile, "--out", str(recording), "--max-frames", "4")
     assert done.returncode == 0, done.stderr
     assert "recorded 4 frames" in done.stderr
-    reader = RecordingReader(tmp_path / "r.mcap")
+    reader = RecordingReader(recording)
     assert reader.profile["name"] == "replay" and reader.profile["sensor"]["plugin"] == "recording"
     assert reader.streams == ("color", "depth", "imu", "ground_truth_pose") and reader.expected_frames == 4
     reader.close()
-    originals, replayed = read_frames(folder)[:4], read_frames(tmp_path / "r.mcap")
+    originals, replayed = read_frames(folder)[:4], read_frames(recording)
     for a, b in zip(originals, replayed, strict=True):
         assert b.timestamp == a.timestamp
         np.testing.assert_array_equal(b.color, a.color)
@@ -53,7 +54,7 @@ def test_record_a_tum_folder_then_replay_it(tmp_path):
         np.testing.assert_array_equal(b.ground_truth_pose, a.ground_truth_pose)
         assert b.imu == a.imu
     out = tmp_path / "run"
-    done = run_navaid("run", profile, "--recording", str(tmp_path / "r.mcap"), "--out", str(out))
+    done = run_navaid("run", profile, "--recording", str(recording), "--out", str(out))
     assert done.returncode == 0, done.stderr
     report, states = run_files(out)
     assert report["frames"] == 4 and report["sensor"]["format"] == "mcap" and report["sensor"]["corrupt_frames"] == 0
