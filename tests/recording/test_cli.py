@@ -166,3 +166,29 @@ def test_record_the_sim_sensor_keeps_its_ground_truth_exactly(tmp_path):
         np.testing.assert_array_equal(frame.ground_truth_pose, original.ground_truth_pose)
         _same_data(original.truth, frame.truth)
     sensor.close()
+
+
+def test_sigint_during_record_leaves_a_finished_recording(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    folder = shared_data("tum_fr1_rpy")
+    profile = sensor_only_profile(tmp_path / "p.yaml", folder)
+    target = tmp_path / "r.mcap"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "navaid.cli", "record", profile, "--out", str(target)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not target.exists() or target.stat().st_size < 1_000_000):
+        time.sleep(0.05)  # until a couple of frames are on disk
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    reader = RecordingReader(target)
+    frames = list(reader.frames())
+    assert 1 <= len(frames) < 150 and reader.lost == "" and reader.corrupt_frames == 0  # summary written
+    assert f"recorded {len(frames)} frames" in stderr
+    reader.close()
