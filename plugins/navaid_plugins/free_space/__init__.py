@@ -3,7 +3,7 @@
 Per frame: the depth image is back-projected on a pixel grid (every ``stride``-th pixel) and
 voxel-grid filtered (``voxel_m``, 0.10 m as in the paper) in the absolute frame
 (``world_from_camera``); the height of each voxel above the ``floor`` plane classifies it as floor,
-obstacle (not floor and below the head + 0.5 m; points below the floor, e.g. a stairway going down,
+obstacle (not floor and below the head + ``head_margin_m``; points below the floor, e.g. a stairway going down,
 are obstacles too) or out of reach; obstacles are grouped into vertical Manhattan planes and
 Euclidean clusters (:mod:`.obstacles`); the axis-aligned bounding boxes of their floor projections
 (of the group's points, not of its voxel centroids, grown by ``box_margin_m``; across a plane the
@@ -38,6 +38,7 @@ class FreeSpaceConfig(PluginConfig):
     max_depth_m: float = Field(8.0, gt=0.5, le=20.0, description="ignore depth beyond this (m, 0.5–20)")
     floor_tol_m: float = Field(0.05, gt=0.0, le=0.3, description="a point within this height of the floor is floor (m at zero depth, 0–0.3)")
     floor_tol_z2: float = Field(0.003, ge=0.0, le=0.05, description="growth of the floor tolerance with depth² (m/m², 0–0.05)")
+    head_margin_m: float = Field(0.3, ge=0.0, le=2.0, description="points higher than the camera (head) + this are out of reach, not obstacles (m, 0–2; the paper's 0.5 m would make a 2.05 m door lintel close the doorway for a 1.65 m camera)")
     box_margin_m: float = Field(0.03, ge=0.0, le=0.5, description="grow every obstacle box by this on each side (m, 0–0.5)")
     max_range_m: float = Field(10.0, gt=0.5, le=50.0, description="rays that meet no box end at this range (m, 0.5–50)")
     arc_step_deg: float = Field(2.0, gt=0.1, le=15.0, description="vertex spacing along the maximum-range arc (deg, 0.1–15)")
@@ -122,7 +123,7 @@ class FreeSpacePlugin(Scene):
         vox_cam = (vox_abs - t) @ R
         heights = vox_cam @ plane[:3] + plane[3]
         head = float(plane[3])  # the camera's height above the floor
-        _, obstacle = classify_heights(heights, vox_cam[:, 2], head, c.floor_tol_m, c.floor_tol_z2)
+        _, obstacle = classify_heights(heights, vox_cam[:, 2], head + c.head_margin_m, c.floor_tol_m, c.floor_tol_z2)
         obs_abs, obs_cam, obs_h = vox_abs[obstacle], vox_cam[obstacle], heights[obstacle]
         groups = group_obstacles(obs_abs, c.voxel_m, min_cluster_points=c.min_cluster_voxels)
         # the boxes come from the points themselves, not the voxel centroids: group of each point

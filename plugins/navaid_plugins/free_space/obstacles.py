@@ -3,7 +3,7 @@
 
 * :func:`voxel_downsample`: the voxel-grid filter (centroid of the points in each voxel).
 * :func:`classify_heights`: floor / obstacle (above the floor, or below it: a drop) / out of reach
-  (higher than the head + 0.5 m) from the height above the floor plane.
+  (higher than the head plus a margin) from the height above the floor plane.
 * :func:`group_obstacles`: planes first, then Euclidean clusters of the rest. The plane step is a
   RANSAC for planes restricted to the vertical Manhattan planes x = c and y = c of the absolute
   frame (the hypotheses are the occupied voxel layers, scored by the point count of the layer and
@@ -46,15 +46,16 @@ def voxel_downsample(points: np.ndarray, size: float) -> tuple[np.ndarray, np.nd
 
 
 def classify_heights(
-    heights: np.ndarray, depth: np.ndarray, head_height: float, floor_tol_m: float, tol_z2: float
+    heights: np.ndarray, depth: np.ndarray, reach: float, floor_tol_m: float, tol_z2: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """(floor, obstacle) masks from the height above the floor (m) of each point.
 
     A point is floor when |height| ≤ ``floor_tol_m`` + ``tol_z2``·depth²; above that (or below
-    minus it) it is an obstacle, unless it is higher than ``head_height`` + 0.5 m (out of reach)."""
+    minus it) it is an obstacle, unless it is higher than ``reach`` (m above the floor: the head
+    plus a margin; higher points are out of reach)."""
     tol = floor_tol_m + tol_z2 * depth * depth
     floor = np.abs(heights) <= tol
-    obstacle = ~floor & (heights <= head_height + 0.5)
+    obstacle = ~floor & (heights <= reach)
     return floor, obstacle
 
 
