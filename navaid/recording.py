@@ -1030,18 +1030,18 @@ class RecordingReader:
         after = f"after frame {self._last_index} (the last whole frame)" if self._last_index is not None else "before the first frame"
         if b.after_data_end:
             return (
-                f"{self.path.name}: the summary after the frame data is {'cut off' if b.reason != 'damaged' else 'damaged'} "
+                f"the summary after the frame data is {'cut off' if b.reason != 'damaged' else 'damaged'} "
                 f"at byte {b.offset} of {self.size}; no frame data was lost"
             )
         if self._resumed_at is not None:
             return (
-                f"{self.path.name}: the record framing is damaged at byte {b.offset} of {self.size}; "
+                f"the record framing is damaged at byte {b.offset} of {self.size}; "
                 f"reading resumed at byte {self._resumed_at} from the file's chunk index "
                 f"({self.corrupt_frames} frame(s) unreadable)"
             )
         if b.reason == "unfinished":
             return (
-                f"{self.path.name}: the recording ends at byte {self.size} without its summary (the writer "
+                f"the recording ends at byte {self.size} without its summary (the writer "
                 f"did not finish): frames {after} were never written or were cut off at a frame boundary"
             )
         partial = self.size - b.offset
@@ -1050,10 +1050,16 @@ class RecordingReader:
             if b.reason == "truncated" and b.declared
             else f"{partial} unreadable bytes"
         )
+        if b.reason == "truncated":
+            frames = "at least 1 frame lost (the partial one)"
+        elif self.chunks:
+            mean = sum(c.length for c in self.chunks) / len(self.chunks)
+            frames = f"about {max(1, round(partial / mean))} frame(s) lost (at the mean frame size of {mean:.0f} bytes)"
+        else:
+            frames = "an unknown number of frames lost"
         return (
-            f"{self.path.name}: {'truncated' if b.reason == 'truncated' else 'damaged'} at byte {b.offset} of "
-            f"{self.size}: {what} {after} could not be read; "
-            f"{'at least 1 frame' if partial else 'an unknown number of frames'} lost"
+            f"{'truncated' if b.reason == 'truncated' else 'damaged'} at byte {b.offset} of "
+            f"{self.size}: {what} {after} could not be read; {frames}"
         )
 
     def close(self) -> None:

@@ -290,3 +290,15 @@ def test_a_file_written_from_the_format_description_with_corrupt_messages(tmp_pa
     np.testing.assert_array_equal(frames[1].depth, np.full((3, 4), 1.25, np.float32))
     assert reader.corrupt_frames == 2 and reader.lost == ""
     assert reader.streams == ("depth",) and frames[0].color is None
+
+
+def test_garbage_after_the_frames_is_reported_with_an_estimate(tmp_path):
+    write(tmp_path / "r.mcap", [full_frame(k) for k in range(4)])
+    data = bytearray((tmp_path / "r.mcap").read_bytes())
+    offset, length = _chunk_offsets(tmp_path / "r.mcap")[2]
+    data[offset:] = b"\xee" * (len(data) - offset)  # frames 2, 3 and the summary overwritten
+    (tmp_path / "bad.mcap").write_bytes(data)
+    reader, frames = read(tmp_path / "bad.mcap")
+    assert len(frames) == 2
+    assert reader.lost.startswith(f"damaged at byte {offset} of {len(data)}")
+    assert "after frame 1 (the last whole frame)" in reader.lost and "frame(s) lost" in reader.lost

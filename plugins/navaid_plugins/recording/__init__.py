@@ -128,6 +128,8 @@ class RecordingSensor(Sensor):
         if frame is None:
             if self._source.lost:
                 self.log.warning("%s: %s", self.path, self._source.lost)
+            if self._source.corrupt_frames:
+                self.log.warning("%s: %d corrupt frames were skipped", self.path, self._source.corrupt_frames)
             return None
         frame.index = self._served
         self._served += 1
