@@ -124,7 +124,7 @@ def test_a_new_safety_message_interrupts_a_less_important_utterance(tmp_path):
         now = time.perf_counter()
         out.submit(Message(long_instruction, Priority.NAVIGATION, "guidance", now, now))
         deadline = time.perf_counter() + 5
-        while not out._busy and time.perf_counter() < deadline:
+        while not out.speaking and time.perf_counter() < deadline:
             time.sleep(0.01)
         time.sleep(0.6)
         now = time.perf_counter()

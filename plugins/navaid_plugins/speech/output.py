@@ -90,6 +90,11 @@ class SpeechOutput(Output):
         self._worker = threading.Thread(target=self._work, name="speech-worker", daemon=True)
         self._worker.start()
 
+    @property
+    def speaking(self) -> bool:
+        """An utterance is being synthesised or played."""
+        return self._busy
+
     # -- queueing --------------------------------------------------------------------------
     def submit(self, message: Message) -> None:
         """Queue one message (thread-safe); a safety message may interrupt the current utterance."""
