@@ -50,15 +50,16 @@ def walk(frames: int, images: bool) -> list:
 
 
 def fps_of(renderer: PhospheneRenderer, states: list, repeats: int) -> float:
-    """Median over ``repeats`` passes of the state → image rate (frames/s)."""
+    """State → image rate (frames/s): 1 / the median frame time over ``repeats`` passes (the
+    median keeps other processes' time slices on the shared cores out of the figure)."""
     renderer.render(states[0])  # compile / warm caches
-    rates = []
+    times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
         for s in states:
+            t0 = time.perf_counter()
             renderer.render(s)
-        rates.append(len(states) / (time.perf_counter() - t0))
-    return statistics.median(rates)
+            times.append(time.perf_counter() - t0)
+    return 1.0 / statistics.median(times)
 
 
 def ncc(a: np.ndarray, b: np.ndarray) -> float:

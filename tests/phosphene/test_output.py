@@ -169,8 +169,8 @@ def test_runs_in_a_profile_on_real_frames(navaid_run, tmp_path):
         "outputs": [{"plugin": "phosphene", "mode": "depth", "sinks": ["mp4", "panel-png"], "preset": "paper-484"}],
     }
     result = navaid_run(profile, out_dir=tmp_path / "run", max_frames=5)
-    section = result.report["plugins"]["phosphene"] if "plugins" in result.report else None
     frames = read_video(tmp_path / "run" / "phosphenes.mp4")
     assert len(frames) == 5 and max(f.max() for f in frames) > 200
     assert len(list((tmp_path / "run" / "panel").glob("*.png"))) == 5
-    del section
+    section = result.report["plugins"]["phosphene"]
+    assert section["frames"] == 5 and section["phosphenes"] == 484 and section["files"] == {"mp4": 5, "panel-png": 5}

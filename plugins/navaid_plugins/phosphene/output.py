@@ -14,6 +14,7 @@ from .mjpeg import MjpegServer
 from .modes import ModeRenderer
 from .panel import ResearchPanel
 from .phosphene_map import PhospheneMap, lattice_map, map_from_csv, perturbed, preset_map
+from .plucker import rays_hitting_polygon
 from .sinks import Mp4Video, PngFrames
 from .sprites import DisplayGeometry, SpriteRenderer
 from .temporal import Persistence
@@ -48,6 +49,12 @@ class PhospheneRenderer:
         self.sprites = SpriteRenderer(self.map, self.display, cfg.sprite_radius_sigma)
         self.persistence = Persistence(cfg.tau_on_s, cfg.tau_off_s)
 
+    def warm_up(self) -> None:
+        """Load the compiled kernels (numba) now, so the first frame is not late."""
+        self.sprites.render(np.zeros(len(self.map)))
+        ray = np.array([[1.0, 0.0, -1.0, 0.0, 1.0, 0.0]])  # from (0, 0, 1) down to (1, 0, 0)
+        rays_hitting_polygon(ray, np.array([[0.5, -1.0], [2.0, 0.0], [0.5, 1.0]]), np.array([0.0, 0.0, 1.0, 0.0]))
+
     def intensities(self, state: State) -> np.ndarray:
         """(N,) displayed brightness for ``state`` (mode, quantised, then persistence)."""
         target = self.modes.intensities(state)
@@ -79,6 +86,7 @@ class PhospheneOutput(Output):
     def open(self) -> None:
         cfg = self.config
         self.renderer = PhospheneRenderer(cfg)
+        self.renderer.warm_up()
         self._sinks: dict[str, Any] = {}
         out = self.context.out_dir
         wants = set(cfg.sinks)
