@@ -135,6 +135,53 @@ class ToFModel:
     edge_jump: float = 0.05
 
 
+@numba.njit(cache=True)
+def _tof(depth, cos_i, ir, ray_norm, noise, gain, ambient, saturation, sigma_ref, amp_ref, sigma_max, wiggle,
+         ambiguity, wrap, conf_half, r_min, jump, normal, uniform, off_n, off_u):
+    height, width = depth.shape
+    nmask = normal.size - 1
+    umask = uniform.size - 1
+    rng_out = np.zeros((height, width), np.float32)
+    amp_out = np.zeros((height, width), np.float32)
+    conf_out = np.zeros((height, width), np.float32)
+    for v in range(height):
+        for u in range(width):
+            z = depth[v, u]
+            k = v * width + u
+            if z <= 0:
+                amp_out[v, u] = ambient
+                continue
+            r = z * ray_norm[v, u]
+            a = gain * ir[v, u] * cos_i[v, u] / max(r, 0.05) ** 2
+            scale = 1.0
+            if noise:
+                a = a * (1.0 + 0.02 * normal[(off_n + 4 * k) & nmask]) + np.sqrt(max(a, 0.0)) * normal[(off_n + 4 * k + 1) & nmask]
+                # flying pixel: mix with the first neighbour across a depth edge
+                other = -1.0
+                for dv, du in ((0, -1), (0, 1), (-1, 0), (1, 0)):
+                    vv, uu = v + dv, u + du
+                    if 0 <= vv < height and 0 <= uu < width and depth[vv, uu] > 0:
+                        rn = depth[vv, uu] * ray_norm[vv, uu]
+                        if abs(rn - r) > jump * max(r, 0.1):
+                            other = rn
+                            break
+                if other > 0:
+                    mix = uniform[(off_u + k) & umask]
+                    r = mix * r + (1.0 - mix) * other
+                    scale = 0.3
+                sigma = min(sigma_ref * amp_ref / max(a, 1.0), sigma_max)
+                r = r + sigma * normal[(off_n + 4 * k + 2) & nmask] + wiggle * np.sin(2 * np.pi * r / (ambiguity / 4))
+            a = min(max(a + ambient, 0.0), saturation)
+            amp_out[v, u] = a
+            if wrap:
+                r = r % ambiguity
+            if a >= saturation or r <= r_min:
+                continue
+            rng_out[v, u] = r
+            conf_out[v, u] = min(max(scale * a / (a + conf_half), 0.0), 1.0)
+    return rng_out, amp_out, conf_out
+
+
 def tof_measure(
     depth: np.ndarray,
     cos_incidence: np.ndarray,
@@ -151,39 +198,9 @@ def tof_measure(
     Returns ``(range_m, amplitude, confidence)``: measured radial range (0 = none), amplitude
     (SR4000 units) and confidence in [0, 1].
     """
-    h, w = depth.shape
-    n = h * w
-    r_true = depth * ray_norm
-    valid = depth > 0
-    amp = np.where(valid, model.amplitude_gain * ir * cos_incidence / np.maximum(r_true, 0.05) ** 2, 0.0)
-
-    def draw(kind: str) -> np.ndarray:
-        arr = bank.normal if kind == "n" else bank.uniform
-        start = bank.offset(rng)
-        idx = (start + np.arange(n)) & (bank.size - 1)
-        return arr[idx].reshape(h, w)
-
-    r = r_true.astype(np.float64)
-    conf_scale = np.ones((h, w))
-    if noise:
-        amp = amp * (1 + 0.02 * draw("n")) + np.sqrt(np.maximum(amp, 0)) * draw("n")
-        # flying pixels: a pixel on a depth edge mixes its range with a neighbour's
-        padded = np.pad(r_true, 1, mode="edge")
-        neighbours = np.stack([padded[1:-1, :-2], padded[1:-1, 2:], padded[:-2, 1:-1], padded[2:, 1:-1]])
-        jump = (np.abs(neighbours - r_true[None]) > model.edge_jump * np.maximum(r_true, 0.1)) & (neighbours > 0)
-        edge = jump.any(axis=0) & valid
-        pick = np.argmax(jump, axis=0)
-        other = np.take_along_axis(neighbours, pick[None], axis=0)[0]
-        mix = draw("u")
-        r = np.where(edge, mix * r + (1 - mix) * other, r)
-        conf_scale = np.where(edge, 0.3, 1.0)
-        sigma = np.minimum(model.range_sigma_at_ref_m * model.reference_amplitude / np.maximum(amp, 1.0), model.max_sigma_m)
-        r = r + sigma * draw("n") + model.wiggle_m * np.sin(2 * np.pi * r / (model.ambiguity_m / 4))
-    amp = np.clip(amp + model.ambient, 0, model.saturation)
-    if model.wrap:
-        r = np.mod(r, model.ambiguity_m)
-    saturated = amp >= model.saturation
-    ok = valid & ~saturated & (r > model.min_range_m)
-    conf = np.where(ok, conf_scale * amp / (amp + model.confidence_half), 0.0)
-    r = np.where(ok, r, 0.0)
-    return r.astype(np.float32), amp.astype(np.float32), np.clip(conf, 0, 1).astype(np.float32)
+    m = model
+    return _tof(
+        depth, cos_incidence, ir, ray_norm, bool(noise), m.amplitude_gain, m.ambient, m.saturation,
+        m.range_sigma_at_ref_m, m.reference_amplitude, m.max_sigma_m, m.wiggle_m, m.ambiguity_m, bool(m.wrap),
+        m.confidence_half, m.min_range_m, m.edge_jump, bank.normal, bank.uniform, bank.offset(rng), bank.offset(rng),
+    )

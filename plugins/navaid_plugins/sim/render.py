@@ -174,26 +174,34 @@ def _upsample_faces(low: np.ndarray, height: int, width: int) -> np.ndarray:
 
 @numba.njit(cache=True, fastmath=True)
 def _shade(
-    face, rays, rot, origin, fx, normal, offset, tu, tv, uv0, material, label, shade, ir,
+    face, fx, fy, cx, cy, rot, origin, normal, offset, tu, tv, uv0, material, label, shade, ir,
     mip, mip_offset, mip_levels, tex_size, texel_m, bank, bank_offset, color_sigma,
 ):
     """Per pixel: depth, colour (trilinear-free mipmapped bilinear texture × face shade +
     noise), label, incidence cosine and effective IR reflectivity."""
     height, width = face.shape
     bank_mask = bank.size - 1
-    depth = np.zeros((height, width), np.float32)
-    color = np.zeros((height, width, 3), np.uint8)
-    labels = np.zeros((height, width), np.uint8)
-    cosi = np.zeros((height, width), np.float32)
-    ir_out = np.zeros((height, width), np.float32)
+    depth = np.empty((height, width), np.float32)
+    color = np.empty((height, width, 3), np.uint8)
+    labels = np.empty((height, width), np.uint8)
+    cosi = np.empty((height, width), np.float32)
+    ir_out = np.empty((height, width), np.float32)
     inv_fx = 1.0 / fx
+    inv_fy = 1.0 / fy
     for v in range(height):
+        ry = (v - cy) * inv_fy
         for u in range(width):
             f = face[v, u]
+            depth[v, u] = 0.0
+            labels[v, u] = 0
+            cosi[v, u] = 0.0
+            ir_out[v, u] = 0.0
+            color[v, u, 0] = 0
+            color[v, u, 1] = 0
+            color[v, u, 2] = 0
             if f < 0:
                 continue
-            rx = rays[v, u, 0]
-            ry = rays[v, u, 1]
+            rx = (u - cx) * inv_fx
             dx = rot[0, 0] * rx + rot[0, 1] * ry + rot[0, 2]
             dy = rot[1, 0] * rx + rot[1, 1] * ry + rot[1, 2]
             dz = rot[2, 0] * rx + rot[2, 1] * ry + rot[2, 2]
@@ -287,7 +295,7 @@ def render(
         bank = np.zeros(1, np.float32)
         color_sigma = 0.0
     depth, color, labels, cosi, ir = _shade(
-        face, rays, rot, origin, float(intr.fx), geom.normal, geom.offset, geom.tu, geom.tv, geom.uv0,
+        face, float(intr.fx), float(intr.fy), float(intr.cx), float(intr.cy), rot, origin, geom.normal, geom.offset, geom.tu, geom.tv, geom.uv0,
         geom.material, geom.label, geom.shade, geom.ir, geom.mip, geom.mip_offset, geom.mip_levels,
         TEXTURE_SIZE, geom.texel_m, bank, int(bank_offset), float(color_sigma),
     )

@@ -187,6 +187,8 @@ class SimSensor(Sensor):
             path = Path2D(np.asarray(c.waypoints, float), c.closed)
         elif c.trajectory in self.scene.paths:
             path = self.scene.paths[c.trajectory]
+        elif c.trajectory == "straight":
+            path = self._straight_ahead()
         else:
             raise SensorError(f"scene {self.scene.name!r} has no {c.trajectory!r} path (it has: {', '.join(self.scene.paths) or 'none'})")
         walk = PathWalk(path, c.speed, turn_radius, c.laps)
@@ -196,6 +198,19 @@ class SimSensor(Sensor):
             walk = PathWalk(path, walk.length * walk.laps * c.fps / n, turn_radius, c.laps)
             self.head = self.head.periodic(walk.duration)
         return walk
+
+    def _straight_ahead(self) -> Path2D:
+        """For scenes without a ``straight`` path: from the start along its heading until 0.6 m
+        before the first wall or obstacle (at most 10 m)."""
+        sx, sy, syaw = self.scene.start
+        truth = SceneTruth(self.scene)
+        d = np.array([math.cos(syaw), math.sin(syaw)])
+        length = 0.0
+        while length < 10.0 and truth.clearance((sx + d[0] * (length + 0.05), sy + d[1] * (length + 0.05))) > 0.6:
+            length += 0.05
+        if length < 0.1:
+            raise SensorError(f"scene {self.scene.name!r}: no room to walk straight ahead from the start")
+        return Path2D([(sx, sy), (sx + d[0] * length, sy + d[1] * length)])
 
     def _frame_count(self) -> int:
         c = self.config

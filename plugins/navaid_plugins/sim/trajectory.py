@@ -194,11 +194,15 @@ class Head:
         cy, sy = math.cos(yaw), math.sin(yaw)
         cp, sp = math.cos(pitch), math.sin(pitch)
         cr, sr = math.cos(roll), math.sin(roll)
-        rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-        ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-        rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+        # body rotation Rz(yaw)·Ry(pitch)·Rx(roll) (x forward, y left, z up), then the camera axes:
+        # camera x = −body y, camera y = −body z, camera z = body x (CAMERA_IN_BODY)
+        b0 = (cy * cp, sy * cp, -sp)
+        b1 = (cy * sp * sr - sy * cr, sy * sp * sr + cy * cr, cp * sr)
+        b2 = (cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr)
         T = np.eye(4)
-        T[:3, :3] = rz @ ry @ rx @ CAMERA_IN_BODY
+        T[:3, 0] = (-b1[0], -b1[1], -b1[2])
+        T[:3, 1] = (-b2[0], -b2[1], -b2[2])
+        T[:3, 2] = b0
         T[:3, 3] = (x - sy * sway, y + cy * sway, self.height + bob)
         return T
 
@@ -222,21 +226,21 @@ def imu_samples(pose_at, t0: float, t1: float, rate: float, rng: np.random.Gener
                 gyro_sigma: float = 0.0, accel_sigma: float = 0.0) -> list[ImuSample]:
     """IMU samples at multiples of 1/``rate`` in (t0, t1] from ``pose_at(t)`` → T_world_camera.
 
-    gyro = vee(R(t)ᵀ Ṙ(t)) (rad/s, camera frame), accel = R(t)ᵀ (p̈(t) + g·z) (m/s², camera
-    frame), by central differences; white noise of the given sigmas when ``rng`` is given.
+    gyro = vee(log(R(t−h)ᵀ R(t+h))) / 2h (rad/s, camera frame), accel = R(t)ᵀ (p̈(t) + g·z)
+    (m/s², camera frame) by central differences with h = 1 ms; white noise of the given sigmas
+    when ``rng`` is given.
     """
     out = []
     k0 = math.floor(t0 * rate + 1e-9) + 1
     k1 = math.floor(t1 * rate + 1e-9)
-    h_r, h_p = 1e-4, 1e-3
+    h = 1e-3
+    up = np.array([0.0, 0.0, GRAVITY])
     for k in range(k0, k1 + 1):
         t = k / rate
-        ta, tb = pose_at(t - h_r), pose_at(t + h_r)
-        gyro = _log_so3(ta[:3, :3].T @ tb[:3, :3]) / (2 * h_r)
-        pa, pm, pb = pose_at(t - h_p)[:3, 3], pose_at(t)[:3, 3], pose_at(t + h_p)[:3, 3]
-        acc_w = (pa - 2 * pm + pb) / (h_p * h_p) + np.array([0.0, 0.0, GRAVITY])
-        r = pose_at(t)[:3, :3]
-        accel = r.T @ acc_w
+        ta, tm, tb = pose_at(t - h), pose_at(t), pose_at(t + h)
+        gyro = _log_so3(ta[:3, :3].T @ tb[:3, :3]) / (2 * h)
+        acc_w = (ta[:3, 3] - 2 * tm[:3, 3] + tb[:3, 3]) / (h * h) + up
+        accel = tm[:3, :3].T @ acc_w
         if rng is not None:
             gyro = gyro + gyro_sigma * rng.standard_normal(3)
             accel = accel + accel_sigma * rng.standard_normal(3)
