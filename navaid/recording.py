@@ -763,7 +763,7 @@ class RecordingReader:
             raise
         self.expected_frames = len(self.chunks)
         version = self.metadata.get("format_version", "")
-        if version and not (version.isdigit() and int(version) <= FORMAT_VERSION):
+        if version and not (version.isdecimal() and int(version) <= FORMAT_VERSION):
             self._file.close()
             raise RecordingError(
                 f"{self.path}: recording format version {version!r} is newer than this navaid reads ({FORMAT_VERSION})"
