@@ -124,7 +124,9 @@ def record_dummy(path: Path, n: int) -> dict[int, np.ndarray]:
     raises=SensorError,
     reason="Debian's OniFile driver drops every frame of a recording made from the Dummy device: "
     "the Dummy streams lack the CROPPING property, so the recording has none, and "
-    "PlayerStream::OnNewDataCallback returns early when getProperty(CROPPING) fails",
+    "PlayerStream::OnNewDataCallback returns early when getProperty(CROPPING) fails (later "
+    "upstream OniFile, e.g. OpenNI/OpenNI2 PlayerStream.cpp at commit 6478002f, treats it as "
+    "cropping off)",
 )
 def test_oni_round_trip_is_bit_exact(tmp_path):
     path = tmp_path / "dummy.oni"
