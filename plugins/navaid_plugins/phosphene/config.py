@@ -38,20 +38,21 @@ class PhospheneConfig(PluginConfig):
     )
     # --- the phosphene map -------------------------------------------------------------------
     preset: Literal[tuple(PRESETS)] | None = Field(  # type: ignore[valid-type]
-        "paper-1862",
+        None,
         description="phosphene map preset (argus-ii: 60 = 6×10; array-240; subretinal-1500 over 11°; "
-        "paper-484; paper-1862); null to use the grid fields below",
+        "paper-484; paper-1862), overriding the grid fields below; null (default) to use them "
+        "(their defaults give the paper's 1862 map)",
     )
     map_csv: str | None = Field(
         None,
         description="patient-specific map: CSV with columns x_deg,y_deg[,diameter_deg] (degrees, x right, "
         "y up); overrides preset and grid fields",
     )
-    n_phosphenes: int = Field(1862, ge=1, le=100000, description="target phosphene count N_p (count, 1..100000) when preset is null")
-    grid: Literal["rect", "hex"] = Field("rect", description="lattice of the map when preset is null: rect or hex")
-    field: Literal["rect", "circle"] = Field("rect", description="shape of the field when preset is null: rect or circle (ellipse)")
-    fov_deg: float = Field(40.0, gt=0, le=180, description="horizontal extent of the map's field (degrees, 0..180) when preset is null")
-    aspect: float = Field(4.0 / 3.0, gt=0, le=10, description="field width / height (ratio, 0..10) when preset is null")
+    n_phosphenes: int = Field(1862, ge=1, le=100000, description="target phosphene count N_p (count, 1..100000)")
+    grid: Literal["rect", "hex"] = Field("rect", description="lattice of the map: rect or hex")
+    field: Literal["rect", "circle"] = Field("rect", description="shape of the field: rect or circle (ellipse)")
+    fov_deg: float = Field(40.0, gt=0, le=180, description="horizontal extent of the map's field (degrees, 0..180)")
+    aspect: float = Field(4.0 / 3.0, gt=0, le=10, description="field width / height (ratio, 0..10)")
     diameter_deg: float | None = Field(
         None, gt=0, le=30, description="phosphene Gaussian FWHM (degrees, 0..30); default: the map's spacing"
     )

@@ -32,7 +32,7 @@ def _off(view: SceneView) -> np.ndarray:
 
 
 def grayscale(view: SceneView, cfg: PhospheneConfig, boxes: ImageBoxes | None) -> np.ndarray:
-    gray = view.state.frame.gray
+    gray = view.intensity_image
     if gray is None or boxes is None:
         return _off(view)
     return boxes.mean(gray)
@@ -66,7 +66,7 @@ def _edge_intensity(image8: np.ndarray, cfg: PhospheneConfig, boxes: ImageBoxes)
 
 
 def canny_intensity(view: SceneView, cfg: PhospheneConfig, boxes: ImageBoxes | None) -> np.ndarray:
-    gray = view.state.frame.gray
+    gray = view.intensity_image
     if gray is None or boxes is None:
         return _off(view)
     gray8 = np.clip(gray * 255.0 + 0.5, 0, 255).astype(np.uint8)

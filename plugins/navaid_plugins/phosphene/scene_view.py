@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
+import cv2
 import numpy as np
 
 from navaid import Intrinsics, State
@@ -68,6 +69,15 @@ class SceneView:
             return None
         return np.asarray(fs.polygon_abs, dtype=np.float64)
 
+    @cached_property
+    def intensity_image(self) -> np.ndarray | None:
+        """H×W float32 intensity in [0, 1] (luminance of the colour image, else the frame's
+        normalised amplitude), or None."""
+        frame = self.state.frame
+        if frame.color is not None:
+            return cv2.cvtColor(frame.color, cv2.COLOR_RGB2GRAY).astype(np.float32) / np.float32(255.0)
+        return frame.gray
+
     @property
     def heading_abs(self) -> float:
         """Desired heading (rad, absolute frame): ``guidance`` when present, else the Manhattan
@@ -94,7 +104,8 @@ class SceneView:
         plane = self.floor_plane_camera
         if plane is None:
             return valid
-        x = (np.arange(depth.shape[1], dtype=np.float32) - intrinsics.cx) / intrinsics.fx
-        y = (np.arange(depth.shape[0], dtype=np.float32) - intrinsics.cy) / intrinsics.fy
-        height = depth * (plane[0] * x[None, :] + plane[1] * y[:, None] + plane[2]) + plane[3]
+        a, b, c, d = (np.float32(v) for v in plane)  # float32 throughout: 640×480 per frame
+        x = (np.arange(depth.shape[1], dtype=np.float32) - np.float32(intrinsics.cx)) / np.float32(intrinsics.fx)
+        y = (np.arange(depth.shape[0], dtype=np.float32) - np.float32(intrinsics.cy)) / np.float32(intrinsics.fy)
+        height = depth * ((a * x)[None, :] + (b * y + c)[:, None]) + d
         return valid & (height > floor_tolerance_m) & (height < self.camera_height_m + HEAD_CLEARANCE_M)
