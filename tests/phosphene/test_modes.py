@@ -162,3 +162,27 @@ def test_wall_planes_light_only_above_the_floor():
     sees_wall = (t_wall > 0) & (z_wall > 0) & (z_wall < T[2, 3] + 0.5) & (t_wall * np.linalg.norm(d, axis=1) < 4.0)
     assert sees_wall.sum() > 50
     np.testing.assert_array_equal(values > 0, sees_wall)
+
+
+def test_config_builds_every_kind_of_map(tmp_path):
+    from navaid_plugins.phosphene import build_map
+
+    csv = tmp_path / "map.csv"
+    csv.write_text("x_deg,y_deg\n" + "".join(f"{x},{y}\n" for x in range(-10, 11, 2) for y in range(-8, 9, 2)))
+    assert len(build_map(PhospheneConfig(map_csv=str(csv)))) == 99
+    assert len(build_map(PhospheneConfig(preset="argus-ii"))) == 60
+    hexa = build_map(PhospheneConfig(n_phosphenes=484, grid="hex", field="circle", fov_deg=30, aspect=1))
+    assert len(hexa) == 484
+    dropped = build_map(PhospheneConfig(n_phosphenes=1000, dropout=0.2, position_noise_deg=0.2, seed=3))
+    assert 700 < len(dropped) < 900
+    # every map renders the chess floor of the corridor
+    for cfg in (PhospheneConfig(map_csv=str(csv)), PhospheneConfig(preset="argus-ii"), PhospheneConfig(n_phosphenes=484, grid="hex", field="circle")):
+        values = PhospheneRenderer(cfg).intensities(corridor_state(0.0, images=False))
+        assert values.max() == 1.0
+
+
+def test_seven_levels_keep_white_and_gray_squares():
+    values = PhospheneRenderer(PhospheneConfig(levels=7, ceiling_lines=False)).intensities(corridor_state(0.0, images=False))
+    assert set(np.unique(values)) == {0.0, 0.5, 1.0}
+    values = PhospheneRenderer(PhospheneConfig(levels=7, gray_level=0.3, ceiling_lines=False)).intensities(corridor_state(0.0, images=False))
+    assert set(np.unique(values)) == {0.0, 2 / 6, 1.0}  # gray rounded to the nearest of the 7 levels
