@@ -230,3 +230,14 @@ def test_a_profile_with_rolling_tip_and_speech_runs(emulator, tmp_path):
     assert final["yaw_deg"] < -10
     spoken = [r for r in map(json.loads, (tmp_path / "speech.jsonl").read_text().splitlines()) if r["spoken"]]
     assert spoken and spoken[0]["text"] == "cane active", (spoken, result.report["plugins"]["rolling-tip"])
+
+
+def test_a_user_swinging_from_the_start_keeps_the_cane_passive(emulator):
+    emu = emulator("--user", "swing")
+    result = run(build_pipeline(emu.port, frames=75))
+    final = emu.stop()
+    tip = result.report["plugins"]["rolling-tip"]
+    # engaged once (guidance arrives), the slip is detected at once, and it never re-engages
+    assert [(m["mode"], m["reason"]) for m in tip["mode_log"]] == [("active", "guidance"), ("passive", "slip")]
+    assert tip["active_s"] < 0.3
+    assert final["slip_to_passive_ms"] is not None and final["slip_to_passive_ms"] <= 100.0

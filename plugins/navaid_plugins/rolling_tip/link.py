@@ -4,7 +4,7 @@
 numbers, and runs a reader thread that decodes incoming bytes and hands each valid message to
 ``on_message(message, t)`` (``t`` = ``time.perf_counter()`` at reception). Frames with a bad CRC,
 an unknown type or a wrong payload size are counted and dropped. A serial error (port closed,
-device gone) ends the reader and calls ``on_error(exc)`` once.
+device gone) ends the reader and calls ``on_error(link, exc)`` once.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ class CaneLink:
         read_timeout: float,
         write_timeout: float,
         on_message: Callable[[Message, float], None],
-        on_error: Callable[[BaseException], None],
+        on_error: Callable[["CaneLink", BaseException], None],
     ):
         self.port = port
         self.on_message = on_message
@@ -100,9 +100,9 @@ class CaneLink:
         except (serial.SerialException, OSError, TypeError) as exc:
             # pyserial raises TypeError from read() when the port is closed under it
             if not self._closing.is_set():
-                self.on_error(exc)
+                self.on_error(self, exc)
         except Exception as exc:  # noqa: BLE001 - a failing handler must end in passive, not silence
-            self.on_error(exc)
+            self.on_error(self, exc)
 
     def close(self) -> None:
         self._closing.set()

@@ -38,7 +38,7 @@ from .emulator import DEFAULT_GEOMETRY
 from .intent import IntentDetector
 from .kinematics import TipGeometry
 from .link import CaneLink, LinkError
-from .protocol import Heartbeat, KeypadEvent, Message, ModeReason, Telemetry
+from .protocol import Heartbeat, Key, KeypadEvent, Message, ModeReason, Telemetry
 
 __all__ = ["RollingTipOutput", "RollingTipConfig", "heading_from_state"]
 
@@ -60,7 +60,7 @@ class RollingTipConfig(PluginConfig):
     heading_gain: float = Field(2.0, gt=0, le=20, description="commanded yaw rate per heading error (1/s), (0, 20]")
     slip_threshold_deg_s: float = Field(2.0, gt=0, le=30, description="|S| above this means motion-incompliance (deg/s), (0, 30]; paper: 2")
     slip_confirm_s: float = Field(0.02, ge=0, le=0.5, description="|S| must stay above the threshold this long (s), [0, 0.5]")
-    engage_settle_s: float = Field(0.1, ge=0, le=1, description="slip is not judged this long after the clutch engages (s), [0, 1]")
+    engage_settle_s: float = Field(0.03, ge=0, le=1, description="slip is not judged this long after the clutch engages, to let the clutch bite (s), [0, 1]")
     compliance_rate_deg_s: float = Field(10.0, gt=0, le=90, description="in passive, |ω_g| below this counts as compliant motion (deg/s), (0, 90]")
     compliance_debounce_s: float = Field(1.0, ge=0, le=10, description="compliant motion this long → back to active (s), [0, 10]")
     pitch_time_constant_s: float = Field(0.2, gt=0, le=5, description="low-pass time constant of the accelerometer used for the pitch θ (s), (0, 5]")
@@ -149,11 +149,12 @@ class RollingTipOutput(Output):
         self._link_lost_at = None
         return True
 
-    def _on_link_error(self, exc: BaseException) -> None:
+    def _on_link_error(self, link: CaneLink, exc: BaseException) -> None:
+        """``link`` failed (reader or writer): passive, one warning, close it."""
         with self._lock:
-            link, self._link = self._link, None
-            if link is None:
-                return
+            if link is not self._link:
+                return  # already handled, or an old link
+            self._link = None
             self._remember_counters(link)
             self.link_losses += 1
             self._link_lost_at = time.perf_counter()
@@ -181,7 +182,7 @@ class RollingTipOutput(Output):
         try:
             link.send(commands)
         except LinkError as exc:
-            threading.Thread(target=self._on_link_error, args=(exc,), daemon=True).start()
+            threading.Thread(target=self._on_link_error, args=(link, exc), daemon=True).start()
 
     # -- control ---------------------------------------------------------------------------
     def _on_message(self, message: Message, t: float) -> None:
@@ -191,7 +192,8 @@ class RollingTipOutput(Output):
                     commands = self.controller.on_telemetry(message, t)
                 elif isinstance(message, KeypadEvent):
                     commands = self.controller.on_keypad(message, t)
-                    self.log.info("keypad key %d pressed", message.key)
+                    known = message.key in Key._value2member_map_
+                    self.log.info("keypad: %s pressed", Key(message.key).name.lower() if known else f"key {message.key}")
                 else:
                     return
                 self.controller.clear_fault("control")
@@ -237,11 +239,12 @@ class RollingTipOutput(Output):
         while not self._stop.is_set():
             now = time.perf_counter()
             with self._lock:
-                if self._link is not None:
-                    beat = Heartbeat(host_time_ms=int(now * 1e3) & 0xFFFFFFFF)
-                    self._send([beat, *self.controller.tick(now)])
-                else:
-                    self.controller.tick(now)
+                try:
+                    commands = self.controller.tick(now)
+                except Exception as exc:  # noqa: BLE001 - any control fault → passive
+                    commands = self._exception("control", exc, now)
+                beat = Heartbeat(host_time_ms=int(now * 1e3) & 0xFFFFFFFF)
+                self._send([beat, *commands])
                 self._note_mode()
             if self._link is None and self.config.reconnect_s and self._link_lost_at is not None:
                 if now - self._link_lost_at >= self.config.reconnect_s:
