@@ -249,7 +249,7 @@ def _load_with_extends(path: Path, where: dict, chain: tuple[Path, ...] = ()) ->
         raise ProfileError([f"{file}:{line}:{col}: `extends` takes a file name relative to this profile"])
     if not (path.parent / parent).is_file():
         file, line, col = own_where.get(("extends",), (str(path), 1, 1))
-        raise ProfileError([f"{file}:{line}:{col}: `extends` names {parent!r}, which is not a profile file ({path.parent / parent})"])
+        raise ProfileError([f"{file}:{line}:{col}: `extends` names {parent!r}, which is not a profile file ({_printable(str(path.parent / parent))})"])
     base_where: dict = {}
     base = _load_with_extends(path.parent / parent, base_where, chain + (path,))
     return _merge(base, data, base_where, own_where, (), where)
