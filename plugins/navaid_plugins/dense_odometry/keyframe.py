@@ -30,12 +30,16 @@ __all__ = ["select_points", "make_keyframe", "KeyframePolicy"]
 
 
 @numba.njit(cache=True, nogil=True)
-def _select_pixels(gray, rho, border, max_points, uniform):
-    """(rows, cols) of the selected pixels: every valid one when they are at most ``max_points``,
-    else the ``max_points`` of highest score (threshold from a 1024-bin score histogram; ties of
-    the threshold bin in raster order)."""
+def _select_pixels(gray, rho, border, max_points, gradient_share, edge_ratio):
+    """(rows, cols) of the selected pixels, in raster order. A pixel is a candidate when its inverse
+    depth is valid and, when ``edge_ratio`` > 0, the valid inverse depths of its 3×3 neighbourhood
+    are within ``edge_ratio`` of one another (no discontinuity between two measured surfaces;
+    pixels beside holes stay candidates). Every candidate is kept when they are at most
+    ``max_points``; else the ``gradient_share`` × max_points of highest score (threshold from a
+    1024-bin score histogram, ties of the threshold bin in raster order) and, for the rest of the
+    budget, every k-th of the remaining valid pixels."""
     h, w = rho.shape
-    grad_i = np.zeros((h, w), np.float32)
+    score = np.zeros((h, w), np.float32)
     grad_d = np.zeros((h, w), np.float32)
     valid = np.zeros((h, w), np.bool_)
     sum_i = 0.0
@@ -45,11 +49,22 @@ def _select_pixels(gray, rho, border, max_points, uniform):
         for x in range(border, w - border):
             if rho[y, x] <= 0.0:
                 continue
+            if edge_ratio > 0.0:
+                lo = 1e30
+                hi = 0.0
+                for dy in range(-1, 2):
+                    for dx in range(-1, 2):
+                        v = rho[y + dy, x + dx]
+                        if v > 0.0:
+                            lo = min(lo, v)
+                            hi = max(hi, v)
+                if hi - lo > edge_ratio * lo:
+                    continue
             valid[y, x] = True
             count += 1
             gx = 0.5 * (gray[y, x + 1] - gray[y, x - 1])
             gy = 0.5 * (gray[y + 1, x] - gray[y - 1, x])
-            grad_i[y, x] = math.sqrt(gx * gx + gy * gy)
+            score[y, x] = math.sqrt(gx * gx + gy * gy)
             dx = 0.0
             dy = 0.0
             if rho[y, x - 1] > 0.0 and rho[y, x + 1] > 0.0:
@@ -57,64 +72,61 @@ def _select_pixels(gray, rho, border, max_points, uniform):
             if rho[y - 1, x] > 0.0 and rho[y + 1, x] > 0.0:
                 dy = 0.5 * (rho[y + 1, x] - rho[y - 1, x])
             grad_d[y, x] = math.sqrt(dx * dx + dy * dy)
-            sum_i += grad_i[y, x]
+            sum_i += score[y, x]
             sum_d += grad_d[y, x]
-    n_out = min(count, max_points)
-    rows = np.empty(n_out, np.int64)
-    cols = np.empty(n_out, np.int64)
-    if count <= max_points or uniform:
-        stride = (count + n_out - 1) // n_out
-        k = 0
-        seen = 0
-        for y in range(h):
-            for x in range(w):
-                if valid[y, x]:
-                    if seen % stride == 0 and k < n_out:
-                        rows[k] = y
-                        cols[k] = x
-                        k += 1
-                    seen += 1
-        return rows[:k], cols[:k]
-    inv_i = count / max(sum_i, 1e-12)
-    inv_d = count / max(sum_d, 1e-12)
-    top = 0.0
-    for y in range(h):
-        for x in range(w):
-            if valid[y, x]:
-                grad_i[y, x] = grad_i[y, x] * inv_i + grad_d[y, x] * inv_d
-                top = max(top, grad_i[y, x])
-    bins = 1024
-    scale = (bins - 1) / max(top, 1e-12)
-    histogram = np.zeros(bins, np.int64)
-    for y in range(h):
-        for x in range(w):
-            if valid[y, x]:
-                histogram[int(grad_i[y, x] * scale)] += 1
-    threshold = bins - 1
-    above = histogram[threshold]
-    while threshold > 0 and above + histogram[threshold - 1] <= max_points:
-        threshold -= 1
-        above += histogram[threshold]
-    ties = max_points - above  # taken from the bin below the threshold
-    k = 0
-    for y in range(h):
-        for x in range(w):
-            if not valid[y, x]:
-                continue
-            b = int(grad_i[y, x] * scale)
-            if b >= threshold or (b == threshold - 1 and ties > 0):
-                if b < threshold:
-                    ties -= 1
-                rows[k] = y
-                cols[k] = x
-                k += 1
-    return rows[:k], cols[:k]
+    chosen = valid.copy()
+    if count > max_points:
+        chosen[:, :] = False
+        n_grad = int(gradient_share * max_points)
+        if n_grad > 0:
+            inv_i = count / max(sum_i, 1e-12)
+            inv_d = count / max(sum_d, 1e-12)
+            top = 0.0
+            for y in range(h):
+                for x in range(w):
+                    if valid[y, x]:
+                        score[y, x] = score[y, x] * inv_i + grad_d[y, x] * inv_d
+                        top = max(top, score[y, x])
+            bins = 1024
+            scale = (bins - 1) / max(top, 1e-12)
+            histogram = np.zeros(bins, np.int64)
+            for y in range(h):
+                for x in range(w):
+                    if valid[y, x]:
+                        histogram[int(score[y, x] * scale)] += 1
+            threshold = bins - 1
+            above = histogram[threshold]
+            while threshold > 0 and above + histogram[threshold - 1] <= n_grad:
+                threshold -= 1
+                above += histogram[threshold]
+            ties = n_grad - above  # taken from the bin below the threshold
+            for y in range(h):
+                for x in range(w):
+                    if valid[y, x]:
+                        b = int(score[y, x] * scale)
+                        if b >= threshold or (b == threshold - 1 and ties > 0):
+                            if b < threshold:
+                                ties -= 1
+                            chosen[y, x] = True
+                            n_grad -= 1
+        n_rest = max_points - int(gradient_share * max_points)
+        remaining = count - (int(gradient_share * max_points) - n_grad)
+        if n_rest > 0 and remaining > 0:
+            stride = max((remaining + n_rest - 1) // n_rest, 1)
+            seen = 0
+            for y in range(h):
+                for x in range(w):
+                    if valid[y, x] and not chosen[y, x]:
+                        if seen % stride == 0 and n_rest > 0:
+                            chosen[y, x] = True
+                            n_rest -= 1
+                        seen += 1
+    return np.nonzero(chosen)
 
 
-def select_points(level: Level, max_points: int, border: int = 2, uniform: bool = False) -> KeyLevel:
-    """The keyframe's points at one level: back-projected pixels chosen as the module docstring says
-    (``uniform``: every k-th valid pixel instead, for comparison)."""
-    ys, xs = _select_pixels(level.gray, level.inv_depth, border, max_points, uniform)
+def select_points(level: Level, max_points: int, gradient_share: float = 0.5, edge_ratio: float = 0.1, border: int = 2) -> KeyLevel:
+    """The keyframe's points at one level, back-projected (see the module docstring)."""
+    ys, xs = _select_pixels(level.gray, level.inv_depth, border, max_points, gradient_share, edge_ratio)
     K = level.intrinsics
     z = 1.0 / level.inv_depth[ys, xs].astype(np.float64)
     points = np.empty((ys.size, 3))
@@ -124,10 +136,10 @@ def select_points(level: Level, max_points: int, border: int = 2, uniform: bool 
     return KeyLevel(points=points, gray=level.gray[ys, xs].astype(np.float64))
 
 
-def make_keyframe(pyramid: list[Level], max_points: tuple[int, ...], uniform: bool = False) -> list[KeyLevel]:
+def make_keyframe(pyramid: list[Level], max_points: tuple[int, ...], gradient_share: float = 0.5, edge_ratio: float = 0.1) -> list[KeyLevel]:
     """Selected points of every level, finest first; ``max_points`` per level (finest first, the
     last entry repeats for coarser levels)."""
-    return [select_points(level, max_points[min(i, len(max_points) - 1)], uniform=uniform) for i, level in enumerate(pyramid)]
+    return [select_points(level, max_points[min(i, len(max_points) - 1)], gradient_share, edge_ratio) for i, level in enumerate(pyramid)]
 
 
 @dataclass(frozen=True)
@@ -140,7 +152,7 @@ class KeyframePolicy:
     """
 
     min_overlap: float = 0.8
-    max_rotation: float = np.radians(4.0)
+    max_rotation: float = np.radians(2.0)
     max_translation: float = 0.08
     min_inlier_ratio: float = 0.5
 

@@ -53,19 +53,25 @@ class DenseOdometryConfig(PluginConfig):
         min_length=1,
         description="most keyframe pixels tracked per level, finest first (count ≥ 6; the last repeats)",
     )
-    selection: Literal["gradient", "uniform"] = Field(
-        "gradient", description="which pixels fill the budget: highest gradient score, or every k-th valid pixel"
+    gradient_share: float = Field(
+        0.5, ge=0, le=1, description="share of each level's point budget given to the highest-gradient pixels; "
+        "the rest are spread evenly over the other valid pixels (0–1)"
+    )
+    skip_depth_edges: bool = Field(
+        False,
+        description="never select keyframe pixels at depth discontinuities (3×3 spread beyond edge_ratio); "
+        "off by default: on TUM fr1 the silhouettes carry much of the information",
     )
     student_t_nu: float = Field(5.0, gt=0, description="degrees of freedom of the Student-t robust weights (> 0)")
     edge_ratio: float = Field(
         0.1, gt=0, description="relative spread of inverse depth (fraction) above which 2×2 pixels straddle a depth edge"
     )
     keyframe_min_overlap: float = Field(0.8, ge=0, le=1, description="new keyframe below this fraction of keyframe points in view (0–1)")
-    keyframe_max_rotation_deg: float = Field(4.0, gt=0, description="new keyframe beyond this rotation from the keyframe (deg)")
+    keyframe_max_rotation_deg: float = Field(2.0, gt=0, description="new keyframe beyond this rotation from the keyframe (deg)")
     keyframe_max_translation: float = Field(0.08, gt=0, description="new keyframe beyond this translation from the keyframe (m)")
     keyframe_min_inlier_ratio: float = Field(0.5, ge=0, le=1, description="new keyframe below this fraction of residuals within 3σ (0–1)")
     lost_min_overlap: float = Field(0.3, ge=0, le=1, description="tracking lost below this fraction of keyframe points in view (0–1)")
-    lost_min_inlier_ratio: float = Field(0.25, ge=0, le=1, description="tracking lost below this fraction of residuals within 3σ (0–1)")
+    lost_min_inlier_ratio: float = Field(0.5, ge=0, le=1, description="tracking lost below this fraction of residuals within 3σ (0–1)")
     lost_max_jump_deg: float = Field(15.0, gt=0, description="tracking lost when the estimate rotates this far from the prediction (deg)")
     lost_max_jump_m: float = Field(0.15, gt=0, description="tracking lost when the estimate moves this far from the prediction (m)")
     residuals: Literal["both", "intensity", "inverse-depth"] = Field(
@@ -96,7 +102,8 @@ class DenseOdometry(Estimator):
             raise PluginError(f"dense-odometry: depth_max ({c.depth_max} m) must exceed depth_min ({c.depth_min} m)")
         return TrackerSettings(
             max_points=tuple(c.max_points),
-            uniform_selection=c.selection == "uniform",
+            gradient_share=c.gradient_share,
+            skip_depth_edges=c.skip_depth_edges,
             solver=SolverSettings(
                 iterations=tuple(c.iterations),
                 nu=c.student_t_nu,

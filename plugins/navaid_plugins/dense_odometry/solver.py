@@ -201,7 +201,7 @@ def align(keyframe: list[KeyLevel], pyramid: list, T_init: np.ndarray, settings:
                 T, visible = T_new, visible_new
                 ws, trial = trial, ws
                 lam = max(lam * 0.5, 1e-7)
-                s_i, s_d = _scales(ws, settings, s_i, s_d, 3)
+                s_i, s_d = _scales(ws, settings, s_i, s_d, 1)
                 H, g, cost, count, inliers = _system(ws, s_i, s_d, nu)
                 if np.max(np.abs(delta)) < settings.min_step:
                     break

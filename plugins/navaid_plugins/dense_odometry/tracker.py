@@ -7,6 +7,8 @@ gyro samples. The result is rejected as a tracking loss when
 
 * ``overlap``: too few keyframe points project into the image,
 * ``inliers``: too few residuals lie within 3σ (or too few are valid at all),
+* ``residual``: the Student-t scale of a residual kind is beyond what a tracked frame shows
+  (the scales adapt to any residuals, so a garbage frame can look "inlying" at its own scale),
 * ``degenerate``: the normal equations are ill-conditioned (smallest/largest eigenvalue),
 * ``jump``: the estimate departs from the prediction by more than a hand-held camera can move
   between two frames,
@@ -39,12 +41,16 @@ ROTATION_FIRST = np.array([3, 4, 5, 0, 1, 2])
 class LossCriteria:
     """Thresholds of tracking loss (see the module docstring): ``min_overlap`` and
     ``min_inlier_ratio`` fractions (0–1), ``min_valid`` residuals (count), ``min_condition``
-    smallest/largest eigenvalue of the normal equations (scale-free), ``max_jump_rotation`` (rad)
+    smallest/largest eigenvalue of the normal equations (scale-free), ``max_sigma_intensity``
+    (intensity units) and ``max_sigma_inverse_depth`` (1/m) Student-t scales (about twice the
+    largest seen while tracking TUM fr1/rpy, 0.12 and 0.05), ``max_jump_rotation`` (rad)
     and ``max_jump_translation`` (m) from the prediction, ``min_valid_depth`` fraction of pixels."""
 
     min_overlap: float = 0.3
-    min_inlier_ratio: float = 0.25
+    min_inlier_ratio: float = 0.5
     min_valid: int = 200
+    max_sigma_intensity: float = 0.25
+    max_sigma_inverse_depth: float = 0.15
     min_condition: float = 1e-7
     max_jump_rotation: float = np.radians(15.0)
     max_jump_translation: float = 0.15
@@ -60,7 +66,8 @@ class TrackerSettings:
     solver: SolverSettings = field(default_factory=SolverSettings)
     keyframe: KeyframePolicy = field(default_factory=KeyframePolicy)
     loss: LossCriteria = field(default_factory=LossCriteria)
-    uniform_selection: bool = False
+    gradient_share: float = 0.5
+    skip_depth_edges: bool = False
     max_extrapolated: int = 3
     relocalise_after: int = 5
 
@@ -101,7 +108,8 @@ class DenseTracker:
         return float(np.mean(pyramid[0].inv_depth > 0)) >= self.settings.loss.min_valid_depth
 
     def _take_keyframe(self, pyramid: list[Level], T_odom_cur: np.ndarray) -> None:
-        self.keyframe = make_keyframe(pyramid, self.settings.max_points, self.settings.uniform_selection)
+        edges = self.settings.solver.edge_ratio if self.settings.skip_depth_edges else 0.0
+        self.keyframe = make_keyframe(pyramid, self.settings.max_points, self.settings.gradient_share, edges)
         self.T_odom_key = T_odom_cur.copy()
         self.keyframes += 1
 
@@ -120,6 +128,8 @@ class DenseTracker:
             return "overlap"
         if a.valid < c.min_valid or a.inlier_ratio < c.min_inlier_ratio:
             return "inliers"
+        if a.sigma_intensity > c.max_sigma_intensity or a.sigma_inverse_depth > c.max_sigma_inverse_depth:
+            return "residual"
         eig = np.linalg.eigvalsh(a.hessian)
         if not np.all(np.isfinite(eig)) or eig[-1] <= 0 or eig[0] / eig[-1] < c.min_condition:
             return "degenerate"
