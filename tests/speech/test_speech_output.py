@@ -176,3 +176,12 @@ def test_without_an_audio_device_messages_are_logged_as_errors_and_the_output_ca
     assert recs and all(not r["spoken"] and r["reason"] == "error" and "espeak-ng failed" in r["error"] for r in recs)
     assert extra["errors"] == len({r["utterance"] for r in recs})
     assert any("speech synthesis failed" in r.getMessage() for r in caplog.records)
+
+
+def test_a_missing_espeak_is_a_clear_error(tmp_path):
+    from navaid import PluginError
+
+    out = SpeechOutput(SpeechOutput.Config(executable="no-such-espeak-ng"), RunContext(out_dir=tmp_path))
+    with pytest.raises(PluginError, match="espeak-ng not found"):
+        out.open()
+    out.close()

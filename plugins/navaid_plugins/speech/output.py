@@ -21,7 +21,7 @@ from typing import Any, Mapping
 
 from pydantic import Field
 
-from navaid import Output, PluginConfig, State
+from navaid import Output, PluginConfig, PluginError, State
 
 from .messages import Message, MessageComposer, Priority
 from .policy import Dropped, SpeechQueue
@@ -31,7 +31,7 @@ __all__ = ["SpeechOutput", "SpeechConfig"]
 
 
 class SpeechConfig(PluginConfig):
-    wav_dir: str | None = Field(None, description="write each utterance as a WAV file into this folder (relative paths are inside the run's output folder) instead of playing it; None = audio device")
+    wav_dir: str | None = Field(None, description="write each utterance as a WAV file into this folder instead of playing it (a relative path is inside the run's output folder, or the working directory when the run writes nothing); None = audio device")
     wav_realtime: bool = Field(True, description="with wav_dir, hold the speaker busy for each WAV's duration as if it were played")
     executable: str = Field("espeak-ng", description="the espeak-ng program (name on PATH or path)")
     language: str = Field("en", description="espeak-ng voice/language, e.g. en, en-gb, en-us")
@@ -61,7 +61,10 @@ class SpeechOutput(Output):
     def open(self) -> None:
         c = self.config
         self.synth = Espeak(c.executable, c.language, c.voice, c.rate_wpm, c.pitch, c.amplitude)
-        self.synth.resolve()
+        try:
+            self.synth.resolve()
+        except SynthesisError as exc:
+            raise PluginError(str(exc)) from exc
         self.composer = MessageComposer(c.safety_distance_m, c.obstacle_range_m, c.object_range_m, c.key_interval_s)
         self.queue = SpeechQueue(c.repeat_s, c.max_age_safety_s, c.max_age_s, c.phrases_per_utterance)
         self.wav_dir: Path | None = None
