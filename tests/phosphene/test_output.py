@@ -174,3 +174,17 @@ def test_runs_in_a_profile_on_real_frames(navaid_run, tmp_path):
     assert len(list((tmp_path / "run" / "panel").glob("*.png"))) == 5
     section = result.report["plugins"]["phosphene"]
     assert section["frames"] == 5 and section["phosphenes"] == 484 and section["files"] == {"mp4": 5, "panel-png": 5}
+
+
+def test_a_busy_stream_port_is_a_clear_error():
+    from navaid import PluginError
+
+    first = PhospheneOutput(PhospheneConfig(sinks=["stream"], port=0), RunContext(out_dir=None))
+    first.open()
+    try:
+        second = PhospheneOutput(PhospheneConfig(sinks=["stream"], port=int(first.stream_url.rstrip("/").rsplit(":", 1)[1])), RunContext(out_dir=None))
+        with pytest.raises(PluginError, match="port: 0"):
+            second.open()
+        second.close()
+    finally:
+        first.close()

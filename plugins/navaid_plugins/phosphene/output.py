@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from navaid import Output, State
+from navaid import Output, PluginError, State
 
 from .config import PhospheneConfig
 from .mjpeg import MjpegServer
@@ -103,7 +103,12 @@ class PhospheneOutput(Output):
             if "panel-mp4" in wants:
                 self._sinks["panel-mp4"] = Mp4Video(out / "panel.mp4", cfg.fps)
         self._panel = ResearchPanel(cfg.display_height, cfg.max_range_m) if wants & {"panel-png", "panel-mp4"} else None
-        self._stream = MjpegServer(cfg.port, cfg.jpeg_quality, cfg.mode) if "stream" in wants else None
+        self._stream = None
+        if "stream" in wants:
+            try:
+                self._stream = MjpegServer(cfg.port, cfg.jpeg_quality, cfg.mode)
+            except OSError as exc:
+                raise PluginError(f"phosphene stream: cannot listen on 127.0.0.1:{cfg.port} ({exc}); set port: 0 for any free port") from exc
         if self._stream is not None:
             self.log.info("phosphene stream at %s", self._stream.url)
             self.context.report["stream_url"] = self._stream.url
