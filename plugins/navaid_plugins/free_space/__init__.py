@@ -3,8 +3,11 @@
 Per frame: the depth image is back-projected on a pixel grid (every ``stride``-th pixel) and
 voxel-grid filtered (``voxel_m``, 0.10 m as in the paper) in the absolute frame
 (``world_from_camera``); the height of each voxel above the ``floor`` plane classifies it as floor,
-obstacle (not floor and below the head + ``head_margin_m``; points below the floor, e.g. a stairway going down,
-are obstacles too) or out of reach; obstacles are grouped into vertical Manhattan planes and
+obstacle (not floor and below the head + ``head_margin_m``) or out of reach; a point below the floor
+(e.g. a stairway going down) is an obstacle, and so is the point where its viewing ray crossed the
+floor plane (the floor is missing there: the edge of the drop), and so is a floor point at which the
+floor ends in the image with a jump to something farther (the line of sight passes over a hidden
+drop: the first step of a stairway going down is hidden behind its edge); obstacles are grouped into vertical Manhattan planes and
 Euclidean clusters (:mod:`.obstacles`); the axis-aligned bounding boxes of their floor projections
 (of the group's points, not of its voxel centroids, grown by ``box_margin_m``; across a plane the
 box is the plane's surface ± ``box_margin_m``, so the depth noise does not thicken walls) bound the free-space polygon built by steps (a)–(d) (:mod:`.polygon`).
@@ -48,18 +51,30 @@ class FreeSpaceConfig(PluginConfig):
     wall_height_m: float = Field(1.5, gt=0.0, description="height above the floor (m, > 0) the top of a vertical plane must reach to be a wall")
 
 
-def _frame_points(state: State, stride: int, max_depth: float) -> np.ndarray:
-    """Valid camera-frame points (n, 3) of the frame on a pixel grid (m)."""
+def _grid_points(state: State, stride: int, max_depth: float) -> tuple[np.ndarray, np.ndarray]:
+    """Camera-frame points (h, w, 3) of the frame on a pixel grid (m) and their validity (h, w)."""
     frame = state.frame
     if frame.points is not None:
-        pts = np.asarray(frame.points, dtype=np.float64)[::stride, ::stride].reshape(-1, 3)
+        pts = np.asarray(frame.points, dtype=np.float64)[::stride, ::stride]
     else:
         z = np.asarray(frame.depth)[::stride, ::stride].astype(np.float64)
         k = frame.intrinsics
         v, u = np.mgrid[0 : z.shape[0], 0 : z.shape[1]] * stride
-        pts = np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], axis=-1).reshape(-1, 3)
-    z = pts[:, 2]
-    return pts[np.isfinite(z) & (z > 0.05) & (z < max_depth)]
+        pts = np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], axis=-1)
+    z = pts[..., 2]
+    return pts, np.isfinite(z) & (z > 0.05) & (z < max_depth)
+
+
+def _drop_edges(grid: np.ndarray, valid: np.ndarray, plane: np.ndarray, tol: float, tol_z2: float) -> np.ndarray:
+    """Floor points (m, 3) at which the floor ends with a jump to something farther just above
+    them in the image: the line of sight passes over a hidden region there (the edge of a drop)."""
+    h = grid @ plane[:3] + plane[3]
+    z = grid[..., 2]
+    floor = valid & (np.abs(h) <= tol + tol_z2 * z * z)
+    above_valid = valid[:-1] & ~floor[:-1]
+    jump = z[:-1] > z[1:] + 0.25 + 0.02 * z[1:] ** 2
+    edge = floor[1:] & above_valid & jump
+    return grid[1:][edge]
 
 
 def camera_heading(R_abs_cam: np.ndarray) -> float:
@@ -113,27 +128,46 @@ class FreeSpacePlugin(Scene):
         R, t = T[:3, :3], T[:3, 3]
         plane = np.asarray(state.floor.plane_camera, dtype=np.float64)
         plane = plane / np.linalg.norm(plane[:3])
-        pts = _frame_points(state, c.stride, c.max_depth_m)
+        grid, valid = _grid_points(state, c.stride, c.max_depth_m)
+        pts = grid[valid]
         if len(pts) == 0:
             return None
+        # a point below the floor was seen through a hole: where its ray crossed the floor plane
+        # the floor is missing (the edge of a drop, e.g. a stairway going down); so is it past a
+        # floor edge behind which the view jumps farther
+        h_raw = pts @ plane[:3] + plane[3]
+        below = h_raw < -(c.floor_tol_m + c.floor_tol_z2 * pts[:, 2] ** 2)
+        edges = _drop_edges(grid, valid, plane, c.floor_tol_m, c.floor_tol_z2)
+        crossing = np.concatenate([pts[below] * (plane[3] / (plane[3] - h_raw[below]))[:, None], edges])
+        h_drop = np.concatenate([h_raw[below], np.zeros(len(edges))])
         # voxel grid in the absolute frame (the paper filters, then transforms; the grid is aligned
         # with the Manhattan axes so wall planes fall into voxel layers)
-        pts_abs = pts @ R.T + t
-        vox_abs, voxel_of = voxel_downsample(pts_abs, c.voxel_m)
+        raw_abs = np.concatenate([pts, crossing]) @ R.T + t
+        n_pts = len(pts)
+        vox_abs, voxel_of = voxel_downsample(raw_abs[:n_pts], c.voxel_m)
         vox_cam = (vox_abs - t) @ R
         heights = vox_cam @ plane[:3] + plane[3]
         head = float(plane[3])  # the camera's height above the floor
         _, obstacle = classify_heights(heights, vox_cam[:, 2], head + c.head_margin_m, c.floor_tol_m, c.floor_tol_z2)
-        obs_abs, obs_cam, obs_h = vox_abs[obstacle], vox_cam[obstacle], heights[obstacle]
+        drop_abs, drop_of = voxel_downsample(raw_abs[n_pts:], c.voxel_m)
+        drop_h = np.bincount(drop_of, weights=h_drop, minlength=len(drop_abs)) / np.maximum(
+            np.bincount(drop_of, minlength=len(drop_abs)), 1
+        )
+        obs_abs = np.concatenate([vox_abs[obstacle], drop_abs])
+        obs_cam = (obs_abs - t) @ R
+        obs_h = np.concatenate([heights[obstacle], drop_h])
         groups = group_obstacles(obs_abs, c.voxel_m, min_cluster_points=c.min_cluster_voxels)
         # the boxes come from the points themselves, not the voxel centroids: group of each point
-        group_of_voxel = np.full(len(vox_abs), -1)
-        obstacle_voxels = np.flatnonzero(obstacle)
+        obstacle_index = np.full(len(vox_abs), -1)
+        obstacle_index[obstacle] = np.arange(int(obstacle.sum()))
+        point_obstacle = np.concatenate([obstacle_index[voxel_of], int(obstacle.sum()) + drop_of])
+        group_of_obstacle = np.full(len(obs_abs) + 1, -1)
         for gi, g in enumerate(groups):
-            group_of_voxel[obstacle_voxels[g.indices]] = gi
-        group_of_point = group_of_voxel[voxel_of]
+            group_of_obstacle[g.indices] = gi
+        group_of_point = group_of_obstacle[point_obstacle]  # index −1 → the last entry, −1
         order = np.argsort(group_of_point, kind="stable")
         bounds = np.searchsorted(group_of_point[order], np.arange(len(groups) + 1))
+        pts_abs = raw_abs
 
         view = _View(state, T, plane, float(np.percentile(pts[:, 2], 99.5)))
         origin_cam = -plane[3] * plane[:3]  # camera centre projected on the floor
