@@ -10,7 +10,10 @@ Per frame, when the frame carries ``truth`` (the ``sim`` sensor) and the state h
 * ``manhattan_err_deg``: rotation error of ``world_from_camera`` against the true
   ``truth["world_from_camera"]`` (modulo quarter turns about z: which horizontal Manhattan axis is
   called x is a convention);
-* ``classes``: the recognised object labels seen in the run, against the true labels in view.
+* ``classes``: the recognised object labels seen in the run, against the true labels in view;
+* ``clearance_min_m`` and ``collisions``: the least horizontal distance from the true camera
+  position (the user) to any true obstacle footprint or wall, and how many times it fell below
+  ``collision_radius_m`` (a touch).
 
 Both poses are compared in the absolute frame, which the sim's world frame is by contract, so only
 the rotation matters (the translation of ``world_from_camera`` is the odometry's). The summary
@@ -24,6 +27,7 @@ import numpy as np
 from pydantic import Field
 
 from navaid import Output, PluginConfig, hookimpl
+from navaid.geometry import point_segment_distance, points_in_polygon
 from navaid.metrics.polygon import (
     manhattan_error_deg,
     plane_normal_error_deg,
@@ -37,6 +41,7 @@ __all__ = ["TruthMetrics"]
 
 class TruthMetricsConfig(PluginConfig):
     rows: int = Field(2000, ge=100, le=20000, description="scanlines of the polygon intersection (count; more = finer, ~0.1 % at 4000)")
+    collision_radius_m: float = Field(0.2, gt=0, le=2, description="the user touches an obstacle or wall closer than this (m, 0-2]")
     min_visible_fraction: float = Field(
         0.001, ge=0, le=1, description="a true label counts as in view when it covers at least this fraction of the image (0-1)"
     )
@@ -55,6 +60,9 @@ class TruthMetrics(Output):
         self.classes_seen: set[str] = set()
         self.classes_true: set[str] = set()
         self.frames = 0
+        self.clearance_min = np.inf
+        self.collisions = 0
+        self._touching = False
 
     def emit(self, state) -> None:
         truth = state.frame.truth or {}
@@ -74,6 +82,13 @@ class TruthMetrics(Output):
             R_est = np.asarray(state.world_from_camera)[:3, :3]
             R_true = np.asarray(truth["world_from_camera"])[:3, :3]
             self.values["manhattan_err_deg"].append(manhattan_error_deg(R_est, R_true, symmetry="yaw"))
+        gt = state.frame.ground_truth_pose
+        if gt is not None and (truth.get("obstacles") or truth.get("walls")):
+            d = _clearance(np.asarray(gt, float)[:2, 3], truth)
+            self.clearance_min = min(self.clearance_min, d)
+            touching = d < self.config.collision_radius_m
+            self.collisions += int(touching and not self._touching)
+            self._touching = touching
         for obj in state.objects or []:
             self.classes_seen.add(obj.label)
         labels, names = truth.get("labels"), truth.get("label_names")
@@ -96,10 +111,29 @@ class TruthMetrics(Output):
             else:
                 metrics[f"{key}_median"] = float(np.median(a))
                 metrics[f"{key}_max" if key != "iou" else "iou_min"] = float(a.max() if key != "iou" else a.min())
+        if np.isfinite(self.clearance_min):
+            metrics["clearance_min_m"] = float(self.clearance_min)
+            metrics["collisions"] = self.collisions
         if self.classes_seen or self.classes_true:
             metrics["classes_recognised"] = sorted(self.classes_seen)
             metrics["classes_in_view"] = sorted(self.classes_true)
         return {"metrics": metrics}
+
+
+def _clearance(p: np.ndarray, truth: dict) -> float:
+    """Least distance (m) from the point p (x, y) to the true obstacle footprints (0 inside one)
+    and walls."""
+    best = np.inf
+    for obs in truth.get("obstacles") or []:
+        fp = np.asarray(obs["footprint_abs"], float).reshape(-1, 2)
+        if len(fp) >= 3 and points_in_polygon(p[None], fp)[0]:
+            return 0.0
+        for k in range(len(fp)):
+            best = min(best, float(point_segment_distance(p, fp[k], fp[(k + 1) % len(fp)])[0]))
+    for wall in truth.get("walls") or []:
+        w = np.asarray(wall, float).reshape(2, 2)
+        best = min(best, float(point_segment_distance(p, w[0], w[1])[0]))
+    return best
 
 
 @hookimpl

@@ -1,0 +1,110 @@
+"""Heading sources that need no map.
+
+* :class:`ManhattanHeading`: the helmet paper's moving direction (§4, §5.2: the front vanishing
+  point, i.e. the Manhattan axis the user walks along). The walking direction is the user's
+  displacement over the last ``window_s`` (the camera's forward axis while standing); the chosen
+  axis changes only when the walking direction has stayed within ``45° − hysteresis`` of another
+  axis for ``confirm_s``, so it changes once per real turn and never back and forth.
+* :func:`corridor_heading`: the direction inside the free-space polygon nearest a preferred
+  heading that leaves a clear corridor of the user's width for a look-ahead distance.
+
+Angles are headings in the absolute frame: rad, 0 = +x, counter-clockwise (left) positive.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from navaid.geometry import points_in_polygon
+
+__all__ = ["wrap", "ManhattanHeading", "corridor_heading"]
+
+AXES = np.array([0.0, math.pi / 2, math.pi, -math.pi / 2])
+
+
+def wrap(a: float) -> float:
+    """Angle in [-π, π)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+class ManhattanHeading:
+    """The Manhattan axis the user walks along, with hysteresis."""
+
+    def __init__(self, hysteresis_deg: float = 20.0, confirm_s: float = 0.5, window_s: float = 1.0, min_motion_m: float = 0.15):
+        self.accept = math.radians(45.0 - hysteresis_deg)
+        self.confirm_s = confirm_s
+        self.window_s = window_s
+        self.min_motion_m = min_motion_m
+        self.track: deque[tuple[float, np.ndarray]] = deque()
+        self.axis: float | None = None
+        self._candidate: tuple[float, float] | None = None  # (axis, since t)
+        self.changes = 0
+
+    def walking_direction(self, t: float, position: np.ndarray, forward: np.ndarray) -> float:
+        """Heading of the displacement over the window, or of ``forward`` (2,) while standing."""
+        self.track.append((t, np.asarray(position, float)))
+        while self.track and self.track[0][0] < t - self.window_s:
+            self.track.popleft()
+        d = self.track[-1][1] - self.track[0][1]
+        if np.linalg.norm(d) >= self.min_motion_m:
+            return math.atan2(d[1], d[0])
+        return math.atan2(forward[1], forward[0])
+
+    def update(self, t: float, position: np.ndarray, forward: np.ndarray) -> float:
+        """The axis heading (rad) after this observation."""
+        walk = self.walking_direction(t, position, forward)
+        nearest = float(AXES[int(np.argmin([abs(wrap(walk - a)) for a in AXES]))])
+        if self.axis is None:
+            self.axis = nearest
+            return self.axis
+        if nearest == self.axis or abs(wrap(walk - nearest)) > self.accept:
+            self._candidate = None
+            return self.axis
+        if self._candidate is None or self._candidate[0] != nearest:
+            self._candidate = (nearest, t)
+        elif t - self._candidate[1] >= self.confirm_s:
+            self.axis = nearest
+            self._candidate = None
+            self.changes += 1
+        return self.axis
+
+
+def _corridor_samples(origin: np.ndarray, heading: float, width: float, length: float, start: float, step: float) -> np.ndarray:
+    u = np.array([math.cos(heading), math.sin(heading)])
+    n = np.array([-u[1], u[0]])
+    along = np.arange(start, length + 1e-9, step)
+    across = np.linspace(-width / 2, width / 2, 5)
+    return origin + along[:, None, None] * u + across[None, :, None] * n
+
+
+def corridor_heading(
+    polygon: np.ndarray,
+    origin: np.ndarray,
+    preferred: float,
+    width_m: float = 0.6,
+    look_ahead_m: float = 2.0,
+    max_deviation_deg: float = 60.0,
+    step_deg: float = 3.0,
+    start_m: float = 0.5,
+) -> tuple[float, float]:
+    """(heading, clear length m): the heading nearest ``preferred`` whose corridor (``width_m``
+    wide, from ``start_m`` to ``look_ahead_m`` ahead of ``origin``) lies inside the free-space
+    polygon; when none is clear for the whole look-ahead, the one clear the farthest."""
+    polygon = np.asarray(polygon, float)
+    if len(polygon) < 3:
+        return preferred, 0.0
+    best, best_len = preferred, -1.0
+    n = int(max_deviation_deg // step_deg)
+    for k in [0] + [s * i for i in range(1, n + 1) for s in (1, -1)]:
+        heading = wrap(preferred + math.radians(k * step_deg))
+        samples = _corridor_samples(origin, heading, width_m, look_ahead_m, start_m, 0.1)
+        inside = points_in_polygon(samples.reshape(-1, 2), polygon).reshape(samples.shape[:2]).all(axis=1)
+        clear = start_m + 0.1 * (int(np.argmin(inside)) if not inside.all() else len(inside))
+        if inside.all():
+            return heading, look_ahead_m
+        if clear > best_len + 1e-9:
+            best, best_len = heading, clear
+    return best, best_len

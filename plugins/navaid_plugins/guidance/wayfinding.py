@@ -1,0 +1,234 @@
+"""Floorplan wayfinding (CRC paper §II and §VII): a known start pose and heading, a shortest path
+to a named destination, progress from the odometry, drift reset by matching detected walls to the
+floorplan's walls, arrival.
+
+Frames: the *plan* frame is the floorplan's; the *absolute* frame is navaid's (Manhattan, z up,
+origin and yaw from the first frame). T_plan_abs is a planar rigid transform (rotation φ,
+translation t) fixed at the first frame from the start pose: φ = start yaw − the camera's facing in
+the absolute frame, snapped to a multiple of 90° when within ``snap_deg`` (both frames are
+Manhattan-aligned), and t = start − R(φ)·(first position).
+
+Wall matching (the paper's §VII resets the drift of the dead-reckoned position with the walls it
+detects): a detected vertical wall n·x + d = 0 (absolute frame) becomes a line in the plan frame;
+it is matched to the floorplan wall face with the same orientation (within ``match_angle_deg``)
+whose offset along n is nearest, when that difference is below ``match_distance_m``; the difference
+shifts t along n by ``gain`` × the difference. Faces are single sides of the floorplan's walls, so
+a thick wall offers both faces and the one seen is nearest.
+
+Interpretation choice (the paper does not give the matching rule): one correction per wall
+orientation and frame, averaged over the walls of that orientation, so a corridor's two walls do
+not pull in opposite directions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .floorplan import Floorplan, FloorplanError, plan_path
+from .heading import wrap
+
+__all__ = ["Navigator", "NavigationStep", "spoken_distance"]
+
+_WORDS = ["zero", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten",
+          "eleven", "twelve", "thirteen", "fourteen", "fifteen", "sixteen", "seventeen", "eighteen", "nineteen", "twenty"]
+
+
+def spoken_distance(metres: float) -> str:
+    """'two metres', 'one metre' (rounded to whole metres, at least one)."""
+    n = max(1, int(round(metres)))
+    word = _WORDS[n] if n < len(_WORDS) else str(n)
+    return f"{word} metre" if n == 1 else f"{word} metres"
+
+
+def _rot(phi: float) -> np.ndarray:
+    c, s = math.cos(phi), math.sin(phi)
+    return np.array([[c, -s], [s, c]])
+
+
+@dataclass
+class NavigationStep:
+    """What the navigator says for one frame: heading (abs frame, rad), the look-ahead point and
+    the destination (abs frame, m), the remaining path length (m), the instruction, arrival, and the
+    position correction applied by wall matching this frame (m, plan frame)."""
+
+    heading: float
+    target_abs: np.ndarray
+    destination_abs: np.ndarray
+    remaining_m: float
+    instruction: str
+    arrived: bool
+    correction: np.ndarray
+
+
+class Navigator:
+    """Guides along a floorplan path to ``destination``."""
+
+    def __init__(
+        self,
+        plan: Floorplan,
+        destination: str,
+        clearance_m: float = 0.45,
+        look_ahead_m: float = 1.0,
+        arrive_radius_m: float = 0.3,
+        replan_distance_m: float = 1.0,
+        snap_deg: float = 20.0,
+        match_angle_deg: float = 8.0,
+        match_distance_m: float = 0.6,
+        gain: float = 0.3,
+        wall_matching: bool = True,
+        start: np.ndarray | None = None,
+    ):
+        if destination not in plan.destinations:
+            raise ValueError(f"destination {destination!r} is not in {plan.source} (it has: {', '.join(sorted(plan.destinations)) or 'none'})")
+        start = start if start is not None else plan.start
+        if start is None:
+            raise ValueError(f"{plan.source} has no start pose; give `start: [x, y, yaw_deg]` in the guidance config")
+        self.plan = plan
+        self.goal = np.asarray(plan.destinations[destination], float)
+        self.start = np.asarray(start, float)
+        self.grid = plan.grid(clearance_m)
+        self.look_ahead_m = look_ahead_m
+        self.arrive_radius_m = arrive_radius_m
+        self.replan_distance_m = replan_distance_m
+        self.snap = math.radians(snap_deg)
+        self.match_cos = math.cos(math.radians(match_angle_deg))
+        self.match_distance_m = match_distance_m
+        self.gain = gain
+        self.wall_matching = wall_matching
+        self.phi: float | None = None
+        self.t = np.zeros(2)
+        self.path: np.ndarray | None = None
+        self.arrived = False
+        self.corrections = 0
+        faces = np.asarray(plan.walls, float)
+        d = faces[:, 1] - faces[:, 0]
+        length = np.linalg.norm(d, axis=1)
+        keep = length > 0.3
+        self.faces = faces[keep]
+        self.face_dir = d[keep] / length[keep, None]
+        self.face_normal = np.stack([-self.face_dir[:, 1], self.face_dir[:, 0]], 1)
+        self.face_offset = -(self.face_normal * self.faces[:, 0]).sum(1)  # n·x + c = 0
+
+    # -- frames ----------------------------------------------------------------------------
+    def align(self, position_abs: np.ndarray, facing_abs: float) -> None:
+        """Fix T_plan_abs from the start pose and the first absolute pose."""
+        phi = wrap(self.start[2] - facing_abs)
+        quarter = round(phi / (math.pi / 2)) * (math.pi / 2)
+        if abs(wrap(phi - quarter)) <= self.snap:
+            phi = quarter
+        self.phi = phi
+        self.t = self.start[:2] - _rot(phi) @ np.asarray(position_abs, float)
+        self.path = plan_path(self.grid, self.start[:2], self.goal)
+
+    def to_plan(self, p_abs: np.ndarray) -> np.ndarray:
+        return _rot(self.phi) @ np.asarray(p_abs, float) + self.t
+
+    def to_abs(self, p_plan: np.ndarray) -> np.ndarray:
+        return _rot(-self.phi) @ (np.asarray(p_plan, float) - self.t)
+
+    # -- wall matching ---------------------------------------------------------------------
+    def match_walls(self, walls, position_plan: np.ndarray) -> np.ndarray:
+        """Shift δ of t (m, plan frame) from the detected walls (WallPlane list, absolute frame).
+
+        A detected line n·x + c = 0 (plan frame, unit n) moves to n·x + (c − n·δ) = 0 when every
+        position shifts by δ; it should lie on its matched face n·x + e = 0, so n·δ = c − e.
+        """
+        if not self.wall_matching or not walls:
+            return np.zeros(2)
+        R = _rot(self.phi)
+        per_axis: dict[int, list[float]] = {0: [], 1: []}
+        length = np.linalg.norm(self.faces[:, 1] - self.faces[:, 0], axis=1)
+        along = ((position_plan - self.faces[:, 0]) * self.face_dir).sum(1)
+        in_reach = (along > -2.0) & (along < length + 2.0)
+        for wall in walls:
+            plane = np.asarray(wall.plane_abs, float)
+            norm = float(np.linalg.norm(plane[:2]))
+            if norm < 0.9:  # not a vertical wall
+                continue
+            n = R @ (plane[:2] / norm)
+            c = plane[3] / norm - n @ self.t
+            cos = self.face_normal @ n
+            candidates = (np.abs(cos) >= self.match_cos) & in_reach
+            if not candidates.any():
+                continue
+            e = self.face_offset * np.sign(cos)  # each face written with its normal along n
+            gap = np.where(candidates, c - e, np.inf)
+            k = int(np.argmin(np.abs(gap)))
+            if abs(gap[k]) > self.match_distance_m:
+                continue
+            axis = int(np.argmax(np.abs(n)))
+            per_axis[axis].append(float(gap[k]) * float(np.sign(n[axis])))
+        delta = np.zeros(2)
+        for axis, values in per_axis.items():
+            if values:
+                delta[axis] = self.gain * float(np.mean(values))
+        return delta
+
+    # -- per frame -------------------------------------------------------------------------
+    def step(self, position_abs: np.ndarray, walls=None) -> NavigationStep:
+        """Guidance for the user at ``position_abs`` (m, absolute frame)."""
+        p = self.to_plan(position_abs)
+        delta = self.match_walls(walls, p)
+        if np.any(delta):
+            self.t = self.t + delta
+            self.corrections += 1
+            p = self.to_plan(position_abs)
+        path = self.path
+        seg_a, seg_b = path[:-1], path[1:]
+        d = seg_b - seg_a
+        L = np.linalg.norm(d, axis=1)
+        s_local = np.clip(((p - seg_a) * d).sum(1) / np.maximum(L**2, 1e-12), 0.0, 1.0)
+        closest = seg_a + s_local[:, None] * d
+        dist = np.linalg.norm(closest - p, axis=1)
+        k = int(np.argmin(dist))
+        if dist[k] > self.replan_distance_m and not self.arrived:
+            try:
+                self.path = plan_path(self.grid, p, self.goal)
+                return self.step(position_abs, None)
+            except FloorplanError:
+                pass  # the estimate is off the map (drift): keep following the old path
+        cum = np.concatenate([[0.0], np.cumsum(L)])
+        s_here = cum[k] + s_local[k] * L[k]
+        remaining = float(cum[-1] - s_here)
+        to_goal = float(np.linalg.norm(self.goal - p))
+        if to_goal <= self.arrive_radius_m:
+            self.arrived = True
+        target = self._point_at(path, cum, min(s_here + self.look_ahead_m, cum[-1]))
+        heading_plan = math.atan2(target[1] - p[1], target[0] - p[0]) if np.linalg.norm(target - p) > 1e-6 else self.start[2]
+        instruction = "destination reached" if self.arrived else self._instruction(path, cum, s_here, remaining)
+        return NavigationStep(
+            heading=wrap(heading_plan - self.phi),
+            target_abs=self.to_abs(target),
+            destination_abs=self.to_abs(self.goal),
+            remaining_m=0.0 if self.arrived else max(remaining, to_goal if k == len(L) - 1 else remaining),
+            instruction=instruction,
+            arrived=self.arrived,
+            correction=delta,
+        )
+
+    @staticmethod
+    def _point_at(path: np.ndarray, cum: np.ndarray, s: float) -> np.ndarray:
+        k = int(np.clip(np.searchsorted(cum, s) - 1, 0, len(path) - 2))
+        L = cum[k + 1] - cum[k]
+        return path[k] + (path[k + 1] - path[k]) * (0.0 if L <= 0 else (s - cum[k]) / L)
+
+    @staticmethod
+    def _instruction(path: np.ndarray, cum: np.ndarray, s_here: float, remaining: float) -> str:
+        for v in range(1, len(path) - 1):
+            if cum[v] <= s_here + 0.2:
+                continue
+            a, b, c = path[v - 1], path[v], path[v + 1]
+            turn = wrap(math.atan2(c[1] - b[1], c[0] - b[0]) - math.atan2(b[1] - a[1], b[0] - a[0]))
+            if abs(turn) < math.radians(35):
+                continue
+            side = "left" if turn > 0 else "right"
+            ahead = cum[v] - s_here
+            if ahead < 0.8:
+                return f"turn {side} now"
+            if ahead <= 6.0:
+                return f"turn {side} in {spoken_distance(ahead)}"
+            break
+        return f"go straight, {spoken_distance(remaining)} to go"
