@@ -13,6 +13,7 @@ estimators:
 scene:
   - {plugin: manhattan-floor}
   - {plugin: free-space}
+  - {plugin: guidance}          # floorplan wayfinding when a floorplan is given (§VII), else Manhattan
 outputs:
   - {plugin: rolling-tip, port: /dev/ttyUSB0, baudrate: 115200, max_yaw_rate_deg_s: 30, slip_threshold_deg_s: 2}
   - {plugin: speech}

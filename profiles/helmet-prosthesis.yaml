@@ -3,6 +3,7 @@
 # Device: Asus Xtion Pro Live on the head (OpenNI2), 640x480 RGB-D at 30 Hz.
 # Paper parameters: dense RGB-D odometry (§3.1, ref [19]); Manhattan frame and floor (§3.2);
 # free-space polygon with obstacles up to head height + 0.5 m, 0.10 m voxels, 10 m rays (§3.3);
+# guidance: the Manhattan direction the user walks along, around obstacles (§4, §5.2);
 # phosphenes N_p = 1862, virtual focal length f = 525 px, 3 intensity levels (§4, §5.2).
 name: helmet-prosthesis
 description: head-mounted Xtion, dense odometry, Manhattan floor, free space, 1862 phosphenes
@@ -12,6 +13,7 @@ estimators:
 scene:
   - {plugin: manhattan-floor}
   - {plugin: free-space, voxel_m: 0.10, max_range_m: 10.0}
+  - {plugin: guidance, priority: [manhattan]}    # the front vanishing point as the moving direction (§4)
 outputs:
   - {plugin: phosphene, mode: chess-floor, preset: paper-1862, n_phosphenes: 1862, focal_px: 525, levels: 3, sinks: [mp4, stream]}
 run: {mode: realtime}
