@@ -6,7 +6,7 @@ a ceiling, a start pose facing +x, the paths ``straight``, ``turn`` (a 90° left
 turn) and ``loop`` (closed, counter-clockwise, starting mid-edge heading +x), and named destinations for the floorplan. Paths keep at least 0.45 m from walls and obstacles
 except through doorways (half the door's width, ≥ 0.35 m).
 
-* ``corridor``: a rectangular ring of hallways (1.4–2.2 m wide) around a central block, a side
+* ``corridor``: a rectangular ring of hallways (1.2–2.5 m wide) around a central block, a side
   room through a doorway; the loop is 20–36 m long.
 * ``office``: a room with desks (some with monitors), chairs, cabinets and a doorway to a
   vestibule.
@@ -82,7 +82,7 @@ def _ceiling_and_floor(rects, height, style: _Style, rng) -> list[Item]:
 
 def corridor(rng: np.random.Generator, style: _Style, clutter: float) -> Scene:
     lx, ly = rng.uniform(9.0, 13.0), rng.uniform(6.0, 9.0)
-    w = rng.uniform(1.4, 2.2)
+    w = rng.uniform(1.2, 2.5)
     h = rng.uniform(2.5, 3.0)
     t = THICKNESS
     items: list[Item] = []
@@ -123,8 +123,9 @@ def corridor(rng: np.random.Generator, style: _Style, clutter: float) -> Scene:
     # clutter: boxes against the outer walls, clear of corners, the doorway and the centreline
     depth_max = min(0.4, w / 2 - 0.55)
     if depth_max >= 0.2:
+        sides = ["S"] + (["E", "W"] if ly - 2 * w - 2.0 > 0.6 else [])
         for _ in range(int(round(rng.integers(1, 4) * clutter))):
-            side = str(rng.choice(["S", "E", "W"]))
+            side = str(rng.choice(sides))
             d = rng.uniform(0.2, depth_max)
             s = rng.uniform(0.3, 0.8)
             if side == "S":
