@@ -20,7 +20,9 @@ Timing: ``ms_per_frame_median`` = manhattan-floor + default free-space per frame
 (no pose: lines every frame). ``ms_per_frame_median_with_pose`` reruns the pair with a ``pose``
 field (taken from the sim's ground truth, standing in for the odometry; timing only) so that
 manhattan-floor carries the orientation and re-runs LSD every ``lines_every`` frames as in the
-helmet profile. The machine is shared: both are medians measured in the same process.
+helmet profile. The machine is shared: both are medians measured in the same process, as wall
+time and as this process's CPU time (``cpu_ms_...``, which other processes' load inflates less);
+the 1-minute load average is reported with them.
 
 Usage: ``.venv/bin/python benchmarks/free_space.py [--seed N] [--frames N] [--json]``.
 """
@@ -29,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -72,10 +75,11 @@ def _clip_to_disc(poly: np.ndarray, center: np.ndarray, radius: float) -> np.nda
     return np.asarray(shape.exterior.coords)[:-1]
 
 
-def _apply(plugin, state: State) -> float:
-    t0 = time.perf_counter()
+def _apply(plugin, state: State) -> np.ndarray:
+    """Run one plugin on ``state``; (wall ms, process CPU ms)."""
+    t0, c0 = time.perf_counter(), time.process_time()
     out = plugin.process(state) or {}
-    ms = (time.perf_counter() - t0) * 1e3
+    ms = np.array([(time.perf_counter() - t0) * 1e3, (time.process_time() - c0) * 1e3])
     for k, v in out.items():
         state.set(k, v)
     return ms
@@ -143,8 +147,10 @@ def run_scene(scene: str, seed: int, frames: int, trajectory: str) -> dict:
         "floor_err_p99_deg": p99(floor_err),
         "manhattan_err_deg": float(np.median(manh_err)),
         "manhattan_err_p99_deg": p99(manh_err),
-        "ms": ms,
-        "ms_pose": ms_pose,
+        "ms": [m[0] for m in ms],
+        "ms_pose": [m[0] for m in ms_pose],
+        "cpu_ms": [m[1] for m in ms],
+        "cpu_ms_pose": [m[1] for m in ms_pose],
     }
 
 
@@ -157,7 +163,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     args = ap.parse_args(argv)
 
-    scenes, all_ms, all_ms_pose = {}, [], []
+    scenes, all_ms, all_ms_pose, all_cpu, all_cpu_pose = {}, [], [], [], []
     header = f"{'scene':12s} {'n':>4s} {'IoU':>6s} {'unsafe99':>8s} {'IoU4.5':>7s} {'uns4.5':>7s} {'floor°':>7s} {'fl99°':>6s} {'manh°':>6s} {'mh99°':>6s} {'ms':>6s} {'ms(pose)':>8s}"
     print(f"seed {args.seed}, {args.frames} frames per scene, trajectory {args.trajectory}")
     print(header)
@@ -165,6 +171,8 @@ def main(argv=None) -> int:
         r = run_scene(name, args.seed, args.frames, args.trajectory)
         all_ms += r["ms"]
         all_ms_pose += r["ms_pose"]
+        all_cpu += r.pop("cpu_ms")
+        all_cpu_pose += r.pop("cpu_ms_pose")
         msm = statistics.median(r.pop("ms")) if r["frames"] else float("nan")
         msp = statistics.median(r["ms_pose"]) if r["ms_pose"] else float("nan")
         r.pop("ms_pose")
@@ -179,12 +187,17 @@ def main(argv=None) -> int:
         "scenes": scenes,
         "ms_per_frame_median": statistics.median(all_ms) if all_ms else None,
         "ms_per_frame_median_with_pose": statistics.median(all_ms_pose) if all_ms_pose else None,
+        "cpu_ms_per_frame_median": statistics.median(all_cpu) if all_cpu else None,
+        "cpu_ms_per_frame_median_with_pose": statistics.median(all_cpu_pose) if all_cpu_pose else None,
+        "load_average_1min": os.getloadavg()[0],
         "seed": args.seed,
         "frames_per_scene": args.frames,
         "trajectory": args.trajectory,
     }
     print(f"all scenes: {summary['ms_per_frame_median']:.1f} ms/frame median (no pose), "
-          f"{summary['ms_per_frame_median_with_pose']:.1f} ms/frame with a pose")
+          f"{summary['ms_per_frame_median_with_pose']:.1f} ms/frame with a pose (wall); CPU "
+          f"{summary['cpu_ms_per_frame_median']:.1f} / {summary['cpu_ms_per_frame_median_with_pose']:.1f} ms; "
+          f"load average {summary['load_average_1min']:.1f}")
     if args.json:
         print(json.dumps(summary))
     return 0
