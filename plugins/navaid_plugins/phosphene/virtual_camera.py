@@ -82,8 +82,9 @@ class ImageBoxes:
         self.side_px = float(min(2 * half_x, 2 * half_y))
 
     def sums(self, image: np.ndarray) -> np.ndarray:
-        """(N,) sums of ``image`` (H×W, any real dtype) over each box (0 for invalid boxes)."""
-        integral = cv2.integral(np.ascontiguousarray(image, dtype=np.float64))
+        """(N,) sums of ``image`` (H×W, real; summed as float32 values in float64) over each box
+        (0 for invalid boxes)."""
+        integral = cv2.integral(np.ascontiguousarray(image, dtype=np.float32), sdepth=cv2.CV_64F)
         s = (
             integral[self.r1, self.c1]
             - integral[self.r0, self.c1]
