@@ -106,3 +106,15 @@ def test_sim_replay_profile_runs(tmp_path):
     assert report["sensor"]["scene"] == "wall-ahead" and report["sensor"]["collision_frames"] == 0
     gt = (tmp_path / "groundtruth.tum").read_text().split("\n")
     assert len([line for line in gt if line and not line.startswith("#")]) == 12
+
+
+def test_realtime_closed_loop_walker_runs(tmp_path):
+    """Realtime mode (sensor on its own thread, feedback from the processing thread)."""
+    profile = {
+        "name": "sim-realtime",
+        "sensor": {"plugin": "sim", "scene": "corridor", "walker": "follow-guidance", "mode": "tof", "frames": 15},
+        "run": {"mode": "realtime", "rate": 4.0},
+    }
+    result = run_profile(profile, out_dir=tmp_path)
+    assert result.exit_code == 0 and result.frames >= 3
+    assert result.report["sensor"]["walked_m"] > 0

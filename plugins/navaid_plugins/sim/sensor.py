@@ -302,8 +302,8 @@ class SimSensor(Sensor):
         truth.update(
             labels=r.labels,
             label_names=self.scene.label_names(),
-            obstacles=self._truth.obstacles,
-            walls=self._truth.walls,
+            obstacles=list(self._truth.obstacles),
+            walls=list(self._truth.walls),
             floorplan=self._truth.floorplan,
             depth_clean=r.depth,
             scene=self.scene.name,
