@@ -24,7 +24,6 @@ from navaid_plugins.rolling_tip.protocol import (
     Telemetry,
     crc16_ccitt_false,
     encode,
-    encode_frame,
     parse_message,
 )
 

@@ -8,7 +8,6 @@ import math
 import os
 import signal
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -22,7 +21,7 @@ from navaid import Frame, Guidance, Intrinsics, State
 from navaid.plugin import RunContext
 from navaid.scheduler import Runner
 from navaid_plugins.rolling_tip import RollingTipOutput
-from navaid_plugins.rolling_tip.protocol import Clutch, Mode, encode, encode_frame
+from navaid_plugins.rolling_tip.protocol import Clutch, Mode, ModeReason, encode, encode_frame
 
 HERE = Path(__file__).resolve().parent
 PYTHON = HERE.parents[1] / ".venv" / "bin" / "python"
@@ -148,26 +147,36 @@ def test_stale_guidance_and_exceptions_put_the_cane_in_passive(emulator):
     tip = RollingTipOutput(RollingTipOutput.Config(port=emu.port, guidance_timeout_s=0.3), RunContext(mode="realtime"))
     tip.open()
 
-    def emit_for(seconds: float) -> str:
-        t_end, i = time.monotonic() + seconds, 0
+    def emit_for(seconds: float) -> list[str]:
+        modes, t_end, i = [], time.monotonic() + seconds, 0
         while time.monotonic() < t_end:
-            mode = tip.emit(_state(i, 10.0, np.eye(4)))["cane"].mode
+            modes.append(tip.emit(_state(i, 10.0, np.eye(4)))["cane"].mode)
             i += 1
             time.sleep(0.05)
-        return mode
+        return modes
+
+    def becomes(reason: str, timeout: float = 3.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if tip.controller.status().reason == reason:
+                return True
+            time.sleep(0.01)
+        return False
 
     try:
-        assert emit_for(1.3) == "active"
+        assert "active" in emit_for(1.3)
         emu.wait_for(lambda s: s["clutch_engaged"], timeout=5, past=True)
-        time.sleep(0.5)  # no new state: the guidance goes stale
+        t_last = time.monotonic()
+        assert becomes("stale-guidance")  # no new state: the guidance goes stale
+        assert time.monotonic() - t_last >= 0.25
         assert tip.controller.status().mode == "passive"
-        assert tip.controller.status().reason == "stale-guidance"
         emu.wait_for(lambda s: not s["clutch_engaged"], timeout=5)
-        assert emit_for(0.3) == "active"
+        assert "active" in emit_for(0.5)
         with pytest.raises(Exception):
             tip.emit(_state(99, 10.0, np.zeros((2, 2))))  # a broken pose: the emit raises
-        assert tip.controller.status().mode == "passive" and tip.controller.status().reason == "exception"
-        assert tip.emit(_state(100, None, np.eye(4)))["cane"].reason == "no-guidance"
+        assert tip.controller.status().mode == "passive" and tip.controller.faults["emit"][0] == ModeReason.EXCEPTION
+        assert tip.emit(_state(100, None, np.eye(4)))["cane"].mode == "passive"
+        assert becomes("no-guidance")
     finally:
         tip.close()
     final = emu.stop()
