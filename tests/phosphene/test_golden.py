@@ -2,7 +2,7 @@
 
 A real change in a mode (a phosphene or more switching level) moves hundreds of display pixels
 by 64 grey levels or more; the tolerance admits only float-level differences. Regenerate with
-``.venv/bin/python -m tests.phosphene.golden --regenerate`` after an intended change.
+``.venv/bin/python -m tests.phosphene.golden_images --regenerate`` after an intended change.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import pytest
 
 pytest.importorskip("navaid_plugins.sim", reason="the sim sensor renders the golden frames")
 
-from .golden import FRAMES, GOLDEN_DIR, render_all  # noqa: E402
+from .golden_images import FRAMES, GOLDEN_DIR, render_all  # noqa: E402
 
 #: at most this fraction of pixels may differ by more than 16 grey levels (one phosphene of the
 #: 240 × 240 display covers about 0.2 % of it)
@@ -28,7 +28,7 @@ def rendered():
 def test_every_mode_on_every_frame_has_a_golden(rendered):
     assert len(rendered) == 8 * len(FRAMES)
     missing = [name for name in rendered if not (GOLDEN_DIR / name).exists()]
-    assert not missing, f"missing goldens {missing}; run .venv/bin/python -m tests.phosphene.golden --regenerate"
+    assert not missing, f"missing goldens {missing}; run .venv/bin/python -m tests.phosphene.golden_images --regenerate"
 
 
 @pytest.mark.parametrize("scene,index", FRAMES)

@@ -2,7 +2,7 @@
 
 Regenerate after an intended change with
 
-    .venv/bin/python -m tests.phosphene.golden --regenerate
+    .venv/bin/python -m tests.phosphene.golden_images --regenerate
 
 and review the PNGs before committing them.
 """
