@@ -118,3 +118,17 @@ def test_noise_off_is_exact():
     tof = SimSensor(SimConfig(scene="office", seed=0, noise=False, mode="tof", tof_wrap=False)).frame_at(5)
     ok = tof.confidence > 0
     assert np.abs(tof.depth[ok] - tof.truth["depth_clean"][ok]).max() < 1e-4
+
+
+def test_glass_gives_no_depth_but_colour():
+    sensor = SimSensor(SimConfig(scene="office", seed=2))
+    pane = next(it for it in sensor.scene.items if it.name == "window").boxes[0]
+    T = Head(1.5, 0.0, 0.0).pose(2.5, pane.center[1], math.pi, 0.0, False)
+    f = sensor.view(T)
+    r = render(sensor._geom, T, f.intrinsics)
+    mats = np.asarray(sensor._geom.materials)[sensor._geom.material[np.maximum(r.face, 0)]]
+    glass = (mats == "glass") & (r.face >= 0)
+    assert glass.sum() > 5000
+    assert (f.depth[glass] == 0).all()
+    assert f.color[glass].mean() > 60
+    assert f.truth["depth_clean"][glass].min() > 2.0  # the truth still knows where the pane is

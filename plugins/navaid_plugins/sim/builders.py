@@ -21,6 +21,7 @@ __all__ = [
     "floor",
     "ceiling",
     "wall",
+    "window",
     "table",
     "monitor",
     "chair",
@@ -150,6 +151,18 @@ def wall(
     if solid:
         items.insert(0, Item(label, "wall", solid, name, uv))
     return items
+
+
+def window(p0, p1, z0: float = 0.9, z1: float = 2.1, rng=None) -> Item:
+    """A glass pane (IR passes through: no depth) on a wall face, from ``p0`` to ``p1`` (x, y on
+    the face, m) and from ``z0`` to ``z1``; it stands 1 cm proud of the face, towards the left
+    of p0 → p1."""
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    t = (p1 - p0) / np.linalg.norm(p1 - p0)
+    nrm = np.array([-t[1], t[0]])
+    c = (p0 + p1) / 2 + nrm * 0.006
+    pane = Box((c[0], c[1], (z0 + z1) / 2), (float(np.linalg.norm(p1 - p0)), 0.012, z1 - z0), math.atan2(t[1], t[0]), "glass")
+    return Item("wall", "wall", [pane], "window", _offset(rng))
 
 
 def table(center, size, height: float = 0.74, yaw: float = 0.0, material: str = "wood", rng=None) -> Item:

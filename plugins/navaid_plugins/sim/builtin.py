@@ -8,8 +8,8 @@ except through doorways (half the door's width, ≥ 0.35 m).
 
 * ``corridor``: a rectangular ring of hallways (1.2–2.5 m wide) around a central block, a side
   room through a doorway; the loop is 20–36 m long.
-* ``office``: a room with desks (some with monitors), chairs, cabinets and a doorway to a
-  vestibule.
+* ``office``: a room with desks (some with monitors), chairs, cabinets, a window and a doorway
+  to a vestibule.
 * ``doorway``: two rooms joined by two open doorways, a third ajar one into an alcove.
 * ``wall-ahead``: a room walked towards its far wall.
 * ``stairs-up`` / ``stairs-down``: a room with a stairwell (3–12 risers of 0.15–0.20 m, treads
@@ -189,6 +189,9 @@ def office(rng: np.random.Generator, style: _Style, clutter: float) -> Scene:
             items.append(b.chair((cx + rng.uniform(-0.15, 0.15), y0 + dd + 0.3), -math.pi / 2 + rng.uniform(-0.4, 0.4), rng=rng))
             desks.append((cx, y0 + dd + 1.05))
             x += dw + rng.uniform(0.0, 0.9)
+    # a window in the west wall (glass: no depth)
+    wy = rng.uniform(1.5, dy - 3.5)
+    items.append(b.window((0.0, wy + rng.uniform(1.2, 2.0)), (0.0, wy), rng=rng))
     # cabinets against the east and south walls, between the loop and the wall
     for _ in range(int(round(rng.integers(1, 3) * clutter))):
         if rng.uniform() < 0.5:

@@ -19,6 +19,7 @@ drawn from the sensor's seed, so one file describes a family of scenes)::
       - {type: chair, center: [3, 2.6], yaw_deg: -90}
       - {type: box, center: [1, 4], size: [0.5, 0.4, 0.6], yaw_deg: 20, z0: 0}
       - {type: pillar, center: [5, 1], size: [0.4, 0.4], height: 2.7}
+      - {type: window, from: [0, 3.5], to: [0, 2.0], z0: 0.9, z1: 2.1}   # glass, on the W face
       - {type: stairs, start: [6, 2.5], direction: +x, width: 1.2, steps: 6, riser: 0.17,
          tread: 0.3, up: true, landing: 1.0}
       - {type: raw, label: table, role: obstacle, boxes: [{center: [x, y, z], size: [sx, sy, sz],
@@ -125,6 +126,8 @@ def _item(spec: dict, rng) -> list[Item]:
         return [b.cuboid(spec["center"], spec["size"], yaw, float(spec.get("z0", 0.0)), spec.get("material", "cardboard"), rng)]
     if kind == "pillar":
         return [b.pillar(spec["center"], spec.get("size", (0.4, 0.4)), float(spec.get("height", 2.7)), spec.get("material", "concrete"), rng)]
+    if kind == "window":
+        return [b.window(spec["from"], spec["to"], float(spec.get("z0", 0.9)), float(spec.get("z1", 2.1)), rng)]
     if kind == "stairs":
         return b.stairs(
             spec["start"], spec.get("direction", "+x"), float(spec.get("width", 1.2)), int(spec["steps"]),
@@ -138,7 +141,7 @@ def _item(spec: dict, rng) -> list[Item]:
         ]
         return [Item(spec.get("label"), spec.get("role", "obstacle"), boxes, spec.get("name", ""),
                      tuple(spec.get("uv_offset", (0.0, 0.0))), bool(spec.get("footprint_each", False)))]
-    raise ValueError(f"unknown scene item type {kind!r} (room, wall, floor, ceiling, table, monitor, chair, box, pillar, stairs, raw)")
+    raise ValueError(f"unknown scene item type {kind!r} (room, wall, floor, ceiling, table, monitor, chair, box, pillar, window, stairs, raw)")
 
 
 def scene_from_dict(data: dict, seed: int = 0, source: str = "<dict>") -> Scene:
