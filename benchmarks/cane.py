@@ -11,6 +11,8 @@ in-test plugins of ``tests/cane`` (the guidance plugin is not part of this issue
   heartbeat to clutch released, as the emulator measures it. One emulator, a new host per trial.
 * ``speech_latency_ms``: state received → espeak-ng started, for states handed to the speech
   output that each bring a changed obstacle (idle speaker: WAVs not paced, no minimum interval);
+  ``speech_latency_run_ms``: the same inside realtime runs (a stairway approached, an obstacle
+  appearing: frame received by the core → espeak-ng started, default pacing);
   ``burst_utterances``: utterances from 100 messages submitted in 1 s (default pacing).
 
 Usage: ``.venv/bin/python benchmarks/cane.py [--trials N] [--json]``.
@@ -32,11 +34,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "cane"))
+sys.path.insert(0, str(ROOT / "tests" / "speech"))
 
 from cane_emulator_process import EmulatorProcess  # noqa: E402
-from cane_guidance_plugins import build_pipeline  # noqa: E402
+from cane_guidance_plugins import PacedFrames, build_pipeline  # noqa: E402
+from speech_scene_plugins import ApproachScene  # noqa: E402
 
 from navaid import Frame, Intrinsics, Obstacle, State  # noqa: E402
+from navaid.pipeline import Pipeline  # noqa: E402
 from navaid.plugin import RunContext  # noqa: E402
 from navaid.scheduler import Runner  # noqa: E402
 
@@ -114,6 +119,28 @@ def speech_trials(n: int) -> tuple[list[float], int]:
     return latencies, burst
 
 
+def speech_run_trials(n: int) -> list[float]:
+    from navaid_plugins.speech import SpeechOutput
+
+    latencies = []
+    for _ in range(n):
+        with tempfile.TemporaryDirectory() as tmp:
+            out_dir = Path(tmp)
+
+            def ctx():
+                return RunContext(out_dir=out_dir, mode="realtime")
+
+            pipeline = Pipeline(
+                sensor=PacedFrames(PacedFrames.Config(frames=60), ctx()),
+                scene=[ApproachScene(ApproachScene.Config(), ctx())],
+                outputs=[SpeechOutput(SpeechOutput.Config(wav_dir="wav"), ctx())],
+            )
+            Runner(pipeline, out_dir=out_dir, mode="realtime").run()
+            records = map(json.loads, (out_dir / "speech.jsonl").read_text().splitlines())
+            latencies += [r["latency_ms"] for r in records if r["spoken"]]
+    return latencies
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=5, help="trials per figure (default 5)")
@@ -122,10 +149,12 @@ def main() -> None:
     slip = slip_trials(args.trials)
     watchdog = watchdog_trials(args.trials)
     speech, burst = speech_trials(2 * args.trials)
+    speech_run = speech_run_trials(args.trials)
     rows = [
         ("slip_to_passive_ms", slip, "≤ 100"),
         ("watchdog_latency_ms", watchdog, "≤ 250"),
         ("speech_latency_ms", speech, "≤ 300"),
+        ("speech_latency_run_ms", speech_run, "≤ 300"),
     ]
     print(f"{'figure':<22}{'median':>10}{'min':>10}{'max':>10}{'n':>5}   bar")
     result = {}
