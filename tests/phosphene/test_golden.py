@@ -1,4 +1,5 @@
-"""Golden images: the eight modes on fixed noise-free sim frames (ground-truth scene fields).
+"""Golden images: the eight modes on fixed noise-free sim frames stored in golden/frames/, with the
+sim's ground truth as the scene fields.
 
 A real change in a mode (a phosphene or more switching level) moves hundreds of display pixels
 by 64 grey levels or more; the tolerance admits only float-level differences. Regenerate with
@@ -11,9 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
-pytest.importorskip("navaid_plugins.sim", reason="the sim sensor renders the golden frames")
-
-from .golden_images import FRAMES, GOLDEN_DIR, render_all  # noqa: E402
+from .golden_images import FRAMES, GOLDEN_DIR, render_all
 
 #: at most this fraction of pixels may differ by more than 16 grey levels (one phosphene of the
 #: 240 × 240 display covers about 0.2 % of it)
