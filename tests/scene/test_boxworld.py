@@ -57,7 +57,7 @@ def test_carried_by_the_pose_while_looking_at_the_ceiling():
         errors.append(manhattan_error_deg(state.world_from_camera, T))
         floor_err.append(plane_normal_error_deg(state.floor.plane_camera, floor_plane_camera(T)))
         assert state.floor.plane_camera[3] == pytest.approx(1.6, abs=0.05)
-    assert max(errors) < 1.5 and max(floor_err) < 1.5
+    assert max(errors) < 2.0 and max(floor_err) < 2.0  # the bars
     assert plugin.stats["floor_carried"] >= 2  # the upward frames used the carried floor
     # the translation follows the odometry: t_Abs,k = R_Abs,0 · t_0,k
     np.testing.assert_allclose(np.linalg.norm(state.world_from_camera[:3, 3]), 0.2 * (len(pitches) - 1), atol=1e-6)

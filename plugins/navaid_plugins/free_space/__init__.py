@@ -1,20 +1,24 @@
 """Scene plugin ``free-space``: obstacles and the free-space polygon (helmet paper §3.3, Fig. 2).
 
-Per frame: the depth image is back-projected on a pixel grid (every ``stride``-th pixel) and
-voxel-grid filtered (``voxel_m``, 0.10 m as in the paper) in the absolute frame
-(``world_from_camera``); the height of each voxel above the ``floor`` plane classifies it as floor,
+Per frame: the depth image is back-projected on a pixel grid (every ``stride``-th pixel); the
+height of each point above the ``floor`` plane classifies it as floor,
 obstacle (not floor and below the head + ``head_margin_m``) or out of reach; a point below the floor
 (e.g. a stairway going down) is an obstacle, and so is the point where its viewing ray crossed the
 floor plane (the floor is missing there: the edge of the drop), and so is a floor point at which the
 floor ends in the image with a jump to something farther (the line of sight passes over a hidden
-drop: the first step of a stairway going down is hidden behind its edge); obstacles are grouped into vertical Manhattan planes and
-Euclidean clusters (:mod:`.obstacles`); the axis-aligned bounding boxes of their floor projections
+drop: the first step of a stairway going down is hidden behind its edge); the obstacle points are
+voxel-grid filtered (``voxel_m``, 0.10 m as in the paper) in the absolute frame
+(``world_from_camera``) — the paper filters first, we classify first, because a 10 cm voxel that
+straddles the floor and a shoe averages them into the floor; obstacles are grouped into vertical
+Manhattan planes and Euclidean clusters (:mod:`.obstacles`); the axis-aligned bounding boxes of their floor projections
 (of the group's points, not of its voxel centroids, grown by ``box_margin_m``; across a plane the
-box is the plane's surface ± ``box_margin_m``, so the depth noise does not thicken walls) bound the free-space polygon built by steps (a)–(d) (:mod:`.polygon`).
+box spans its points' 2nd–98th percentiles, at least the plane's surface ± ``box_margin_m``, so
+outlying noise does not thicken walls) bound the free-space polygon built by steps (a)–(d) (:mod:`.polygon`).
 
 Choices where the paper is silent: the origin of the polygon is the camera's floor projection; the
-field of view is the wedge of the camera's horizontal FoV (atan(W/2 / fx) each side) about its
-viewing direction projected on the floor; a box that contains the origin (the user's own feet or
+field of view is the wedge between the directions of the image's left and right edges
+(atan((cx + ½)/fx) to the left, atan((W − ½ − cx)/fx) to the right) about the camera's viewing
+direction projected on the floor (pitch and roll ignored); a box that contains the origin (the user's own feet or
 body) does not bound the polygon but is still reported as an obstacle; obstacles that are pieces
 of a wall (a vertical plane at least ``wall_length_m`` long reaching ``wall_height_m`` above the
 floor) bound the polygon but are not listed in ``obstacles`` (``manhattan-floor`` reports walls);
@@ -36,7 +40,7 @@ __all__ = ["FreeSpacePlugin"]
 
 
 class FreeSpaceConfig(PluginConfig):
-    stride: int = Field(6, ge=1, le=16, description="back-project every stride-th depth pixel (px, 1–16)")
+    stride: int = Field(6, ge=1, le=16, description="back-project every stride-th depth pixel (px at a 640-px-wide image, scaled with the width: 176-px ToF → 2; 1–16)")
     voxel_m: float = Field(0.10, gt=0.01, le=0.5, description="voxel-grid filter edge (m, 0.01–0.5)")
     max_depth_m: float = Field(8.0, gt=0.5, le=20.0, description="ignore depth beyond this (m, 0.5–20)")
     floor_tol_m: float = Field(0.05, gt=0.0, le=0.3, description="a point within this height of the floor is floor (m at zero depth, 0–0.3)")
@@ -128,46 +132,39 @@ class FreeSpacePlugin(Scene):
         R, t = T[:3, :3], T[:3, 3]
         plane = np.asarray(state.floor.plane_camera, dtype=np.float64)
         plane = plane / np.linalg.norm(plane[:3])
-        grid, valid = _grid_points(state, c.stride, c.max_depth_m)
+        stride = max(1, round(c.stride * state.frame.intrinsics.width / 640))
+        grid, valid = _grid_points(state, stride, c.max_depth_m)
         pts = grid[valid]
         if len(pts) == 0:
             return None
+        # heights classify the points before the voxel filter (a 10 cm voxel straddling the floor
+        # and a shoe would average them into the floor)
+        h_raw = pts @ plane[:3] + plane[3]
+        head = float(plane[3])  # the camera's height above the floor
+        _, obstacle = classify_heights(h_raw, pts[:, 2], head + c.head_margin_m, c.floor_tol_m, c.floor_tol_z2)
         # a point below the floor was seen through a hole: where its ray crossed the floor plane
         # the floor is missing (the edge of a drop, e.g. a stairway going down); so is it past a
         # floor edge behind which the view jumps farther
-        h_raw = pts @ plane[:3] + plane[3]
-        below = h_raw < -(c.floor_tol_m + c.floor_tol_z2 * pts[:, 2] ** 2)
+        below = obstacle & (h_raw < 0)
         edges = _drop_edges(grid, valid, plane, c.floor_tol_m, c.floor_tol_z2)
-        crossing = np.concatenate([pts[below] * (plane[3] / (plane[3] - h_raw[below]))[:, None], edges])
-        h_drop = np.concatenate([h_raw[below], np.zeros(len(edges))])
+        obs_pts = np.concatenate([pts[obstacle], pts[below] * (plane[3] / (plane[3] - h_raw[below]))[:, None], edges])
+        obs_pts_h = np.concatenate([h_raw[obstacle], h_raw[below], np.zeros(len(edges))])
         # voxel grid in the absolute frame (the paper filters, then transforms; the grid is aligned
         # with the Manhattan axes so wall planes fall into voxel layers)
-        raw_abs = np.concatenate([pts, crossing]) @ R.T + t
-        n_pts = len(pts)
-        vox_abs, voxel_of = voxel_downsample(raw_abs[:n_pts], c.voxel_m)
-        vox_cam = (vox_abs - t) @ R
-        heights = vox_cam @ plane[:3] + plane[3]
-        head = float(plane[3])  # the camera's height above the floor
-        _, obstacle = classify_heights(heights, vox_cam[:, 2], head + c.head_margin_m, c.floor_tol_m, c.floor_tol_z2)
-        drop_abs, drop_of = voxel_downsample(raw_abs[n_pts:], c.voxel_m)
-        drop_h = np.bincount(drop_of, weights=h_drop, minlength=len(drop_abs)) / np.maximum(
-            np.bincount(drop_of, minlength=len(drop_abs)), 1
-        )
-        obs_abs = np.concatenate([vox_abs[obstacle], drop_abs])
+        pts_abs = obs_pts @ R.T + t
+        obs_abs, voxel_of = voxel_downsample(pts_abs, c.voxel_m)
         obs_cam = (obs_abs - t) @ R
-        obs_h = np.concatenate([heights[obstacle], drop_h])
+        obs_h = np.bincount(voxel_of, weights=obs_pts_h, minlength=len(obs_abs)) / np.maximum(
+            np.bincount(voxel_of, minlength=len(obs_abs)), 1
+        )
         groups = group_obstacles(obs_abs, c.voxel_m, min_cluster_points=c.min_cluster_voxels)
         # the boxes come from the points themselves, not the voxel centroids: group of each point
-        obstacle_index = np.full(len(vox_abs), -1)
-        obstacle_index[obstacle] = np.arange(int(obstacle.sum()))
-        point_obstacle = np.concatenate([obstacle_index[voxel_of], int(obstacle.sum()) + drop_of])
-        group_of_obstacle = np.full(len(obs_abs) + 1, -1)
+        group_of_voxel = np.full(len(obs_abs), -1)
         for gi, g in enumerate(groups):
-            group_of_obstacle[g.indices] = gi
-        group_of_point = group_of_obstacle[point_obstacle]  # index −1 → the last entry, −1
+            group_of_voxel[g.indices] = gi
+        group_of_point = group_of_voxel[voxel_of]
         order = np.argsort(group_of_point, kind="stable")
         bounds = np.searchsorted(group_of_point[order], np.arange(len(groups) + 1))
-        pts_abs = raw_abs
 
         view = _View(state, T, plane, float(np.percentile(pts[:, 2], 99.5)))
         origin_cam = -plane[3] * plane[:3]  # camera centre projected on the floor
@@ -180,7 +177,9 @@ class FreeSpacePlugin(Scene):
                 # a plane's box across it: its surface (median) ± the margin, not the noise's spread
                 a = g.plane_axis
                 surface = float(np.median(xy[:, a]))
-                lo[a], hi[a] = surface - c.box_margin_m, surface + c.box_margin_m
+                p2, p98 = np.percentile(xy[:, a], [2.0, 98.0])
+                lo[a] = min(surface - c.box_margin_m, p2)
+                hi[a] = max(surface + c.box_margin_m, p98)
                 if c.extend_walls and np.ptp(xy[:, 1 - a]) >= c.wall_length_m:
                     self._extend_cut_ends(lo, hi, 1 - a, a, surface, xy[:, 1 - a], view)
             corners = box_corners(lo, hi)
@@ -209,8 +208,10 @@ class FreeSpacePlugin(Scene):
                 )
             )
         k = state.frame.intrinsics
-        half_fov = float(np.arctan2(k.width / 2.0, k.fx))
-        poly = free_space_polygon(origin, camera_heading(R), half_fov, boxes, c.max_range_m, np.deg2rad(c.arc_step_deg))
+        # the image's left and right edges (pixel borders) seen from the optical axis
+        left, right = np.arctan((k.cx + 0.5) / k.fx), np.arctan((k.width - 0.5 - k.cx) / k.fx)
+        heading = camera_heading(R) + (left - right) / 2.0
+        poly = free_space_polygon(origin, heading, (left + right) / 2.0, boxes, c.max_range_m, np.deg2rad(c.arc_step_deg))
         poly_cam = self._on_floor_camera(poly, plane, T)
         obstacles.sort(key=lambda o: o.distance)
         return {"free_space": FreeSpace(polygon_abs=poly, polygon_camera=poly_cam), "obstacles": obstacles}

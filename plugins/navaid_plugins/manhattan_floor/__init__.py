@@ -32,7 +32,7 @@ __all__ = ["ManhattanFloor"]
 
 
 class ManhattanFloorConfig(PluginConfig):
-    stride: int = Field(4, ge=1, le=16, description="sample every stride-th depth pixel for the cloud (px, 1–16)")
+    stride: int = Field(4, ge=1, le=16, description="sample every stride-th depth pixel for the cloud (px at a 640-px-wide image, scaled with the width; 1–16)")
     normal_window: int = Field(5, ge=3, le=15, description="PCA normal window in grid points (odd, 3–15)")
     max_range_m: float = Field(8.0, gt=0.5, le=20.0, description="ignore depth beyond this (m, 0.5–20)")
     line_scale: float = Field(0.33, gt=0.1, le=1.0, description="resolution factor at which LSD runs (0.1–1)")
@@ -96,7 +96,8 @@ class ManhattanFloor(Scene):
         if frame.depth is None and frame.points is None:
             return None
         c = self.config
-        cloud = grid_cloud(frame, c.stride, c.normal_window, c.max_range_m)
+        stride = max(1, round(c.stride * frame.intrinsics.width / 640))
+        cloud = grid_cloud(frame, stride, c.normal_window, c.max_range_m)
         pts = cloud.points[cloud.valid]
         if len(pts) < 50:
             return None
