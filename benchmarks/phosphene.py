@@ -97,18 +97,20 @@ def pulse2percept_comparison(states: list, repeats: int) -> dict | None:
     ours = PhospheneRenderer(PhospheneConfig(mode="chess-floor"), phosphenes, display)
     stim = ours.intensities(states[len(states) // 2])
     our_percept = ours.sprites.render_float(stim)
-    p2p_times = []
-    for _ in range(max(1, min(repeats, 3))):
-        t0 = time.perf_counter()
-        percept = model.predict_percept(stim)
-        p2p_times.append(time.perf_counter() - t0)
-    p2p_percept = np.asarray(percept.data)[:, :, 0]
+    # ours first: pulse2percept's OpenMP threads keep spinning on the cores for a while after
+    # each call, which would slow whatever is timed right after them
     our_fps = fps_of(ours, states, repeats)
     render_times = []
     for _ in range(20):
         t0 = time.perf_counter()
         ours.sprites.render_float(stim)
         render_times.append(time.perf_counter() - t0)
+    p2p_times = []
+    for _ in range(max(1, min(repeats, 3))):
+        t0 = time.perf_counter()
+        percept = model.predict_percept(stim)
+        p2p_times.append(time.perf_counter() - t0)
+    p2p_percept = np.asarray(percept.data)[:, :, 0]
     p2p_s = statistics.median(p2p_times)
     return {
         "electrodes": len(electrodes),
