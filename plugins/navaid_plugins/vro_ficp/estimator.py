@@ -30,10 +30,12 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass
-from typing import Any
+from dataclasses import replace
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
+from threadpoolctl import ThreadpoolController
 
 from navaid import Estimator, PluginConfig, Tracking
 from navaid.tum import write_trajectory
@@ -55,7 +57,7 @@ class VroFicpConfig(PluginConfig):
     edge_fraction: float = Field(0.03, gt=0, le=0.5, description="range jump, as a fraction of the range, that marks a depth edge (unitless, (0, 0.5])")
     min_confidence: float = Field(0.3, ge=0, le=1, description="ToF confidence below which a pixel is discarded (unitless, [0, 1])")
     min_range_m: float = Field(0.2, ge=0, description="nearest valid range/depth (m, ≥ 0)")
-    max_range_m: float = Field(5.0, gt=0, le=20, description="farthest valid range/depth (m, ≤ 20; SR4000: 5)")
+    max_range_m: float | None = Field(None, gt=0, le=20, description="farthest valid range/depth (m, ≤ 20); default 5 for ToF (the SR4000's range), 3 for RGB-D (structured-light noise > 2.5 cm beyond)")
     # -- VRO
     feature_max_width: int = Field(320, ge=64, description="images wider than this are reduced by an integer factor for SIFT (px, ≥ 64)")
     sift_contrast_threshold: float = Field(0.02, gt=0, le=0.2, description="OpenCV SIFT contrastThreshold (unitless, (0, 0.2])")
@@ -66,15 +68,21 @@ class VroFicpConfig(PluginConfig):
     min_inlier_ratio: float = Field(0.2, ge=0, le=1, description="fewest inliers as a fraction of the matches (unitless, [0, 1])")
     # -- FICP
     icp: bool = Field(True, description="refine VRO with FICP (point-to-plane ICP in the features' convex hull)")
+    refinement: Literal["auto", "replace", "fuse"] = Field(
+        "auto",
+        description="how FICP refines VRO: replace (the paper's refinement), fuse (information-weighted "
+        "combination per direction), or auto: replace on ToF frames, fuse on RGB-D frames",
+    )
     icp_source_points: int = Field(1500, ge=50, description="most current-view points ICP aligns (count, ≥ 50; grid-subsampled)")
-    icp_target_points: int = Field(6000, ge=100, description="most reference-view points with normals (count, ≥ 100; grid-subsampled)")
+    icp_samples: int = Field(6000, ge=100, description="most points with normals sampled per view on a pixel grid, the ICP target (count, ≥ 100)")
     icp_max_distance_m: float = Field(0.05, gt=0, le=1, description="ICP correspondence gate (m, ≤ 1)")
     icp_huber_m: float = Field(0.01, gt=0, le=0.2, description="Huber threshold of the point-to-plane residual (m, ≤ 0.2)")
     icp_iterations: int = Field(12, ge=1, le=100, description="most Gauss-Newton steps of ICP (count, 1–100)")
-    icp_damping: float = Field(1e-3, ge=0, le=1, description="Levenberg damping relative to the mean Hessian diagonal (unitless, [0, 1])")
-    min_hull_fraction: float = Field(0.15, ge=0, le=1, description="below this fraction of valid pixels inside the features' hull, ICP uses all points (unitless, [0, 1])")
-    icp_min_overlap: float = Field(0.6, ge=0, le=1, description="ICP-only fallback: fewest source points with a correspondence (fraction, [0, 1])")
-    icp_max_rmse_m: float = Field(0.015, gt=0, le=0.2, description="ICP-only fallback: largest RMS point-to-plane residual (m, ≤ 0.2)")
+    min_hull_fraction: float = Field(0.15, ge=0, le=1, description="below this fraction of a view's samples inside the features' hull, ICP uses all points (unitless, [0, 1])")
+    min_hull_conditioning: float = Field(1e-2, ge=0, le=1, description="λmin/λmax of the hull points' point-to-plane Hessian (rotation scaled by the range) below which the hull is degenerate and ICP uses all points (unitless, [0, 1])")
+    icp_min_conditioning: float = Field(1e-2, ge=0, le=1, description="ICP eigen-directions with λ below this × λmax are left at VRO's estimate (unitless, [0, 1])")
+    icp_min_overlap: float = Field(0.6, ge=0, le=1, description="an ICP result is accepted only when at least this fraction of its points found a correspondence (fraction, [0, 1])")
+    icp_max_rmse_m: float = Field(0.015, gt=0, le=0.2, description="an ICP result is accepted only when its RMS point-to-plane residual is below this (m, ≤ 0.2)")
     # -- uncertainty
     bootstrap_draws: int = Field(50, ge=5, le=1000, description="bootstrap pose changes (count, 5–1000; paper: 50)")
     bootstrap_fraction: float = Field(0.75, gt=0, le=1, description="K = min(fraction·N, cap) correspondences per draw (unitless, (0, 1]; paper: 0.75)")
@@ -93,6 +101,9 @@ class VroFicpConfig(PluginConfig):
     isam2_relinearize_skip: int = Field(10, ge=1, description="iSAM2 checks relinearisation every this many updates (count, ≥ 1)")
     batch_iterations: int = Field(100, ge=0, le=10000, description="Levenberg-Marquardt iterations at the end of the run (count, 0 = skip)")
     seed: int = Field(0, ge=0, description="seed of the RANSAC and bootstrap random draws (integer, ≥ 0)")
+
+
+_BLAS = ThreadpoolController()
 
 
 @dataclass
@@ -119,12 +130,14 @@ class VroFicpEstimator(Estimator):
             min_inlier_ratio=c.min_inlier_ratio,
             icp=c.icp,
             icp_source_points=c.icp_source_points,
-            icp_target_points=c.icp_target_points,
+            icp_samples=c.icp_samples,
+            edge_fraction=c.edge_fraction,
             icp_max_distance_m=c.icp_max_distance_m,
             icp_huber_m=c.icp_huber_m,
             icp_iterations=c.icp_iterations,
-            icp_damping=c.icp_damping,
             min_hull_fraction=c.min_hull_fraction,
+            min_hull_conditioning=c.min_hull_conditioning,
+            icp_min_conditioning=c.icp_min_conditioning,
             icp_min_overlap=c.icp_min_overlap,
             icp_max_rmse_m=c.icp_max_rmse_m,
             bootstrap_draws=c.bootstrap_draws,
@@ -133,6 +146,9 @@ class VroFicpEstimator(Estimator):
             min_sigma_rot_rad=np.radians(c.min_sigma_rot_deg),
             min_sigma_trans_m=c.min_sigma_trans_m,
         )
+        fuse = {"auto": None, "replace": False, "fuse": True}[c.refinement]
+        self._motion_rgbd = replace(self._motion, fuse_with_vro=True if fuse is None else fuse)
+        self._motion_tof = replace(self._motion, fuse_with_vro=False if fuse is None else fuse)
         self._detector = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold, c.edge_fraction)
         self._rng = np.random.default_rng(c.seed)
         self._graph = PoseGraph(c.isam2_relinearize_threshold, c.isam2_relinearize_skip) if c.pose_graph else None
@@ -149,7 +165,14 @@ class VroFicpEstimator(Estimator):
 
     # -- per frame -------------------------------------------------------------------------
     def process(self, state) -> dict[str, Any]:
+        # The small matrix products here run fastest on one BLAS thread; a multi-threaded BLAS
+        # on a loaded machine costs tens of ms per call. The limit is lifted on return.
+        with _BLAS.limit(limits=1, user_api="blas"):
+            return self._process(state)
+
+    def _process(self, state) -> dict[str, Any]:
         view = build_view(state.frame, self._view_settings)
+        self._motion = self._motion_tof if state.frame.points is not None else self._motion_rgbd
         i = view.index
         self._stamps[i] = view.timestamp
         if self._prev is None:
@@ -242,6 +265,10 @@ class VroFicpEstimator(Estimator):
 
     # -- end of run ------------------------------------------------------------------------
     def finish(self) -> dict[str, Any]:
+        with _BLAS.limit(limits=1, user_api="blas"):
+            return self._finish()
+
+    def _finish(self) -> dict[str, Any]:
         report: dict[str, Any] = {
             "frames": len(self._dead_reckoning),
             "measurements": dict(self._methods),

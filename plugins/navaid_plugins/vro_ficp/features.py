@@ -75,7 +75,7 @@ class FeatureDetector:
         fu = (uv[:, 0] - u0)[:, None]
         fv = (uv[:, 1] - v0)[:, None]
         corners = [(v0, u0), (v0, u0 + 1), (v0 + 1, u0), (v0 + 1, u0 + 1)]
-        P = [view.points[r, c].astype(np.float64) for r, c in corners]
+        P = [view.points_at(r, c) for r, c in corners]
         ok = inside.copy()
         for r, c in corners:
             ok &= view.valid[r, c]
@@ -87,19 +87,23 @@ class FeatureDetector:
 
 
 def ratio_matches(desc_a: np.ndarray, desc_b: np.ndarray, ratio: float = 0.8) -> np.ndarray:
-    """(M, 2) index pairs (i in a, j in b) whose nearest neighbour in b is closer than ``ratio``
-    times the second nearest (Lowe's ratio test); each j used at most once (the closest wins)."""
-    if len(desc_a) < 2 or len(desc_b) < 2:
+    """(M, 2) index pairs (i in a, j in b) whose nearest neighbour in b (Euclidean descriptor
+    distance, exhaustive) is closer than ``ratio`` times the second nearest (Lowe's ratio test);
+    each j is used at most once (the closest match wins)."""
+    if len(desc_a) < 1 or len(desc_b) < 2:
         return np.zeros((0, 2), dtype=int)
-    knn = cv2.BFMatcher(cv2.NORM_L2).knnMatch(desc_a, desc_b, k=2)
-    pairs, dist = [], []
-    for m in knn:
-        if len(m) == 2 and m[0].distance < ratio * m[1].distance:
-            pairs.append((m[0].queryIdx, m[0].trainIdx))
-            dist.append(m[0].distance)
-    if not pairs:
-        return np.zeros((0, 2), dtype=int)
-    pairs_a = np.asarray(pairs, dtype=int)
-    order = np.argsort(dist, kind="stable")
-    _, first = np.unique(pairs_a[order, 1], return_index=True)
-    return pairs_a[np.sort(order[first])]
+    d2 = (desc_a * desc_a).sum(1)[:, None] + (desc_b * desc_b).sum(1)[None, :] - 2.0 * (desc_a @ desc_b.T)
+    np.maximum(d2, 0.0, out=d2)
+    two = np.argpartition(d2, 1, axis=1)[:, :2]
+    rows = np.arange(len(desc_a))
+    first, second = d2[rows, two[:, 0]], d2[rows, two[:, 1]]
+    swap = second < first
+    nearest = np.where(swap, two[:, 1], two[:, 0])
+    d1, dn2 = np.minimum(first, second), np.maximum(first, second)
+    good = d1 < (ratio * ratio) * dn2
+    i = rows[good]
+    j = nearest[good]
+    order = np.argsort(d1[good], kind="stable")
+    _, keep = np.unique(j[order], return_index=True)
+    sel = np.sort(order[keep])
+    return np.stack([i[sel], j[sel]], axis=1)

@@ -7,15 +7,21 @@ the current image, and the ICP source points are the valid 3D points of the pixe
 (equivalently, the 3D points inside the hull's viewing cone). This keeps ICP on the surfaces the
 features lie on, where VRO's estimate is already close, and cuts its cost.
 
-Fallback for feature-sparse views (a texture-less floor): when the hull covers less than
-``min_hull_fraction`` of the valid pixels (or there is no VRO estimate at all), the source is all
-valid points, subsampled on a regular pixel grid.
+Fallback for feature-sparse views (a texture-less floor): when the hull holds less than
+``min_hull_fraction`` of the view's surface samples, or when its surfaces leave a motion
+unconstrained (the features all lie on one box face: :func:`conditioning` below
+``min_conditioning``), or when there is no VRO estimate at all, the source is all of the view's
+samples.
 
-The ICP itself is point-to-plane (Chen & Medioni 1991): target points come from a pixel-grid
-subsampling of the reference view with normals from the organised point image, correspondences
+The ICP itself is point-to-plane (Chen & Medioni 1991): both views are sampled on a pixel grid
+with normals from the organised point image (:func:`surface_samples`, computed once per view); correspondences
 are nearest neighbours (k-d tree) closer than ``max_distance_m``, residuals are Huber-weighted, and
-each Gauss–Newton step is damped by ``damping`` (Levenberg) so that directions the geometry does
-not constrain (a single plane leaves three of the six unconstrained) stay at the initial estimate.
+each Gauss–Newton step is taken only along the directions the surfaces constrain: the Hessian
+(rotation scaled by the median range) is eigen-decomposed and directions whose eigenvalue is below
+``min_conditioning`` × the largest (``icp_min_conditioning``) are left at the initial (VRO) estimate — the solution
+remapping of Zhang, Kaess & Singh (2016, "On degeneracy of optimization-based state estimation
+problems"). A corridor (two walls and a floor) leaves the motion along it to the features; a
+plane leaves three motions.
 """
 
 from __future__ import annotations
@@ -29,15 +35,18 @@ from scipy.spatial import cKDTree
 from .geometry import adjoint, se3_exp_left, transform_points
 from .view import View
 
-__all__ = ["IcpTarget", "IcpResult", "icp_target", "source_points", "point_to_plane_icp"]
+__all__ = ["SurfaceSamples", "IcpResult", "surface_samples", "conditioning", "source_points", "point_to_plane_icp"]
 
 
 @dataclass
-class IcpTarget:
-    """Reference-view points (M, 3) (m), unit normals (M, 3) facing the camera, and their k-d tree."""
+class SurfaceSamples:
+    """A view's grid-subsampled valid points (M, 3) (m) with unit normals (M, 3) facing the
+    camera, their pixels (M, 2) (u, v), and a k-d tree of the points. A view's samples are the ICP
+    target when it is the reference and the ICP source when it is the current view."""
 
     points: np.ndarray
     normals: np.ndarray
+    pixels: np.ndarray
     tree: cKDTree
 
 
@@ -56,98 +65,142 @@ class IcpResult:
     matched: int
     iterations: int
 
-    def covariance_right(self, equivalent_samples: int) -> np.ndarray:
-        """6×6 covariance of T in right-perturbation (body-frame) tangent coordinates.
+    def information_right(self, equivalent_samples: int) -> np.ndarray:
+        """6×6 information matrix of T in right-perturbation (body-frame) tangent coordinates,
+        (ω, v) order: Ad_Tᵀ (JᵀWJ / σ²) Ad_T, singular along directions the surfaces leave free.
 
-        σ²(JᵀWJ)⁻¹ treats every matched point as independent, which neighbouring ToF/depth
-        pixels are not; it is therefore scaled by matched / ``equivalent_samples``: the spread of
-        an estimate from that many correspondences, the same quantity the bootstrap measures
-        with its K = min(0.75 N, 40) draws.
+        JᵀWJ/σ² treats every matched point as independent, which neighbouring ToF/depth pixels
+        are not; it is therefore scaled by ``equivalent_samples`` / matched: the information of an
+        estimate from that many correspondences, the same quantity the bootstrap measures with its
+        K = min(0.75 N, 40) draws.
         """
-        H = self.hessian + 1e-9 * np.eye(6)
-        cov_left = self.sigma_m**2 * np.linalg.inv(H) * max(1.0, self.matched / equivalent_samples)
-        A = adjoint(np.linalg.inv(self.T))
-        return A @ cov_left @ A.T
+        omega_left = self.hessian / max(self.sigma_m, 1e-6) ** 2 * min(1.0, equivalent_samples / max(1, self.matched))
+        A = adjoint(self.T)
+        return A.T @ omega_left @ A
 
 
 def _grid_step(count: int, max_points: int) -> int:
     return max(1, int(np.ceil(np.sqrt(count / max(1, max_points)))))
 
 
-def icp_target(view: View, max_points: int = 6000, edge_fraction: float = 0.05) -> IcpTarget:
-    """The ICP target of ``view`` (cached on it): grid-subsampled valid points with normals from
-    the cross product of their neighbours' differences in the point image."""
-    cached = view.cache.get("icp_target")
+def surface_samples(view: View, max_points: int = 6000, edge_fraction: float = 0.05) -> SurfaceSamples:
+    """The :class:`SurfaceSamples` of ``view`` (cached on it): valid points on a pixel grid with
+    normals from the cross product of their grid neighbours' differences in the point image;
+    samples across depth edges or on creases (off the plane of their neighbours by more than
+    25 % of their spacing) are left out, their normals being meaningless."""
+    cached = view.cache.get("surface_samples")
     if cached is not None:
         return cached
     s = _grid_step(int(view.valid.sum()), max_points)
-    P = view.points
     V = view.valid
     h, w = view.shape
     rows = np.arange(s, h - s, s)
     cols = np.arange(s, w - s, s)
     r, c = np.meshgrid(rows, cols, indexing="ij")
-    center = P[r, c]
-    du = P[r, c + s] - P[r, c - s]
-    dv = P[r + s, c] - P[r - s, c]
+    center = view.points_at(r, c)
+    neighbours = [view.points_at(r, c + s), view.points_at(r, c - s), view.points_at(r + s, c), view.points_at(r - s, c)]
+    du = neighbours[0] - neighbours[1]
+    dv = neighbours[2] - neighbours[3]
     ok = V[r, c] & V[r, c + s] & V[r, c - s] & V[r + s, c] & V[r - s, c]
     # a neighbour whose range jumps by more than edge_fraction·s of the centre's is across a
     # depth edge: the normal there would be meaningless
-    R = np.linalg.norm(P, axis=2)
-    rc = R[r, c]
-    for rn in (R[r, c + s], R[r, c - s], R[r + s, c], R[r - s, c]):
-        ok &= np.abs(rn - rc) <= edge_fraction * s * rc
+    rc = np.linalg.norm(center, axis=2)
+    for nb in neighbours:
+        ok &= np.abs(np.linalg.norm(nb, axis=2) - rc) <= edge_fraction * s * rc
     n = np.cross(du, dv)
     norm = np.linalg.norm(n, axis=2)
     ok &= norm > 1e-9
+    # creases (room corners, box edges): the centre lies off the plane of its four neighbours
+    unit = n / np.maximum(norm, 1e-12)[..., None]
+    mid = (neighbours[0] + neighbours[1] + neighbours[2] + neighbours[3]) / 4.0
+    spacing = (np.linalg.norm(du, axis=2) + np.linalg.norm(dv, axis=2)) / 4.0
+    ok &= np.abs(np.einsum("ijk,ijk->ij", unit, center - mid)) <= 0.25 * spacing
     points = center[ok].astype(np.float64)
     normals = (n[ok] / norm[ok][:, None]).astype(np.float64)
     flip = np.einsum("ij,ij->i", normals, points) > 0
     normals[flip] *= -1.0
-    target = IcpTarget(points, normals, cKDTree(points))
-    view.cache["icp_target"] = target
-    return target
+    pixels = np.stack([c[ok], r[ok]], axis=1)
+    samples = SurfaceSamples(points, normals, pixels, cKDTree(points))
+    view.cache["surface_samples"] = samples
+    return samples
 
 
-def source_points(view: View, hull_pixels: np.ndarray | None, max_points: int, min_hull_fraction: float) -> tuple[np.ndarray, bool]:
-    """ICP source points of the current ``view`` and whether they are the hull's (True) or the
-    whole view's fallback (False).
+def conditioning(points: np.ndarray, normals: np.ndarray) -> float:
+    """λ_min / λ_max of the point-to-plane Hessian Σ JᵀJ, J = [(p × n)ᵀ, nᵀ], with the rotation
+    part scaled by the median range so that both parts are in metres: near 0 when the surfaces
+    leave a motion unconstrained (one plane leaves three)."""
+    d = float(np.median(np.linalg.norm(points, axis=1)))
+    J = np.concatenate([np.cross(points, normals) / max(d, 1e-6), normals], axis=1)
+    ev = np.linalg.eigvalsh(J.T @ J)
+    return float(ev[0] / ev[-1]) if ev[-1] > 0 else 0.0
 
-    ``hull_pixels`` (K, 2) (u, v) are the matched features' pixels, or None without VRO.
+
+def source_points(
+    samples: SurfaceSamples,
+    hull_pixels: np.ndarray | None,
+    max_points: int,
+    min_hull_fraction: float,
+    min_conditioning: float,
+) -> tuple[np.ndarray, bool]:
+    """ICP source points of the current view (from its ``samples``) and whether they are the
+    features' hull's (True) or the whole view's (False, the feature-sparse fallback).
+
+    ``hull_pixels`` (K, 2) (u, v) are the matched features' pixels, or None without VRO. The hull
+    is used when it holds at least ``min_hull_fraction`` of the samples and its surfaces constrain
+    every motion (:func:`conditioning` ≥ ``min_conditioning``).
     """
-    valid = view.valid
-    in_hull = None
+    chosen = None
     if hull_pixels is not None and len(hull_pixels) >= 3:
-        hull = cv2.convexHull(np.round(hull_pixels).astype(np.int32))
-        mask = np.zeros(valid.shape, np.uint8)
-        cv2.fillConvexPoly(mask, hull, 1)
-        in_hull = valid & (mask > 0)
-    total = int(valid.sum())
-    use_hull = in_hull is not None and total > 0 and in_hull.sum() >= min_hull_fraction * total
-    region = in_hull if use_hull else valid
-    count = int(region.sum())
-    s = _grid_step(count, max_points)
-    sub = np.zeros_like(region)
-    sub[s // 2 :: s, s // 2 :: s] = True
-    return view.points[region & sub].astype(np.float64), use_hull
+        hull = cv2.convexHull(np.round(hull_pixels).astype(np.float32)).reshape(-1, 2)
+        inside = _inside_convex(hull, samples.pixels)
+        if inside.sum() >= max(20, min_hull_fraction * len(samples.points)) and conditioning(samples.points[inside], samples.normals[inside]) >= min_conditioning:
+            chosen = inside
+    use_hull = chosen is not None
+    idx = np.flatnonzero(chosen) if use_hull else np.arange(len(samples.points))
+    step = max(1, int(np.ceil(len(idx) / max(1, max_points))))
+    return samples.points[idx[::step]], use_hull
+
+
+def _inside_convex(hull: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+    """Which ``pixels`` (M, 2) lie inside (or on) the convex polygon ``hull`` (K, 2), whatever
+    its orientation."""
+    inside_pos = np.ones(len(pixels), dtype=bool)
+    inside_neg = np.ones(len(pixels), dtype=bool)
+    for a, b in zip(hull, np.roll(hull, -1, axis=0)):
+        cross = (b[0] - a[0]) * (pixels[:, 1] - a[1]) - (b[1] - a[1]) * (pixels[:, 0] - a[0])
+        inside_pos &= cross >= 0
+        inside_neg &= cross <= 0
+    return inside_pos | inside_neg
+
+
+def _constrained_step(H: np.ndarray, g: np.ndarray, depth: float, min_conditioning: float) -> np.ndarray:
+    """Gauss–Newton step −H⁻¹g restricted to the well-constrained eigen-directions of H (rotation
+    scaled by ``depth`` so that eigenvalues compare in metres)."""
+    S = np.diag([1.0 / max(depth, 1e-6)] * 3 + [1.0] * 3)
+    Hs = S @ H @ S
+    lam, V = np.linalg.eigh(Hs)
+    keep = lam >= min_conditioning * lam[-1]
+    Vk = V[:, keep]
+    step_s = -Vk @ ((Vk.T @ (S @ g)) / lam[keep])
+    return S @ step_s
 
 
 def point_to_plane_icp(
     source: np.ndarray,
-    target: IcpTarget,
+    target: SurfaceSamples,
     T_init: np.ndarray,
     max_distance_m: float = 0.05,
     huber_m: float = 0.01,
     iterations: int = 15,
-    damping: float = 1e-3,
+    min_conditioning: float = 1e-2,
     tolerance: float = 1e-5,
 ) -> IcpResult | None:
     """Refine T_ref_cur from ``T_init`` by aligning ``source`` (current-view points) to ``target``.
 
-    Returns None when fewer than 20 points find a correspondence. ``damping`` is relative to the
-    mean diagonal of JᵀWJ.
+    Returns None when fewer than 20 points find a correspondence.
     """
     T = np.array(T_init, dtype=np.float64)
+    scale = float(np.median(np.linalg.norm(source, axis=1)))
     H = np.zeros((6, 6))
     r = np.zeros(0)
     w = np.zeros(0)
@@ -168,8 +221,7 @@ def point_to_plane_icp(
         Jw = J * w[:, None]
         H = Jw.T @ J
         g = Jw.T @ r
-        lam = damping * float(np.trace(H)) / 6.0
-        xi = -np.linalg.solve(H + lam * np.eye(6), g)
+        xi = _constrained_step(H, g, scale, min_conditioning)
         T = se3_exp_left(xi) @ T
         if np.linalg.norm(xi[:3]) < tolerance and np.linalg.norm(xi[3:]) < tolerance:
             break

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import arun_batch, make_pose, pose_right_delta
+from .geometry import arun_batch, make_pose, pose_right_delta, so3_exp, so3_log
 
-__all__ = ["bootstrap_sample_size", "bootstrap_sigmas", "information_from_sigmas"]
+__all__ = ["bootstrap_sample_size", "bootstrap_sigmas", "information_from_sigmas", "fuse"]
 
 
 def bootstrap_sample_size(n: int, fraction: float = 0.75, cap: int = 40) -> int:
@@ -54,3 +54,21 @@ def bootstrap_sigmas(
 def information_from_sigmas(sigmas: np.ndarray) -> np.ndarray:
     """Ω = diag(σ²)⁻¹ (6×6), rotation first then translation."""
     return np.diag(1.0 / np.asarray(sigmas, dtype=np.float64) ** 2)
+
+
+def fuse(T_a: np.ndarray, sigmas_a: np.ndarray, T_b: np.ndarray, omega_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Information-weighted combination of two estimates of the same pose change.
+
+    ``T_a`` with diagonal standard deviations ``sigmas_a`` (the VRO estimate and its bootstrap σ)
+    and ``T_b`` with a full 6×6 information matrix ``omega_b`` (FICP's, possibly singular along
+    directions its surfaces leave free), both in right-perturbation tangent coordinates. Returns
+    T = T_a·exp(ξ), ξ = (Ω_a + Ω_b)⁻¹ Ω_b log(T_a⁻¹ T_b), and the σ of the combination,
+    sqrt(diag((Ω_a + Ω_b)⁻¹)). The two are treated as independent (they come from different
+    data: feature correspondences vs. dense surfaces), a choice the paper does not make.
+    """
+    D = np.linalg.inv(T_a) @ T_b
+    xi_b = np.concatenate([so3_log(D[:3, :3]), D[:3, 3]])
+    omega = np.diag(1.0 / np.asarray(sigmas_a) ** 2) + omega_b
+    cov = np.linalg.inv(omega)
+    xi = cov @ (omega_b @ xi_b)
+    return T_a @ make_pose(so3_exp(xi[:3]), xi[3:]), np.sqrt(np.diag(cov))

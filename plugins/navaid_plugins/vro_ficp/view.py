@@ -8,10 +8,12 @@ and SIFT features with low confidence are discarded". Two inputs are handled:
 * RGB-D: ``color`` (its luminance is the intensity) and ``depth`` (m), back-projected along the
   undistorted pixel rays of :class:`~navaid.state.Intrinsics`; a pixel is valid when its depth is
   inside [``min_range_m``, ``max_range_m``] ("depth validity" plays the confidence map's role).
+  ``max_range_m`` defaults to :data:`DEFAULT_MAX_RANGE_M` of the modality.
 
-Range filtering (a choice; the paper names only "a Gaussian filter"): the radial range is smoothed
-by a normalised Gaussian convolution over valid pixels (invalid pixels neither contribute nor are
-filled), and each point moves along its own ray to the smoothed range. Where the smoothed range
+Range filtering (a choice; the paper names only "a Gaussian filter"): the range (ToF: radial
+range; RGB-D: depth) is smoothed by a normalised Gaussian convolution over valid pixels (invalid
+pixels neither contribute nor are filled), and each point moves along its own ray to the smoothed
+range. Where the smoothed range
 differs from the measured one by more than ``edge_fraction`` of it, the pixel straddles a depth
 edge and keeps its measured range, so that edges are not bent into ghost surfaces.
 """
@@ -30,6 +32,12 @@ from navaid import Frame, Intrinsics, PluginError
 __all__ = ["View", "ViewSettings", "build_view", "pixel_rays"]
 
 
+#: farthest range used when the settings give none: the SR4000's 5 m unambiguous range for ToF;
+#: 3 m for RGB-D, beyond which structured-light depth noise (≈ 2.85·10⁻³·z² m, Khoshelham &
+#: Elberink 2012) exceeds 2.5 cm.
+DEFAULT_MAX_RANGE_M = {"tof": 5.0, "rgbd": 3.0}
+
+
 @dataclass(frozen=True)
 class ViewSettings:
     """How a frame becomes a :class:`View` (see the estimator's Config for the meanings)."""
@@ -39,28 +47,36 @@ class ViewSettings:
     edge_fraction: float = 0.03
     min_confidence: float = 0.3
     min_range_m: float = 0.2
-    max_range_m: float = 5.0
+    max_range_m: float | None = None
 
 
 @dataclass
 class View:
     """A frame ready for feature extraction and ICP.
 
-    ``gray``: H×W uint8 filtered intensity; ``points``: H×W×3 float32 filtered camera-frame XYZ
-    (m), zeros where invalid; ``valid``: H×W bool. ``cache`` holds what later steps compute once
-    per view (features, the ICP target) so that a view reused as a keyframe is not recomputed.
+    ``gray``: H×W uint8 filtered intensity; ``rays``: H×W×3 float32 pixel rays and ``scale``:
+    H×W float32 filtered range along them (RGB-D: rays with z = 1 and the depth; ToF: unit rays
+    and the radial range), so that a pixel's camera-frame point (m) is ``rays · scale``; only
+    the points a step needs are formed (:meth:`points_at`). ``valid``: H×W bool. ``cache`` holds
+    what later steps compute once per view (features, surface samples), so that a view reused as
+    a keyframe is not recomputed.
     """
 
     index: int
     timestamp: float
     gray: np.ndarray
-    points: np.ndarray
+    rays: np.ndarray
+    scale: np.ndarray
     valid: np.ndarray
     cache: dict[str, Any] = field(default_factory=dict)
 
     @property
     def shape(self) -> tuple[int, int]:
         return self.gray.shape[:2]
+
+    def points_at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Camera-frame points (…, 3) float64 (m) of the pixels (rows, cols); 0 where invalid."""
+        return self.rays[rows, cols].astype(np.float64) * self.scale[rows, cols, None]
 
 
 @lru_cache(maxsize=8)
@@ -93,12 +109,16 @@ def _smooth_range(rng: np.ndarray, valid: np.ndarray, settings: ViewSettings) ->
 
 
 def _intensity(frame: Frame, settings: ViewSettings) -> np.ndarray:
-    gray = frame.gray
-    if gray is None:
+    if frame.color is not None:
+        # the same luminance weights as Frame.gray, in uint8 (cheaper at 640×480)
+        gray = cv2.cvtColor(np.ascontiguousarray(frame.color), cv2.COLOR_RGB2GRAY)
+    elif frame.amplitude is not None:
+        gray = np.clip(frame.gray * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    else:
         raise PluginError("vro-ficp needs an intensity image: colour (RGB-D) or amplitude (ToF)")
     if settings.intensity_sigma_px > 0:
         gray = cv2.GaussianBlur(gray, (0, 0), settings.intensity_sigma_px)
-    return np.clip(gray * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    return gray
 
 
 def build_view(frame: Frame, settings: ViewSettings) -> View:
@@ -106,27 +126,25 @@ def build_view(frame: Frame, settings: ViewSettings) -> View:
     gray = _intensity(frame, settings)
     if frame.points is not None:
         xyz = np.asarray(frame.points, dtype=np.float32)
-        rng = np.linalg.norm(xyz, axis=2)
-        valid = (rng >= settings.min_range_m) & (rng <= settings.max_range_m)
+        rng = np.sqrt(np.einsum("ijk,ijk->ij", xyz, xyz))
+        far = settings.max_range_m or DEFAULT_MAX_RANGE_M["tof"]
+        valid = (rng >= settings.min_range_m) & (rng <= far)
         if frame.confidence is not None:
             valid &= np.asarray(frame.confidence) >= settings.min_confidence
         rays = xyz / np.where(rng > 0, rng, 1.0)[..., None]
-        smooth = _smooth_range(np.where(valid, rng, 0.0).astype(np.float32), valid, settings)
-        points = rays * smooth[..., None]
     elif frame.depth is not None:
-        depth = np.asarray(frame.depth, dtype=np.float32)
+        rng = np.asarray(frame.depth, dtype=np.float32)
         rays = pixel_rays(frame.intrinsics)
-        if rays.shape[:2] != depth.shape:
+        if rays.shape[:2] != rng.shape:
             raise PluginError(
-                f"depth is {depth.shape[1]}×{depth.shape[0]} but the intrinsics say "
+                f"depth is {rng.shape[1]}×{rng.shape[0]} but the intrinsics say "
                 f"{frame.intrinsics.width}×{frame.intrinsics.height}"
             )
-        valid = (depth >= settings.min_range_m) & (depth <= settings.max_range_m)
-        smooth = _smooth_range(np.where(valid, depth, 0.0).astype(np.float32), valid, settings)
-        points = rays * smooth[..., None]
+        far = settings.max_range_m or DEFAULT_MAX_RANGE_M["rgbd"]
+        valid = (rng >= settings.min_range_m) & (rng <= far)
     else:
         raise PluginError("vro-ficp needs 3D data: ToF points or a depth image")
     if gray.shape != valid.shape:
         raise PluginError(f"intensity {gray.shape} and range {valid.shape} images differ in size")
-    points = np.where(valid[..., None], points, 0.0).astype(np.float32)
-    return View(index=frame.index, timestamp=frame.timestamp, gray=gray, points=points, valid=valid)
+    scale = _smooth_range(np.where(valid, rng, 0.0).astype(np.float32), valid, settings)
+    return View(index=frame.index, timestamp=frame.timestamp, gray=gray, rays=rays, scale=scale, valid=valid)

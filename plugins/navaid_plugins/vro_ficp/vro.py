@@ -58,8 +58,8 @@ def ransac_arun(
     if not good.any():
         return none
     R, T = arun_batch(P[good], Q[good])
-    pred = np.einsum("bij,nj->bni", R, q) + T[:, None, :]
-    counts = (np.linalg.norm(pred - p[None], axis=2) < threshold_m).sum(axis=1)
+    diff = np.matmul(q[None], np.swapaxes(R, 1, 2)) + (T[:, None, :] - p[None])
+    counts = (np.einsum("bni,bni->bn", diff, diff) < threshold_m**2).sum(axis=1)
     best = int(np.argmax(counts))
     if counts[best] < max(3, min_inliers):
         return none

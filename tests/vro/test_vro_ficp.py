@@ -1,0 +1,100 @@
+"""FICP: point-to-plane ICP on a rendered room-and-box scene."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from navaid import Frame, Intrinsics
+from navaid_plugins.vro_ficp.ficp import conditioning, point_to_plane_icp, source_points, surface_samples
+from navaid_plugins.vro_ficp.geometry import make_pose, rotation_angle, so3_exp
+from navaid_plugins.vro_ficp.view import ViewSettings, build_view
+
+from .scene import camera_pose, render_points
+
+INTR = Intrinsics(176, 144, 220.0, 220.0, 87.5, 71.5)
+
+
+def _view(T_world_camera: np.ndarray, index: int, noise: float = 0.0, seed: int = 0):
+    points = render_points(T_world_camera)
+    if noise:
+        rng = np.random.default_rng(seed)
+        r = np.linalg.norm(points, axis=2, keepdims=True)
+        points = points * (1 + rng.normal(0, noise, r.shape) / r)  # range noise σ = noise (m)
+    amplitude = np.full(points.shape[:2], 1000.0, np.float32)
+    frame = Frame(index=index, timestamp=index / 30, intrinsics=INTR, amplitude=amplitude, points=points.astype(np.float32), confidence=np.ones(points.shape[:2], np.float32))
+    return build_view(frame, ViewSettings(range_sigma_px=1.0 if noise else 0.0))
+
+
+def _errors(T: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
+    E = np.linalg.inv(T_true) @ T
+    return float(np.linalg.norm(E[:3, 3])), float(np.degrees(rotation_angle(E[:3, :3])))
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.005])
+def test_icp_reduces_the_error_of_a_perturbed_alignment(noise):
+    T_w_ref = camera_pose(0.0, 0.3, 0.8, 0.1, np.radians(20))
+    T_w_cur = camera_pose(0.08, 0.32, 0.81, 0.13, np.radians(21))
+    truth = np.linalg.inv(T_w_ref) @ T_w_cur
+    ref, cur = _view(T_w_ref, 0, noise, 1), _view(T_w_cur, 1, noise, 2)
+    perturbed = truth @ make_pose(so3_exp(np.radians([1.0, -1.5, 0.8])), [0.02, -0.015, 0.025])
+    before_t, before_r = _errors(perturbed, truth)
+    source, used_hull = source_points(surface_samples(cur), None, 1500, 0.15, 1e-2)
+    assert not used_hull
+    result = point_to_plane_icp(source, surface_samples(ref), perturbed, max_distance_m=0.1, iterations=20, min_conditioning=1e-4)
+    after_t, after_r = _errors(result.T, truth)
+    # from 3.5 cm and 2° to a few mm and hundredths of a degree (measured: 2-6 mm, 0.02-0.08°
+    # over noise seeds; the grid samples next to the box's edges keep a small bias even on
+    # exact data)
+    assert after_t < 0.008
+    assert after_r < 0.15
+    assert after_t < before_t / 4 and after_r < before_r / 10
+    assert result.overlap > 0.9
+
+
+def test_icp_leaves_unconstrained_directions_at_the_initial_estimate():
+    """A view of the floor alone constrains only height, pitch and roll; ICP must not invent the
+    rest (it keeps VRO's), while still correcting the constrained ones."""
+    T_w_ref = camera_pose(0.5, 0.0, 0.8, 0.0, np.radians(80))  # looking almost straight down
+    truth = np.eye(4)
+    ref = _view(T_w_ref, 0)
+    samples = surface_samples(ref)
+    assert conditioning(samples.points, samples.normals) < 1e-3
+    # a height error (constrained) and a slide along the floor (unconstrained)
+    slide = np.array([0.03, 0.0, 0.0])
+    T_w_cur_error = np.eye(4)
+    T_w_cur_error[:3, 3] = [0.0, 0.0, 0.02]
+    init = make_pose(np.eye(3), ref_slide := T_w_ref[:3, :3].T @ slide) @ (np.linalg.inv(T_w_ref) @ T_w_cur_error @ T_w_ref)
+    result = point_to_plane_icp(samples.points, samples, init, max_distance_m=0.1, iterations=20)
+    moved = np.linalg.inv(init) @ result.T
+    up_camera = T_w_ref[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    # the height error is removed...
+    assert abs(float((result.T[:3, 3] - ref_slide) @ up_camera)) < 1e-3
+    # ...and the slide along the floor stays as it was given
+    np.testing.assert_allclose(result.T[:3, 3] - (result.T[:3, 3] @ up_camera) * up_camera, ref_slide - (ref_slide @ up_camera) * up_camera, atol=1e-3)
+    assert np.linalg.norm(moved[:3, 3]) < 0.03
+    assert truth is not None
+
+
+def test_hull_points_are_used_only_when_they_constrain_every_motion():
+    T_w = camera_pose(0.5, 1.0, 0.8, -0.5, np.radians(20))  # floor, a side wall, the far wall, the box
+    view = _view(T_w, 0)
+    samples = surface_samples(view)
+    whole_view = conditioning(samples.points, samples.normals)
+    threshold = whole_view / 3
+    # a hull around the whole image: well conditioned → the hull's points are taken
+    whole = np.array([[0, 0], [175, 0], [175, 143], [0, 143]], float)
+    _, used = source_points(samples, whole, 1500, 0.15, threshold)
+    assert used
+    # a small patch of floor: too small a share of the view → all points instead
+    patch = np.array([[80, 130], [95, 130], [95, 140], [80, 140]], float)
+    points, used = source_points(samples, patch, 1500, 0.15, threshold)
+    assert not used and len(points) > 1000
+    # the lower half of the image (mostly floor): large enough, but one plane leaves three
+    # motions free → all points instead
+    lower = np.array([[0, 110], [175, 110], [175, 143], [0, 143]], float)
+    inside = samples.pixels[:, 1] >= 110
+    assert inside.sum() >= 0.15 * len(samples.points)
+    assert conditioning(samples.points[inside], samples.normals[inside]) < threshold
+    _, used = source_points(samples, lower, 1500, 0.15, threshold)
+    assert not used
