@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import shapely.geometry as sg
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from navaid.metrics.polygon import (
@@ -60,6 +60,7 @@ def test_intersection_matches_shapely_on_random_star_polygons(seed, na, nb):
     rng = np.random.default_rng(seed)
     a, b = _star(rng, na), _star(rng, nb)
     pa, pb = sg.Polygon(a), sg.Polygon(b)
+    assume(pa.is_valid and pb.is_valid)  # the oracle needs simple polygons
     expected = pa.intersection(pb).area
     got = intersection_area(a, b)
     # scanline error bound: row spacing × half the summed perimeters
