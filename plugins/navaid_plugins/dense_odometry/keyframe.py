@@ -1,16 +1,18 @@
 """Keyframes: which pixels of a reference frame are tracked, and when to take a new reference.
 
 Pixel selection bounds the cost of a frame: at each pyramid level at most ``max_points`` pixels
-with valid inverse depth are kept, those with the highest score
-s = |∇I| / mean|∇I| + |∇ρ| / mean|∇ρ| (intensity and inverse-depth gradient magnitudes, each
-normalised by its mean over the valid pixels, so that both textured and geometric structure is
-kept). Coarse levels, which have fewer valid pixels than the budget, keep them all. Flat, textureless
-pixels add little to either residual's information but cost as much as any other.
+with valid inverse depth are kept. ``gradient_share`` of that budget goes to the pixels of highest
+score s = |∇I| / mean|∇I| + |∇ρ| / mean|∇ρ| (intensity and inverse-depth gradient magnitudes,
+each normalised by its mean over the valid pixels, so that both textured and geometric structure
+is kept); the rest is spread evenly (every k-th) over the remaining valid pixels, which keeps the
+geometric residual's support on smooth surfaces and avoids the bias of a selection made only of
+edges. Coarse levels, which have fewer valid pixels than the budget, keep them all. On TUM
+fr1/rpy this selection (half and half) beat both pure gradient and pure even selection.
 
 The keyframe policy (the paper is silent on it; our choice): the current frame becomes the keyframe
 when the tracked frame has drifted too far from it in view (``overlap``: fraction of the keyframe's
 points still inside the image), in motion (rotation or translation since the keyframe), or in
-residual quality (inlier ratio).
+residual quality (inlier ratio). Taking a keyframe costs one pixel selection (a few ms at 640×480).
 """
 
 from __future__ import annotations

@@ -8,9 +8,12 @@ Choices where the paper leaves room (all configurable):
   undistorted), intensity and depth are undistorted first (``undistort``), so the pinhole
   projection of the residuals is exact; the images keep the camera matrix K.
 * IMU: gyro samples (camera frame, rad/s) replace the rotation of the constant-velocity prior.
-  Accelerometer-only frames (TUM's Kinect) are not used: the accelerometer gives only the gravity
-  direction (no yaw, no rate), is dominated by the hand's accelerations during the fast motions
-  where a prior would matter, and TUM records it in the Kinect's own axes, not the camera's.
+  Accelerometer-only frames (TUM's Kinect) are not used. TUM records the Kinect accelerometer in
+  its own axes; fitted against the fr1/rpy ground truth (3466 samples with |a| within 0.5 m/s² of
+  g), the camera (OpenCV) axes are x = −a_x, y = −a_y, z = a_z within 3°, the specific force
+  pointing up, median misfit 2.2° (the hand's accelerations). Even so it measures only the gravity
+  direction (roll and pitch, no yaw, no rate), so it cannot predict the inter-frame rotation that
+  the prior needs; the constant-velocity model does that.
 * numba kernels are compiled (or loaded from the on-disk cache) in :meth:`DenseOdometry.open`,
   not on the first frame.
 """
