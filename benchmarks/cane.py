@@ -9,10 +9,10 @@ in-test plugins of ``tests/cane`` (the guidance plugin is not part of this issue
   emulator measures it. One emulator + one run per trial.
 * ``watchdog_latency_ms``: a navaid process steering the cane is killed with SIGKILL; last
   heartbeat to clutch released, as the emulator measures it. One emulator, a new host per trial.
-* ``speech_latency_ms``: state received → espeak-ng started, for states handed to the speech
+* ``speech_latency_ms``: state reaching the output → espeak-ng started, for states handed to the speech
   output that each bring a changed obstacle (idle speaker: WAVs not paced, no minimum interval);
-  ``speech_latency_run_ms``: the same inside realtime runs (a stairway approached, an obstacle
-  appearing: frame received by the core → espeak-ng started, default pacing);
+  ``speech_latency_run_ms``: end to end inside realtime runs (a stairway approached, an
+  obstacle appearing: frame received by the core → espeak-ng started, default pacing);
   ``burst_utterances``: utterances from 100 messages submitted in 1 s (default pacing).
 
 Usage: ``.venv/bin/python benchmarks/cane.py [--trials N] [--json]``.
@@ -137,7 +137,7 @@ def speech_run_trials(n: int) -> list[float]:
             )
             Runner(pipeline, out_dir=out_dir, mode="realtime").run()
             records = map(json.loads, (out_dir / "speech.jsonl").read_text().splitlines())
-            latencies += [r["latency_ms"] for r in records if r["spoken"]]
+            latencies += [r["end_to_end_ms"] for r in records if r["spoken"]]
     return latencies
 
 

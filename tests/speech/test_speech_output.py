@@ -66,7 +66,7 @@ def test_state_change_starts_synthesis_within_300ms_and_writes_a_real_wav(tmp_pa
         out.close()
     (rec,) = records(tmp_path)
     assert rec["text"] == "obstacle ahead, one metre, left" and rec["priority"] == "safety" and rec["spoken"]
-    assert rec["latency_ms"] <= 300.0
+    assert rec["latency_ms"] <= 300.0 and rec["end_to_end_ms"] <= 300.0
     assert rec["time"] == pytest.approx(time.time(), abs=30)
     duration = check_wav(Path(rec["wav"]), rec["text"])
     assert rec["duration_s"] == pytest.approx(duration, abs=1e-3)
@@ -154,7 +154,8 @@ def test_a_run_speaks_the_stairway_and_the_obstacle(tmp_path):
     assert result.exit_code == 0 and not result.report["errors"]
     recs = records(tmp_path)
     spoken = [r for r in recs if r["spoken"]]
-    assert spoken[0]["text"] == "stairway ahead, five metres" and spoken[0]["latency_ms"] <= 300.0
+    assert spoken[0]["text"] == "stairway ahead, five metres"
+    assert spoken[0]["latency_ms"] <= 300.0 and spoken[0]["end_to_end_ms"] <= 300.0
     assert any(r["text"] == "obstacle ahead, one metre, left" and r["priority"] == "safety" for r in spoken)
     report = result.report["plugins"]["speech"]
     assert report["utterances"] == len({r["utterance"] for r in spoken})

@@ -50,7 +50,7 @@ class RollingTipConfig(PluginConfig):
     write_timeout_s: float = Field(0.1, gt=0, le=2, description="a write blocked longer than this is a link fault (s), (0, 2]")
     heartbeat_s: float = Field(0.05, gt=0, le=0.1, description="heartbeat period (s), (0, 0.1]; the firmware's watchdog is 0.2 s")
     telemetry_timeout_s: float = Field(0.2, gt=0, le=1, description="no telemetry for this long → passive (s), (0, 1]; the default matches the firmware's 0.2 s watchdog")
-    guidance_timeout_s: float = Field(0.5, gt=0, le=10, description="guidance older than this → passive (s), (0, 10]")
+    guidance_timeout_s: float = Field(1.0, gt=0, le=10, description="guidance older than this (since its frame was received) → passive (s), (0, 10]")
     reconnect_s: float = Field(1.0, ge=0, le=60, description="retry opening a lost port every this many seconds (s), 0 = never")
     tip_radius_m: float = Field(DEFAULT_GEOMETRY.tip_radius, gt=0, le=0.2, description="rolling tip radius r (m), (0, 0.2]")
     gear_ratio: float = Field(DEFAULT_GEOMETRY.gear_ratio, gt=0, le=1000, description="gearhead reduction C (motor turns per tip turn), (0, 1000]")

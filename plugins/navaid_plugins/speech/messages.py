@@ -50,8 +50,9 @@ class Priority(IntEnum):
 
 @dataclass
 class Message:
-    """One phrase to say. ``t_state``: host time (``time.perf_counter()``, s) of the state it
-    comes from; ``t_queued`` when it was queued; ``wall_time`` Unix time when queued."""
+    """One phrase to say. ``t_state``: host time (``time.perf_counter()``, s) at which the core
+    received the frame of the state it comes from; ``t_queued`` when it was composed and queued
+    (the state change reaching the speech output); ``wall_time`` Unix time when queued."""
 
     text: str
     priority: Priority

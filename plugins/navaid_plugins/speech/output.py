@@ -6,8 +6,9 @@
 ``wav_realtime`` (default) the worker stays busy for each WAV's duration, as if it were played,
 so the queue behaves as it would with a loudspeaker. Every message is logged to ``speech.jsonl``
 in the run's folder with its time, text, priority, key, and whether it was spoken (with the
-utterance number, the latency from the state to the start of synthesis, the WAV and whether it
-was interrupted) or dropped (duplicate, superseded, stale, shutdown, error).
+utterance number, ``latency_ms`` from the state reaching this output to the start of synthesis,
+``end_to_end_ms`` from the core receiving that state's frame, the WAV and whether it was
+interrupted) or dropped (duplicate, superseded, stale, shutdown, error).
 """
 
 from __future__ import annotations
@@ -89,6 +90,7 @@ class SpeechOutput(Output):
         self.utterances: list[dict[str, Any]] = []
         self.dropped: dict[str, int] = {}
         self.latencies_ms: list[float] = []
+        self.end_to_end_ms: list[float] = []
         self.errors = 0
         self._worker = threading.Thread(target=self._work, name="speech-worker", daemon=True)
         self._worker.start()
@@ -200,7 +202,8 @@ class SpeechOutput(Output):
         t_start = time.perf_counter()
         with self._cond:
             self._next_start = t_start + self.config.min_interval_s
-        latencies = [(t_start - m.t_state) * 1e3 for m in messages]
+        latencies = [(t_start - m.t_queued) * 1e3 for m in messages]
+        end_to_end = [(t_start - m.t_state) * 1e3 for m in messages]
         interrupted = False
         duration = None
         error = ""
@@ -226,17 +229,19 @@ class SpeechOutput(Output):
                 self.log.error("speech synthesis failed: %s", error)
         played = time.perf_counter() - t_start
         self.latencies_ms += latencies
+        self.end_to_end_ms += end_to_end
         self.utterances.append(
             {"n": number, "text": text, "priority": messages[0].priority.name.lower(), "t_start": t_start, "interrupted": interrupted, "duration_s": duration}
         )
         with self._cond:
-            for m, latency in zip(messages, latencies):
+            for m, latency, e2e in zip(messages, latencies, end_to_end):
                 self._record(
                     m,
                     spoken=not error,
                     reason="error" if error else "",
                     utterance=number,
                     latency_ms=round(latency, 2),
+                    end_to_end_ms=round(e2e, 2),
                     interrupted=interrupted,
                     wav=None if wav is None else str(wav),
                     duration_s=None if duration is None else round(duration, 3),
@@ -255,6 +260,7 @@ class SpeechOutput(Output):
             while (len(self.queue) or self._busy) and time.perf_counter() < deadline:
                 self._cond.wait(0.05)
         lat = sorted(self.latencies_ms)
+        e2e = sorted(self.end_to_end_ms)
         return {
             "utterances": len(self.utterances),
             "interrupted": sum(u["interrupted"] for u in self.utterances),
@@ -262,6 +268,8 @@ class SpeechOutput(Output):
             "errors": self.errors,
             "latency_ms_p50": lat[len(lat) // 2] if lat else None,
             "latency_ms_max": lat[-1] if lat else None,
+            "end_to_end_ms_p50": e2e[len(e2e) // 2] if e2e else None,
+            "end_to_end_ms_max": e2e[-1] if e2e else None,
         }
 
     def _close(self) -> None:
