@@ -164,6 +164,7 @@ class DepthaiSensor(Sensor):
         self._device = None
         self._frames_q = None
         self._imu_q = None
+        self._queue_closed: type[Exception] = RuntimeError
         self._imu_rotation: np.ndarray | None = None
         self._imu_pending: list[ImuSample] = []
         self.intrinsics: Intrinsics | None = None
@@ -187,6 +188,7 @@ class DepthaiSensor(Sensor):
 
     def open(self) -> None:
         dai = _dai()
+        self._queue_closed = dai.MessageQueue.QueueException
         info = self._find_device(dai)
         try:
             self._device = dai.Device(info)
@@ -266,7 +268,7 @@ class DepthaiSensor(Sensor):
                 raise SensorError(f"depthai device {self.device_name}: the pipeline stopped (unplugged?)")
             try:
                 group = self._frames_q.tryGet()
-            except RuntimeError as exc:  # the queue closes when the device goes away
+            except (RuntimeError, self._queue_closed) as exc:  # the queue closes when the device goes away
                 raise SensorError(f"depthai device {self.device_name} failed: {exc}") from None
             if group is None:
                 if time.monotonic() > deadline:

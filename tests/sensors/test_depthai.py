@@ -1,6 +1,7 @@
 """The ``depthai`` sensor. Without an OAK device this exercises: the no-device error through
-``navaid run`` (exit status, time, one line, no traceback), ``navaid plugins``, and — on a host-only
-depthai v3 pipeline — the Sync node with the plugin's non-blocking keep-last queue, the conversion
+``navaid run`` (exit status, time, one line, no traceback), ``navaid plugins``, and — on host-only
+depthai v3 pipelines — the Sync node with the plugin's non-blocking keep-last queue (fed by hand,
+and fed by a ``ReplayVideo`` node replaying an mp4 plus a host node making depth), the conversion
 of real ``dai.ImgFrame``/``dai.IMUData`` messages into a Frame, and the intrinsics/IMU extrinsics
 read from a ``dai.CalibrationHandler``. The device graph itself (Camera, StereoDepth, ToF,
 ImageAlign, IMU nodes) cannot be created without a device (depthai: "Pipeline is host only, cannot
@@ -126,6 +127,70 @@ def test_host_sync_keep_last_queue_and_frame_conversion():
     assert frame.depth.dtype == np.float32 and frame.depth[5, 5] == np.float32(1.004)
     assert frame.depth[0, 0] == 0
     assert frame.intrinsics is intrinsics
+
+
+class DepthFromColour(dai.node.ThreadedHostNode):
+    """Host node: for each colour frame, a uint16 depth frame (1500 + sequence number, mm) with
+    the same timestamps and sequence number."""
+
+    def __init__(self):
+        super().__init__()
+        self.input = self.createInput()
+        self.output = self.createOutput()
+
+    def run(self):
+        while self.isRunning():
+            try:
+                colour = self.input.get()
+            except dai.MessageQueue.QueueException:  # the pipeline is stopping
+                break
+            depth = np.full((colour.getHeight(), colour.getWidth()), 1500 + colour.getSequenceNum(), np.uint16)
+            message = img(depth, dai.ImgFrame.Type.RAW16, 0.0, colour.getSequenceNum())
+            message.setTimestamp(colour.getTimestamp())
+            message.setTimestampDevice(colour.getTimestampDevice())
+            self.output.send(message)
+
+
+def test_replay_node_through_the_host_sync_queue(tmp_path):
+    """ReplayVideo (depthai's replay node, on the host) → Sync with a host depth node → the
+    plugin's keep-last queue → Frames."""
+    import imageio.v2 as imageio
+
+    video = tmp_path / "colour.mp4"
+    with imageio.get_writer(video, fps=30, codec="libx264", quality=8, macro_block_size=16) as writer:
+        for k in range(30):
+            writer.append_data(np.full((400, 640, 3), 4 * k, np.uint8))
+    pipeline = dai.Pipeline(False)
+    replay = pipeline.create(dai.node.ReplayVideo)
+    replay.setReplayVideoFile(video)
+    replay.setOutFrameType(dai.ImgFrame.Type.RGB888i)
+    replay.setLoop(True)
+    replay.setFps(30)
+    depth = pipeline.create(DepthFromColour)
+    sync, queue = add_sync(pipeline, 1 / 30, run_on_host=True)
+    replay.out.link(depth.input)
+    replay.out.link(sync.inputs["color"])
+    depth.output.link(sync.inputs["depth"])
+    intrinsics = _calibration_intrinsics(640, 400)
+    frames = []
+    pipeline.start()
+    try:
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline:
+            group = queue.tryGet()
+            if group is not None:
+                seq = group["color"].getSequenceNum()
+                assert group["depth"].getSequenceNum() == seq  # paired by timestamp
+                frame = frame_from_group(group, len(frames), intrinsics, [])
+                assert frame.depth[0, 0] == np.float32((1500 + seq) / 1000)
+                frames.append(frame)
+            time.sleep(0.01)
+    finally:
+        pipeline.stop()
+    assert len(frames) >= 15
+    assert all(f.color.shape == (400, 640, 3) and f.depth.shape == (400, 640) for f in frames)
+    stamps = [f.timestamp for f in frames]
+    assert stamps == sorted(stamps)
 
 
 def _calibration_intrinsics(width: int, height: int):
