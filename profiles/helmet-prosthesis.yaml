@@ -15,5 +15,5 @@ scene:
   - {plugin: free-space, voxel_m: 0.10, max_range_m: 10.0}
   - {plugin: guidance, priority: [manhattan]}    # the front vanishing point as the moving direction (§4)
 outputs:
-  - {plugin: phosphene, mode: chess-floor, preset: paper-1862, n_phosphenes: 1862, focal_px: 525, levels: 3, sinks: [mp4, stream]}
+  - {plugin: phosphene, mode: chess-floor, phosphenes: 1862, focal_px: 525, levels: 3, sinks: [mp4, stream]}
 run: {mode: realtime}

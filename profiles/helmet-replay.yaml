@@ -6,5 +6,5 @@ name: helmet-replay
 description: the helmet pipeline replayed offline on the bundled TUM fr1/rpy recording
 sensor: {plugin: recording, path: recordings/tum_fr1_rpy.mcap}
 outputs:
-  - {plugin: phosphene, mode: chess-floor, preset: paper-1862, n_phosphenes: 1862, focal_px: 525, levels: 3, sinks: [mp4, panel-mp4]}
+  - {plugin: phosphene, mode: chess-floor, phosphenes: 1862, focal_px: 525, levels: 3, sinks: [mp4, panel-mp4]}
 run: {mode: offline}

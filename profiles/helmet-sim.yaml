@@ -8,6 +8,6 @@ name: helmet-sim
 description: the helmet pipeline on the simulated corridor walk, scored against ground truth
 sensor: {plugin: sim, scene: corridor, trajectory: straight, seed: 0}
 outputs:
-  - {plugin: phosphene, mode: chess-floor, preset: paper-1862, n_phosphenes: 1862, focal_px: 525, levels: 3, sinks: [mp4]}
+  - {plugin: phosphene, mode: chess-floor, phosphenes: 1862, focal_px: 525, levels: 3, sinks: [mp4]}
   - {plugin: truth-metrics}
 run: {mode: realtime}

@@ -171,12 +171,12 @@ def test_config_builds_every_kind_of_map(tmp_path):
     csv.write_text("x_deg,y_deg\n" + "".join(f"{x},{y}\n" for x in range(-10, 11, 2) for y in range(-8, 9, 2)))
     assert len(build_map(PhospheneConfig(map_csv=str(csv)))) == 99
     assert len(build_map(PhospheneConfig(preset="argus-ii"))) == 60
-    hexa = build_map(PhospheneConfig(n_phosphenes=484, grid="hex", field="circle", fov_deg=30, aspect=1))
+    hexa = build_map(PhospheneConfig(phosphenes=484, grid="hex", field="circle", fov_deg=30, aspect=1))
     assert len(hexa) == 484
-    dropped = build_map(PhospheneConfig(n_phosphenes=1000, dropout=0.2, position_noise_deg=0.2, seed=3))
+    dropped = build_map(PhospheneConfig(phosphenes=1000, dropout=0.2, position_noise_deg=0.2, seed=3))
     assert 700 < len(dropped) < 900
     # every map renders the chess floor of the corridor
-    for cfg in (PhospheneConfig(map_csv=str(csv)), PhospheneConfig(preset="argus-ii"), PhospheneConfig(n_phosphenes=484, grid="hex", field="circle")):
+    for cfg in (PhospheneConfig(map_csv=str(csv)), PhospheneConfig(preset="argus-ii"), PhospheneConfig(phosphenes=484, grid="hex", field="circle")):
         values = PhospheneRenderer(cfg).intensities(corridor_state(0.0, images=False))
         assert values.max() == 1.0
 

@@ -48,7 +48,7 @@ class PhospheneConfig(PluginConfig):
         description="patient-specific map: CSV with columns x_deg,y_deg[,diameter_deg] (degrees, x right, "
         "y up); overrides preset and grid fields",
     )
-    n_phosphenes: int = Field(1862, ge=1, le=100000, description="target phosphene count N_p (count, 1..100000)")
+    phosphenes: int = Field(1862, ge=1, le=100000, description="target phosphene count N_p of the lattice map (count, 1..100000; paper: 484, 1862)")
     grid: Literal["rect", "hex"] = Field("rect", description="lattice of the map: rect or hex")
     field: Literal["rect", "circle"] = Field("rect", description="shape of the field: rect or circle (ellipse)")
     fov_deg: float = Field(40.0, gt=0, le=180, description="horizontal extent of the map's field (degrees, 0..180)")

@@ -30,7 +30,7 @@ def build_map(cfg: PhospheneConfig) -> PhospheneMap:
     elif cfg.preset:
         base = preset_map(cfg.preset, diameter_deg=cfg.diameter_deg)
     else:
-        base = lattice_map(cfg.n_phosphenes, cfg.fov_deg, cfg.aspect, cfg.grid, cfg.field, cfg.diameter_deg)
+        base = lattice_map(cfg.phosphenes, cfg.fov_deg, cfg.aspect, cfg.grid, cfg.field, cfg.diameter_deg)
     if cfg.position_noise_deg > 0 or cfg.dropout > 0:
         base = perturbed(base, cfg.position_noise_deg, cfg.dropout, cfg.seed)
     return base
