@@ -104,3 +104,15 @@ def test_tof_mode_shapes_and_ranges():
     clean = f.truth["depth_clean"]
     assert np.median(np.abs(f.depth[good] - clean[good])) < 0.01
     assert f.truth["labels"].shape == (144, 176)
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_scenes_are_closed(name):
+    """No ray escapes a scene along its loop and turn (looking level): walls, floor and ceiling
+    close it, doorways lead into rooms."""
+    for traj in ("loop", "turn"):
+        sensor = SimSensor(SimConfig(scene=name, trajectory=traj, seed=1, mode="tof", pitch_deg=0))
+        sensor.open()
+        for i in range(0, sensor.expected_frames(), 30):
+            r = render(sensor._geom, sensor.pose_at(i * sensor.dt), sensor.intrinsics, stride=1)
+            assert (r.face >= 0).all(), f"{name}/{traj} frame {i}: rays leave the scene"
