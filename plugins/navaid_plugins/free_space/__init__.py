@@ -105,7 +105,11 @@ class _View:
         a, b, c, d = self.plane_abs
         return float(-(a * x + b * y + d) / c)
 
-    def sees_beyond(self, p_abs: np.ndarray, margin: float = 0.1) -> bool:
+    def sees_beyond(self, p_abs: np.ndarray, margin: float = 0.1, window: int = 6) -> bool:
+        """Whether the camera sees past ``p_abs``: it projects inside the image, nearer than the
+        sensing limit, and the depth measured around its pixel (75th percentile of the valid
+        depths within ± ``window`` px; structured-light shadows leave holes beside edges) is
+        beyond it by ``margin`` (m)."""
         q = self.T_cam_abs[:3, :3] @ p_abs + self.T_cam_abs[:3, 3]
         if q[2] <= 0.05 or q[2] >= self.z_limit - 0.25:
             return False
@@ -114,8 +118,9 @@ class _View:
         h, w = self.depth.shape[:2]
         if not (0 <= u < w and 0 <= v < h):
             return False
-        measured = float(self.depth[v, u])
-        return bool(np.isfinite(measured) and measured > q[2] + margin)
+        patch = np.asarray(self.depth[max(v - window, 0) : v + window + 1, max(u - window, 0) : u + window + 1])
+        patch = patch[np.isfinite(patch) & (patch > 0)]
+        return bool(len(patch) >= 3 and np.percentile(patch, 75) > q[2] + margin)
 
 
 class FreeSpacePlugin(Scene):
@@ -221,20 +226,19 @@ class FreeSpacePlugin(Scene):
         """Extend (in place) the box [lo, hi] of a vertical plane (``surface`` on absolute axis
         ``wall_axis``, running along ``axis``) by ``max_range_m`` at each end where the view cut it.
 
-        Test points 0.15 m beyond the end, on the plane at 0.3 m and 0.8 m above the floor, are
-        projected into the image: when one of them falls inside the image, nearer than the sensing
-        limit, and the depth measured there lies beyond it (the camera sees past the end, e.g.
-        through a doorway), the plane really ends; otherwise (outside the image, beyond the range,
-        no depth, or something in front) the plane is assumed to continue."""
+        Test points 0.15 m and 0.35 m beyond the end, on the plane at 0.3 m and 0.8 m above the
+        floor, are projected into the image: when the camera sees past one of them (the depth
+        measured around it lies beyond it, e.g. through a doorway), the plane really ends;
+        otherwise (outside the image, beyond the range, no depth, or something in front) the plane
+        is assumed to continue."""
         for end, sign, bound in ((along.min(), -1.0, lo), (along.max(), 1.0, hi)):
             ended = False
-            for height in (0.3, 0.8):
-                p = np.zeros(3)
-                p[axis], p[wall_axis] = end + sign * 0.15, surface
-                p[2] = view.floor_z(p[0], p[1]) + height
-                if view.sees_beyond(p):
-                    ended = True
-                    break
+            for offset in (0.15, 0.35):
+                for height in (0.3, 0.8):
+                    p = np.zeros(3)
+                    p[axis], p[wall_axis] = end + sign * offset, surface
+                    p[2] = view.floor_z(p[0], p[1]) + height
+                    ended = ended or view.sees_beyond(p)
             if not ended:
                 bound[axis] += sign * self.config.max_range_m
 

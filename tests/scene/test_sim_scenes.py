@@ -1,0 +1,95 @@
+"""manhattan-floor + free-space on the ``sim`` sensor's built-in scenes, against its ground truth.
+
+The free space is scored as the benchmark's "sensed" variant: the rays stop at the sensor's
+4.5 m depth range and the truth polygon is clipped to the same disc about the camera's floor
+point (the contract's truth reaches 10 m, beyond what a 4.5 m depth camera can know; see
+benchmarks/free_space.py, which reports both). Each scene: the first 12 frames of its straight
+walk, manhattan-floor without a pose (every frame estimated from the frame itself).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import shapely.geometry as sg
+
+from navaid import State
+from navaid.metrics.polygon import (
+    manhattan_error_deg,
+    plane_normal_error_deg,
+    polygon_camera_to_world,
+    polygon_iou,
+    unsafe_area,
+)
+
+sim = pytest.importorskip("navaid_plugins.sim", reason="the sim sensor")
+
+from navaid_plugins.free_space import FreeSpacePlugin  # noqa: E402
+from navaid_plugins.manhattan_floor import ManhattanFloor  # noqa: E402
+
+RANGE_M = 4.5
+SCENES = ["corridor", "office", "doorway", "wall-ahead", "stairs-up", "stairs-down", "cluttered"]
+
+
+def _score(scene: str, seed: int, frames: int = 12) -> dict[str, list[float]]:
+    sensor = sim.SimSensor(sim.SimConfig(scene=scene, seed=seed, trajectory="straight", frames=frames))
+    sensor.open()
+    plugins = [ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=RANGE_M))]
+    out: dict[str, list[float]] = {"iou": [], "unsafe": [], "floor": [], "manhattan": []}
+    try:
+        while (frame := sensor.read()) is not None:
+            state = State(frame)
+            for p in plugins:
+                for k, v in (p.process(state) or {}).items():
+                    state.set(k, v)
+            truth = frame.truth
+            T = truth["world_from_camera"]
+            assert state.floor is not None and state.free_space is not None
+            disc = sg.Point(*T[:2, 3]).buffer(RANGE_M, 256)
+            true_free = sg.Polygon(truth["free_space_abs"]).intersection(disc)
+            true_xy = np.asarray(true_free.exterior.coords)[:-1]
+            poly = polygon_camera_to_world(state.free_space.polygon_camera, T)
+            out["iou"].append(polygon_iou(poly, true_xy, 2000))
+            out["unsafe"].append(unsafe_area(poly, true_xy, 2000)[1])
+            out["floor"].append(plane_normal_error_deg(state.floor.plane_camera, truth["floor_plane_camera"]))
+            out["manhattan"].append(manhattan_error_deg(state.world_from_camera, T))
+    finally:
+        sensor.close()
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene,seed", [(s, 0) for s in SCENES] + [("office", 3), ("doorway", 5)])
+def test_sim_scene_bars(scene, seed):
+    r = _score(scene, seed)
+    assert np.median(r["iou"]) >= 0.90, r["iou"]
+    assert max(r["unsafe"]) <= 0.01, r["unsafe"]
+    assert max(r["floor"]) <= 2.0, r["floor"]
+    assert max(r["manhattan"]) <= 2.0, r["manhattan"]
+
+
+def test_state_jsonl_fields(navaid_run, tmp_path):
+    """A profile run writes the issue's state.jsonl shapes for floor, free_space and obstacles."""
+    profile = {
+        "name": "scene-test",
+        "sensor": {"plugin": "sim", "scene": "office", "frames": 3},
+        "scene": [{"plugin": "manhattan-floor"}, {"plugin": "free-space"}],
+    }
+    result = navaid_run(profile, out_dir=tmp_path / "run")
+    assert result.exit_code == 0 and result.frames == 3
+    assert not result.report.get("errors"), result.report.get("errors")
+    records = [json.loads(line) for line in (tmp_path / "run" / "state.jsonl").read_text().splitlines()]
+    assert len(records) == 3
+    rec = records[-1]
+    floor = rec["floor"]
+    a, b, c, d = floor["plane_camera"]
+    assert abs(np.linalg.norm([a, b, c]) - 1) < 1e-6 and 1.0 < d < 2.2 and 0 < floor["inlier_ratio"] <= 1
+    fs = rec["free_space"]
+    assert len(fs["polygon_abs"]) >= 3 and all(len(p) == 2 for p in fs["polygon_abs"])
+    assert len(fs["polygon_camera"]) == len(fs["polygon_abs"]) and all(len(p) == 3 for p in fs["polygon_camera"])
+    for o in rec["obstacles"]:
+        assert {"centroid_camera", "footprint_abs", "height", "distance", "bearing"} <= set(o)
+    T = np.asarray(rec["world_from_camera"])
+    assert T.shape == (4, 4)
