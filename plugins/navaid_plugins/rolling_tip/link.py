@@ -5,10 +5,18 @@ numbers, and runs a reader thread that decodes incoming bytes and hands each val
 ``on_message(message, t)`` (``t`` = ``time.perf_counter()`` at reception). Frames with a bad CRC,
 an unknown type or a wrong payload size are counted and dropped. A serial error (port closed,
 device gone) ends the reader and calls ``on_error(link, exc)`` once.
+
+Writes go straight to the port's (non-blocking) file descriptor with ``select``: pyserial's own
+``write`` with a ``write_timeout`` raises a spurious "Write timeout" when the writing thread is
+descheduled for longer than the timeout even though every byte was written (it checks the clock
+after the write), which on a loaded machine made healthy links look dead. Here a write times out
+only when bytes stay unsent for ``write_timeout``.
 """
 
 from __future__ import annotations
 
+import os
+import select
 import threading
 import time
 from typing import Callable
@@ -38,6 +46,7 @@ class CaneLink:
         on_error: Callable[["CaneLink", BaseException], None],
     ):
         self.port = port
+        self.write_timeout = write_timeout
         self.on_message = on_message
         self.on_error = on_error
         self.decoder = StreamDecoder()
@@ -48,7 +57,7 @@ class CaneLink:
         self._write_lock = threading.Lock()
         self._closing = threading.Event()
         try:
-            self.serial = serial.Serial(port, baudrate=baudrate, timeout=read_timeout, write_timeout=write_timeout)
+            self.serial = serial.Serial(port, baudrate=baudrate, timeout=read_timeout)
             self.serial.reset_input_buffer()
         except (serial.SerialException, OSError, ValueError) as exc:
             raise LinkError(f"cannot open {port}: {exc}") from exc
@@ -74,12 +83,29 @@ class CaneLink:
         if not messages:
             return
         with self._write_lock:
-            data = b"".join(encode(m, self.tx_seq.take()) for m in messages)
-            try:
-                self.serial.write(data)
-            except (serial.SerialException, OSError) as exc:
-                raise LinkError(f"write to {self.port} failed: {exc}") from exc
+            self._write_all(b"".join(encode(m, self.tx_seq.take()) for m in messages))
             self.frames_sent += len(messages)
+
+    def _write_all(self, data: bytes) -> None:
+        try:
+            fd = self.serial.fileno()
+        except (serial.SerialException, ValueError) as exc:
+            raise LinkError(f"write to {self.port} failed: {exc}") from exc
+        pending = memoryview(data)
+        deadline: float | None = None
+        while pending:
+            try:
+                pending = pending[os.write(fd, pending) :]
+            except BlockingIOError:
+                pass
+            except OSError as exc:
+                raise LinkError(f"write to {self.port} failed: {exc}") from exc
+            if pending:
+                now = time.perf_counter()
+                deadline = deadline if deadline is not None else now + self.write_timeout
+                if now >= deadline:
+                    raise LinkError(f"write to {self.port} timed out: {len(pending)} bytes unsent for {self.write_timeout:g} s")
+                select.select([], [fd], [], deadline - now)
 
     def _read_loop(self) -> None:
         ser = self.serial
