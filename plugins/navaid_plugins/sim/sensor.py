@@ -280,7 +280,8 @@ class SimSensor(Sensor):
         frame = self._render(i, t, T, rng)
         if c.imu_rate > 0:
             sigma = (0.003, 0.03) if c.noise else (0.0, 0.0)
-            frame.imu = imu_samples(self.pose_at, t - self.dt if i else t - 1e-9 - 1.0 / c.imu_rate, t, c.imu_rate,
+            # the samples since the previous frame; frame 0 gets the one at t = 0
+            frame.imu = imu_samples(self.pose_at, t - self.dt if i else t - 1e-6, t, c.imu_rate,
                                     rng if c.noise else None, *sigma)
         self._render_ms.append((time.perf_counter() - t0) * 1e3)
         clearance = frame.truth["clearance"]
