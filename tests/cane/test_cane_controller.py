@@ -98,3 +98,22 @@ def test_commands_are_resent_when_the_firmware_disagrees():
     assert c.active
     assert not any(isinstance(m, Clutch) for m in c.on_telemetry(telemetry(0.05), 0.05))  # within 100 ms
     assert Clutch(1) in c.on_telemetry(telemetry(0.11), 0.11)
+
+
+def test_a_frozen_host_is_not_a_dead_link_but_a_dead_link_is_still_found():
+    c = controller()
+    c.set_guidance(0.0, 0.0)
+    for k in range(5):
+        c.on_telemetry(telemetry(k * 0.01, clutch=1, mode=1), k * 0.01)
+    assert c.active
+    # the process froze for 0.4 s; telemetry waited in the buffer: no link fault on waking
+    assert c.tick(0.44) == [] and c.active and c.stalls == 1
+    c.on_telemetry(telemetry(0.45, clutch=1, mode=1), 0.45)
+    # the link dies and the host keeps freezing for 0.15 s at a time: found within a few ticks
+    t, ticks = 0.45, 0
+    while c.active:
+        t += 0.15
+        c.set_guidance(0.0, t)
+        c.tick(t)
+        ticks += 1
+    assert c.status().reason == "link-fault" and ticks <= 4

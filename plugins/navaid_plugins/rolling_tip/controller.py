@@ -8,6 +8,13 @@ Mode rule (safety first): passive whenever there is a fault (link error, telemet
 exception, firmware fault flag), no guidance, or guidance older than ``guidance_timeout``;
 otherwise the intent detector (slip / keypad) decides.
 
+The telemetry timeout counts only time this process was running: when two consecutive
+evaluations are more than ``stall_threshold`` apart (the host was frozen, e.g. a C extension
+held the interpreter), only ``stall_threshold`` of that gap is held against the link, whose
+telemetry is then waiting unread in the port's buffer. A dead link is still noticed when the
+host keeps stalling (each gap counts at least ``stall_threshold``). While the host is frozen the
+firmware's watchdog is what keeps the cane safe.
+
 Active steering: heading error e = wrap(ψ_desired − ψ_now); commanded yaw rate
 ψ̇ = clip(k e, ±ψ̇_max) (paper: ψ̇_max = 30°/s); motor rate α̇ = ψ̇ C L cos θ / r.
 """
@@ -58,6 +65,7 @@ class ControlSettings:
     guidance_timeout: float
     pitch_time_constant: float
     resend_interval: float
+    stall_threshold: float = 0.1
 
 
 class HeadingEstimator:
@@ -122,6 +130,8 @@ class CaneController:
         self.firmware_watchdog_trips = 0
         self._accel: tuple[float, float, float] | None = None
         self._last_clutch_send = -math.inf
+        self._last_tick: float | None = None
+        self.stalls = 0
         self._watchdog_flag = False
 
     # -- inputs ----------------------------------------------------------------------------
@@ -195,9 +205,20 @@ class CaneController:
             return True, ModeReason.GUIDANCE
         return intent.active, intent.reason
 
+    def _discount_stall(self, t: float) -> None:
+        if self._last_tick is not None:
+            gap = t - self._last_tick
+            if gap > self.s.stall_threshold:
+                self.stalls += 1
+                if self.last_telemetry_t is not None:
+                    self.last_telemetry_t += gap - self.s.stall_threshold
+        if self._last_tick is None or t > self._last_tick:
+            self._last_tick = t
+
     def tick(self, t: float) -> list[Message]:
         """Re-evaluate the mode at host time ``t``; the commands a change (or a firmware state
         that disagrees with the host's) calls for."""
+        self._discount_stall(t)
         active, reason = self._decide(t)
         commands: list[Message] = []
         if active != self.active:

@@ -99,6 +99,7 @@ class RollingTipOutput(Output):
             guidance_timeout=c.guidance_timeout_s,
             pitch_time_constant=c.pitch_time_constant_s,
             resend_interval=c.resend_s,
+            stall_threshold=2 * c.heartbeat_s,
         )
         intent = IntentDetector(
             slip_threshold=math.radians(c.slip_threshold_deg_s),
@@ -294,6 +295,7 @@ class RollingTipOutput(Output):
                 "keypad_events": c.keypad_events,
                 "firmware_watchdog_trips": c.firmware_watchdog_trips,
                 "link_losses": self.link_losses,
+                "host_stalls": c.stalls,
                 "exceptions": self.exceptions,
                 "link": self._link_counters(),
                 "mode_log": self._mode_log,
