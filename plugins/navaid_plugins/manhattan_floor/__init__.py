@@ -35,7 +35,7 @@ class ManhattanFloorConfig(PluginConfig):
     stride: int = Field(4, ge=1, le=16, description="sample every stride-th depth pixel for the cloud (px at a 640-px-wide image, scaled with the width; 1–16)")
     normal_window: int = Field(5, ge=3, le=15, description="PCA normal window in grid points (odd, 3–15)")
     max_range_m: float = Field(8.0, gt=0.5, le=20.0, description="ignore depth beyond this (m, 0.5–20)")
-    line_scale: float = Field(0.33, gt=0.1, le=1.0, description="resolution factor at which LSD runs (0.1–1)")
+    line_scale: float = Field(0.5, gt=0.1, le=1.0, description="resolution factor at which LSD runs (0.1–1)")
     min_line_px: float = Field(20.0, ge=5.0, description="shortest line segment kept (full-resolution px, ≥ 5)")
     lines_every: int = Field(10, ge=1, description="with a pose, re-estimate the Manhattan directions from lines every N frames, carrying them by the pose in between (frames, ≥ 1; without a pose: every frame)")
     drift_deg: float = Field(2.0, gt=0.0, le=20.0, description="re-estimate when the measured floor normal departs from the carried z_Abs by more than this (deg, 0–20)")

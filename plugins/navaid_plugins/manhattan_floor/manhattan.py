@@ -93,7 +93,7 @@ def _circ_diff90(a: np.ndarray, b: float) -> np.ndarray:
     return np.abs(d)
 
 
-def ransac_yaw(yaws: np.ndarray, weights: np.ndarray, tol: float, rng: np.random.Generator, hypotheses: int = 64) -> float | None:
+def ransac_yaw(yaws: np.ndarray, weights: np.ndarray, tol: float, rng: np.random.Generator, hypotheses: int = 512) -> float | None:
     """The yaw (mod 90°, rad) with the largest weight of yaws within ``tol``, refined by the
     weighted circular mean of its inliers; None without votes."""
     if len(yaws) == 0:
@@ -178,7 +178,7 @@ def fit_manhattan(
     if len(wall_normals):
         votes = wall_normals[rng.choice(len(wall_normals), size=min(400, len(wall_normals)), replace=False)]
         yaws.append(_yaw_mod90(votes, e1, e2))
-        weights.append(np.full(len(votes), 4.0 * wall_weight / len(votes)))
+        weights.append(np.full(len(votes), 0.2 * wall_weight / len(votes)))
     yaws_all, w_all = np.concatenate(yaws), np.concatenate(weights)
     yaw = ransac_yaw(yaws_all, w_all, tol, rng) if len(yaws_all) else None
     if yaw is None:
@@ -226,7 +226,7 @@ def fit_manhattan(
         inlier
         & (lines.lengths >= good_length_px)
         & (best_res < np.sin(tol / 2))
-        & (second_res > 3.0 * np.sin(tol))
+        & (second_res > 2.0 * np.sin(tol))
     )
     n_line = int(good.sum())
     keep = np.concatenate([good[inlier], np.ones(len(A) - int(inlier.sum()), dtype=bool)])
