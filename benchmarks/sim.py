@@ -3,8 +3,9 @@
 Each scene walks its loop; the first frames (scene build, textures, numba compilation) are not
 timed. Figures are medians over the timed frames of wall-clock time per `read()` (the whole
 frame: ray casting, shading, noise, truth, IMU) and of the process CPU time per frame (all
-threads), plus the stride-1 / stride-2 ratio on the same views (how much the partial ray casting
-saves). The machine may be shared: compare ratios measured in the same run.
+threads), for the defaults (stride-2 ray casting, shading on 2 threads), with shading on 1
+thread, and with every pixel ray cast (stride 1); the ratios say what the partial ray casting and
+the second thread save. The machine may be shared: compare ratios measured in the same run.
 
     .venv/bin/python benchmarks/sim.py [--frames N] [--scenes a,b] [--json]
 """
@@ -47,17 +48,18 @@ def main() -> None:
     scenes = [s for s in args.scenes.split(",") if s]
     rows = {}
     print(f"sim sensor, {args.frames} frames per run, load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    print(f"{'scene':<12} {'rgbd ms':>8} {'rgbd cpu':>9} {'stride1 ms':>11} {'ratio':>6} {'tof ms':>7} {'tof cpu':>8}")
+    print(f"{'scene':<12} {'rgbd ms':>8} {'rgbd cpu':>9} {'1 thread':>9} {'stride 1':>9} {'tof ms':>7} {'tof cpu':>8}")
     for name in scenes:
         base = dict(scene=name, seed=args.seed, trajectory="loop")
         rgbd = time_frames(SimConfig(**base, mode="rgbd"), args.frames)
+        single = time_frames(SimConfig(**base, mode="rgbd", render_threads=1), args.frames)
         full = time_frames(SimConfig(**base, mode="rgbd", raycast_stride=1), args.frames)
         tof = time_frames(SimConfig(**base, mode="tof"), args.frames)
         rows[name] = {
-            "rgbd_ms": rgbd[0], "rgbd_cpu_ms": rgbd[1], "rgbd_stride1_ms": full[0],
+            "rgbd_ms": rgbd[0], "rgbd_cpu_ms": rgbd[1], "rgbd_1thread_ms": single[0], "rgbd_stride1_ms": full[0],
             "tof_ms": tof[0], "tof_cpu_ms": tof[1],
         }
-        print(f"{name:<12} {rgbd[0]:8.1f} {rgbd[1]:9.1f} {full[0]:11.1f} {full[0] / rgbd[0]:6.2f} {tof[0]:7.1f} {tof[1]:8.1f}")
+        print(f"{name:<12} {rgbd[0]:8.1f} {rgbd[1]:9.1f} {single[0]:9.1f} {full[0]:9.1f} {tof[0]:7.1f} {tof[1]:8.1f}")
     summary = {
         "scenes": rows,
         "rgbd_ms_median": statistics.median(r["rgbd_ms"] for r in rows.values()),

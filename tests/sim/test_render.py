@@ -116,3 +116,11 @@ def test_scenes_are_closed(name):
         for i in range(0, sensor.expected_frames(), 30):
             r = render(sensor._geom, sensor.pose_at(i * sensor.dt), sensor.intrinsics, stride=1)
             assert (r.face >= 0).all(), f"{name}/{traj} frame {i}: rays leave the scene"
+
+
+def test_row_band_threads_give_the_same_frame():
+    one = SimSensor(SimConfig(scene="office", seed=2, render_threads=1)).frame_at(12)
+    three = SimSensor(SimConfig(scene="office", seed=2, render_threads=3)).frame_at(12)
+    for key in ("color", "depth"):
+        assert np.array_equal(getattr(one, key), getattr(three, key))
+    assert np.array_equal(one.truth["labels"], three.truth["labels"])

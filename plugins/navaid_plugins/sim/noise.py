@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from .bands import INLINE, RowBands
+
 __all__ = ["NoiseBank", "KinectModel", "ToFModel", "kinect_depth", "tof_measure"]
 
 
@@ -61,14 +63,15 @@ class KinectModel:
     far_start_m: float = 3.5
 
 
-@numba.njit(cache=True)
-def _kinect(z, cos_i, ir, fx, b, sig_d, step_d, zmin, zmax, dark, jump, p_edge, graze, far, normal, uniform, off_n, off_u):
+@numba.njit(cache=True, nogil=True)
+def _kinect(z, cos_i, ir, fx, b, sig_d, step_d, zmin, zmax, dark, jump, p_edge, graze, far, normal, uniform, off_n, off_u,
+            out, v0, v1):
+    """Rows [v0, v1) of the measured depth, written into ``out`` (zeroed)."""
     height, width = z.shape
-    out = np.zeros((height, width), np.float32)
     nmask = normal.size - 1
     umask = uniform.size - 1
     fb = fx * b
-    for v in range(height):
+    for v in range(v0, v1):
         # projector shadow: pixel u is hidden from the projector (at +b along x) when some
         # pixel u' > u has D(u') − u' ≥ D(u) − u, i.e. is nearer and crosses its projector ray
         best = -1e30
@@ -104,16 +107,20 @@ def _kinect(z, cos_i, ir, fx, b, sig_d, step_d, zmin, zmax, dark, jump, p_edge, 
             if zm < zmin or zm > zmax:
                 continue
             out[v, u] = zm
-    return out
 
 
-def kinect_depth(depth: np.ndarray, cos_incidence: np.ndarray, ir: np.ndarray, fx: float, model: KinectModel, bank: NoiseBank, rng) -> np.ndarray:
-    """Kinect-like measured depth (H, W) float32 m, 0 = hole, from the noise-free ``depth``."""
-    return _kinect(
+def kinect_depth(depth: np.ndarray, cos_incidence: np.ndarray, ir: np.ndarray, fx: float, model: KinectModel,
+                 bank: NoiseBank, rng, bands: RowBands = INLINE) -> np.ndarray:
+    """Kinect-like measured depth (H, W) float32 m, 0 = hole, from the noise-free ``depth``
+    (in row bands on several threads with ``bands``)."""
+    out = np.zeros(depth.shape, np.float32)
+    args = (
         depth, cos_incidence, ir, float(fx), model.baseline_m, model.disparity_sigma_px, model.disparity_step_px,
         model.min_depth_m, model.max_depth_m, model.dark_ir, model.edge_jump, model.edge_dropout,
-        model.grazing_cos, model.far_start_m, bank.normal, bank.uniform, bank.offset(rng), bank.offset(rng),
+        model.grazing_cos, model.far_start_m, bank.normal, bank.uniform, bank.offset(rng), bank.offset(rng), out,
     )
+    bands.run(lambda v0, v1: _kinect(*args, v0, v1), depth.shape[0])
+    return out
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ import open3d.core as o3c
 
 from navaid import Intrinsics
 
+from .bands import INLINE, RowBands
 from .scene import Scene
 from .textures import TEXTURE_SIZE, atlas
 
@@ -172,23 +173,19 @@ def _upsample_faces(low: np.ndarray, height: int, width: int) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True, fastmath=True)
+@numba.njit(cache=True, fastmath=True, nogil=True)
 def _shade(
     face, fx, fy, cx, cy, rot, origin, normal, offset, tu, tv, uv0, material, label, shade, ir,
     mip, mip_offset, mip_levels, tex_size, texel_m, bank, bank_offset, color_sigma,
+    depth, color, labels, cosi, ir_out, v0, v1,
 ):
-    """Per pixel: depth, colour (trilinear-free mipmapped bilinear texture × face shade +
-    noise), label, incidence cosine and effective IR reflectivity."""
+    """Rows [v0, v1) of the per-pixel depth, colour (mipmapped bilinear texture × face shade +
+    noise), label, incidence cosine and effective IR reflectivity, written into the outputs."""
     height, width = face.shape
     bank_mask = bank.size - 1
-    depth = np.empty((height, width), np.float32)
-    color = np.empty((height, width, 3), np.uint8)
-    labels = np.empty((height, width), np.uint8)
-    cosi = np.empty((height, width), np.float32)
-    ir_out = np.empty((height, width), np.float32)
     inv_fx = 1.0 / fx
     inv_fy = 1.0 / fy
-    for v in range(height):
+    for v in range(v0, v1):
         ry = (v - cy) * inv_fy
         for u in range(width):
             f = face[v, u]
@@ -258,7 +255,6 @@ def _shade(
             labels[v, u] = label[f]
             cosi[v, u] = cos_i
             ir_out[v, u] = ir[f] * (0.4 + 0.6 * (0.299 * r + 0.587 * g + 0.114 * b) / 255.0)
-    return depth, color, labels, cosi, ir_out
 
 
 def render(
@@ -269,11 +265,13 @@ def render(
     bank: np.ndarray | None = None,
     bank_offset: int = 0,
     color_sigma: float = 0.0,
+    bands: RowBands = INLINE,
 ) -> Rendered:
     """Render the view of the camera at ``world_from_camera`` (T_world_camera 4×4).
 
     ``bank`` is a power-of-two-long array of standard normal numbers; ``color_sigma`` (grey
-    levels) scales the colour noise drawn from it at ``bank_offset``.
+    levels) scales the colour noise drawn from it at ``bank_offset``. ``bands`` runs the shading
+    in row bands on several threads.
     """
     rays = camera_rays(intr)
     rot = np.ascontiguousarray(world_from_camera[:3, :3], np.float64)
@@ -294,9 +292,16 @@ def render(
     if bank is None:
         bank = np.zeros(1, np.float32)
         color_sigma = 0.0
-    depth, color, labels, cosi, ir = _shade(
-        face, float(intr.fx), float(intr.fy), float(intr.cx), float(intr.cy), rot, origin, geom.normal, geom.offset, geom.tu, geom.tv, geom.uv0,
-        geom.material, geom.label, geom.shade, geom.ir, geom.mip, geom.mip_offset, geom.mip_levels,
-        TEXTURE_SIZE, geom.texel_m, bank, int(bank_offset), float(color_sigma),
+    depth = np.empty((h, w), np.float32)
+    color = np.empty((h, w, 3), np.uint8)
+    labels = np.empty((h, w), np.uint8)
+    cosi = np.empty((h, w), np.float32)
+    ir = np.empty((h, w), np.float32)
+    args = (
+        face, float(intr.fx), float(intr.fy), float(intr.cx), float(intr.cy), rot, origin, geom.normal, geom.offset,
+        geom.tu, geom.tv, geom.uv0, geom.material, geom.label, geom.shade, geom.ir, geom.mip, geom.mip_offset,
+        geom.mip_levels, TEXTURE_SIZE, geom.texel_m, bank, int(bank_offset), float(color_sigma),
+        depth, color, labels, cosi, ir,
     )
+    bands.run(lambda v0, v1: _shade(*args, v0, v1), h)
     return Rendered(face, depth, color, labels, cosi, ir, recast)

@@ -26,6 +26,7 @@ from pydantic import Field, model_validator
 from navaid import Frame, Intrinsics, PluginConfig, Sensor, SensorError
 
 from . import builtin
+from .bands import RowBands
 from .noise import KinectModel, NoiseBank, ToFModel, kinect_depth, tof_measure
 from .render import SceneGeometry, camera_rays, render
 from .scene import Path2D, Scene
@@ -86,6 +87,9 @@ class SimConfig(PluginConfig):
     color_noise: float = Field(2.0, ge=0, le=50, description="rgbd: colour noise standard deviation (grey levels of 255)")
     tof_wrap: bool = Field(True, description="tof: ranges beyond the 5 m ambiguity range wrap around as on the SR4000")
     imu_rate: float = Field(200.0, ge=0, le=2000, description="IMU sample rate (Hz); 0 = no IMU")
+    render_threads: int = Field(
+        2, ge=1, le=8, description="threads shading an rgbd frame in row bands (count, 1–8; Open3D's ray casting uses every core anyway)"
+    )
     raycast_stride: Literal[1, 2] = Field(
         2, description="rgbd: 1 = Open3D casts every pixel; 2 = every second pixel plus every pixel near an edge (same image, about 3× faster)"
     )
@@ -226,6 +230,7 @@ class SimSensor(Sensor):
         self._bank = NoiseBank(c.seed)
         self._kinect = KinectModel(min_depth_m=c.depth_min, max_depth_m=c.depth_max)
         self._tof = ToFModel(wrap=c.tof_wrap)
+        self._bands = RowBands(c.render_threads if c.mode == "rgbd" else 1)
         rays = camera_rays(self.intrinsics)
         self._ray_norm = np.linalg.norm(rays, axis=-1).astype(np.float32)
         self._unit_rays = (rays / self._ray_norm[..., None]).astype(np.float32)
@@ -296,7 +301,7 @@ class SimSensor(Sensor):
         tof = c.mode == "tof"
         r = render(
             self._geom, T, intr, 1 if tof else c.raycast_stride, None if tof else self._bank.normal,
-            self._bank.offset(rng), c.color_noise if (c.noise and not tof) else 0.0,
+            self._bank.offset(rng), c.color_noise if (c.noise and not tof) else 0.0, self._bands,
         )
         self._recast.append(r.recast_fraction)
         truth = self._truth.view(T, intr)
@@ -320,10 +325,14 @@ class SimSensor(Sensor):
         else:
             frame.color = r.color
             if c.noise:
-                frame.depth = kinect_depth(r.depth, r.cos_incidence, r.ir, intr.fx, self._kinect, self._bank, rng)
+                frame.depth = kinect_depth(r.depth, r.cos_incidence, r.ir, intr.fx, self._kinect, self._bank, rng, self._bands)
             else:
                 frame.depth = np.where((r.depth >= c.depth_min) & (r.depth <= c.depth_max), r.depth, 0.0).astype(np.float32)
         return frame
+
+    def _close(self) -> None:
+        if getattr(self, "_bands", None) is not None:
+            self._bands.close()
 
     def stats(self) -> dict:
         ms = np.asarray(self._render_ms) if self._render_ms else np.zeros(1)
