@@ -80,3 +80,17 @@ def test_blank_frame_in_real_data_is_a_loss_without_jump(tum):
         E = np.linalg.inv(clean[k]) @ spoilt[k]
         assert np.linalg.norm(E[:3, 3]) < JUMP_M, k
         assert np.degrees(np.arccos(np.clip((np.trace(E[:3, :3]) - 1) / 2, -1, 1))) < JUMP_DEG, k
+
+
+@pytest.mark.parametrize("tum", ["sr4000_vcu_samples/slam_matlab_VRO_Translation/Y1"], indirect=True)
+def test_real_sr4000_tof_frames(tum, tmp_path):
+    """176×144 SwissRanger frames (amplitude as intensity, no colour) are tracked without loss.
+    The four frames of a group are 32 ms apart (no ground truth): measured motion ≤ 2.5 mm, 0.03 deg."""
+    profile = {"name": "tof", "sensor": {"plugin": "recording", "path": str(tum)}, "estimators": [{"plugin": "dense-odometry"}]}
+    result = run_profile(profile, out_dir=tmp_path)
+    assert result.frames == 4 and not result.report["errors"]
+    assert result.report["plugins"]["dense-odometry"]["tracking_losses"] == {}
+    _, poses = read_trajectory(tmp_path / "trajectory.tum")
+    for T in poses:
+        assert np.linalg.norm(T[:3, 3]) < 0.01
+        assert np.degrees(np.arccos(np.clip((np.trace(T[:3, :3]) - 1) / 2, -1, 1))) < 0.5
