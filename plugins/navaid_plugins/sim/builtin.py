@@ -99,7 +99,7 @@ def corridor(rng: np.random.Generator, style: _Style, clutter: float) -> Scene:
         p0, p1 = np.asarray(p0), np.asarray(p1)
         u = (p1 - p0) / length
         material = style.wall()
-        uv_rng = np.random.default_rng(rng.integers(1 << 31))
+        uv_seed = int(rng.integers(1 << 31))  # one texture offset for all pieces of this wall
         doors = []
         if side == "N":
             leaf = "open" if rng.uniform() < 0.7 else "ajar"
@@ -107,7 +107,8 @@ def corridor(rng: np.random.Generator, style: _Style, clutter: float) -> Scene:
         spans = [(0.0, w, "wall", (True, False)), (w, length - w, "hallway", (False, False)), (length - w, length, "wall", (False, True))]
         for a, c, label, ext in spans:
             door_here = [d for d in doors if label == "hallway"]
-            items += b.wall(p0 + u * a, p0 + u * c, h, t, material, door_here, label, uv_rng, name=f"outer-{side}", extend=ext)
+            items += b.wall(p0 + u * a, p0 + u * c, h, t, material, door_here, label, np.random.default_rng(uv_seed),
+                            name=f"outer-{side}", extend=ext)
     # the central block
     inner = {
         "S": ((w, w + t / 2), (lx - w, w + t / 2)),

@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
-import cv2
 import numpy as np
 
 __all__ = ["Material", "MATERIALS", "TEXTURE_SIZE", "texture", "atlas"]
