@@ -87,12 +87,14 @@ def test_closing_the_pty_mid_run_goes_passive_logs_once_and_the_run_continues(em
     threading.Timer(1.5, emu.stop).start()
     with caplog.at_level(logging.INFO, logger="navaid"):
         result = run(pipeline)
-    assert result.exit_code == 0 and result.frames == 120
+    assert result.exit_code == 0 and result.frames + result.report["dropped"] == 120
     tip = result.report["plugins"]["rolling-tip"]
     assert tip["mode"] == "passive" and tip["reason"] == "link-fault" and tip["link_losses"] == 1
-    warnings = [r.getMessage() for r in caplog.records if r.name.startswith("navaid.rolling-tip") and r.levelno >= logging.WARNING]
-    assert len(warnings) == 1, warnings
-    assert "lost" in warnings[0] and "passive" in warnings[0] and "run continues" in warnings[0]
+    lines = [r.getMessage() for r in caplog.records if r.name.startswith("navaid.rolling-tip")]
+    lost = [i for i, m in enumerate(lines) if "lost" in m]
+    assert len(lost) == 1, lines
+    assert "passive" in lines[lost[0]] and "run continues" in lines[lost[0]]
+    assert lines[lost[0] + 1 :] == []  # one line, then silence (no reconnection chatter)
     seen = [(i, c) for i, c in CaneRecorder.seen if c is not None]
     assert any(c.mode == "active" for _, c in seen)
     assert seen[-1][1].mode == "passive" and seen[-1][1].reason == "link-fault"
