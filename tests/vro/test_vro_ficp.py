@@ -54,26 +54,18 @@ def test_icp_reduces_the_error_of_a_perturbed_alignment(noise):
 
 def test_icp_leaves_unconstrained_directions_at_the_initial_estimate():
     """A view of the floor alone constrains only height, pitch and roll; ICP must not invent the
-    rest (it keeps VRO's), while still correcting the constrained ones."""
+    rest (it keeps the initial estimate's), while still correcting the constrained ones."""
     T_w_ref = camera_pose(0.5, 0.0, 0.8, 0.0, np.radians(80))  # looking almost straight down
-    truth = np.eye(4)
     ref = _view(T_w_ref, 0)
     samples = surface_samples(ref)
     assert conditioning(samples.points, samples.normals) < 1e-3
-    # a height error (constrained) and a slide along the floor (unconstrained)
-    slide = np.array([0.03, 0.0, 0.0])
-    T_w_cur_error = np.eye(4)
-    T_w_cur_error[:3, 3] = [0.0, 0.0, 0.02]
-    init = make_pose(np.eye(3), ref_slide := T_w_ref[:3, :3].T @ slide) @ (np.linalg.inv(T_w_ref) @ T_w_cur_error @ T_w_ref)
+    up = T_w_ref[:3, :3].T @ np.array([0.0, 0.0, 1.0])  # the floor normal in the camera frame
+    slide = T_w_ref[:3, :3].T @ np.array([0.03, 0.0, 0.0])  # along the floor: unconstrained
+    init = make_pose(np.eye(3), slide + 0.02 * up)  # plus a 2 cm height error: constrained
     result = point_to_plane_icp(samples.points, samples, init, max_distance_m=0.1, iterations=20)
-    moved = np.linalg.inv(init) @ result.T
-    up_camera = T_w_ref[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-    # the height error is removed...
-    assert abs(float((result.T[:3, 3] - ref_slide) @ up_camera)) < 1e-3
-    # ...and the slide along the floor stays as it was given
-    np.testing.assert_allclose(result.T[:3, 3] - (result.T[:3, 3] @ up_camera) * up_camera, ref_slide - (ref_slide @ up_camera) * up_camera, atol=1e-3)
-    assert np.linalg.norm(moved[:3, 3]) < 0.03
-    assert truth is not None
+    t = result.T[:3, 3]
+    assert abs(float(t @ up)) < 1e-3  # the height error is removed...
+    np.testing.assert_allclose(t - (t @ up) * up, slide, atol=1e-3)  # ...the slide kept
 
 
 def test_hull_points_are_used_only_when_they_constrain_every_motion():

@@ -9,9 +9,10 @@ Per frame i:
    E_(i−1)i (paper §IV.B). The chain of these edges is the dead-reckoning (DR) trajectory.
 3. Edges to recent non-consecutive keyframes (the newest one every frame, then the older ones in
    turn, at most ``keyframe_edges_per_frame``) are added only when VRO-FICP succeeds on them
-   with feature correspondences and all bootstrap standard deviations are below
+   with feature correspondences, all bootstrap standard deviations are below
    ``keyframe_max_sigma_rot_deg`` / ``keyframe_max_sigma_trans_m`` ("no edge is created if
-   VRO-FICP fails or the pose change uncertainties are large"). They carry a Huber kernel.
+   VRO-FICP fails or the pose change uncertainties are large") and, a choice of ours, VRO and
+   FICP agree within that uncertainty (``keyframe_max_disagreement``). They carry a Huber kernel.
 4. iSAM2 incorporates the new node and edges; ``pose`` is its estimate of x_i.
 5. Frame i becomes a keyframe when it has moved more than ``keyframe_translation_m`` or
    ``keyframe_rotation_deg`` from the newest keyframe, or when that keyframe could not be matched.
@@ -80,8 +81,9 @@ class VroFicpConfig(PluginConfig):
     icp_iterations: int = Field(12, ge=1, le=100, description="most Gauss-Newton steps of ICP (count, 1–100)")
     min_hull_fraction: float = Field(0.15, ge=0, le=1, description="below this fraction of a view's samples inside the features' hull, ICP uses all points (unitless, [0, 1])")
     min_hull_conditioning: float = Field(1e-2, ge=0, le=1, description="λmin/λmax of the hull points' point-to-plane Hessian (rotation scaled by the range) below which the hull is degenerate and ICP uses all points (unitless, [0, 1])")
-    icp_min_conditioning: float = Field(1e-2, ge=0, le=1, description="ICP eigen-directions with λ below this × λmax are left at VRO's estimate (unitless, [0, 1])")
+    icp_min_conditioning: float = Field(3e-3, ge=0, le=1, description="ICP eigen-directions with λ below this × λmax are left at VRO's estimate (unitless, [0, 1])")
     icp_min_overlap: float = Field(0.6, ge=0, le=1, description="an ICP result is accepted only when at least this fraction of its points found a correspondence (fraction, [0, 1])")
+    icp_feature_bound: float = Field(1.0, gt=0, description="an ICP result is rejected when the VRO inliers' RMS 3D residual under it exceeds this × ransac_threshold_m (unitless, > 0)")
     icp_max_rmse_m: float = Field(0.015, gt=0, le=0.2, description="an ICP result is accepted only when its RMS point-to-plane residual is below this (m, ≤ 0.2)")
     # -- uncertainty
     bootstrap_draws: int = Field(50, ge=5, le=1000, description="bootstrap pose changes (count, 5–1000; paper: 50)")
@@ -97,6 +99,7 @@ class VroFicpConfig(PluginConfig):
     keyframe_rotation_deg: float = Field(8.0, gt=0, le=90, description="a frame rotated this much from the newest keyframe becomes one (deg, ≤ 90)")
     keyframe_max_sigma_rot_deg: float = Field(1.0, gt=0, description="non-consecutive edge only when every rotation σ is below (deg, > 0)")
     keyframe_max_sigma_trans_m: float = Field(0.02, gt=0, description="non-consecutive edge only when every translation σ is below (m, > 0)")
+    keyframe_max_disagreement: float = Field(16.8, gt=0, description="non-consecutive edge only when VRO and FICP agree: Mahalanobis distance² under the bootstrap σ below this (unitless, > 0; 16.8 = χ²₆ at 99 %)")
     isam2_relinearize_threshold: float = Field(0.01, gt=0, description="iSAM2 relinearisation threshold on the tangent update (rad/m, > 0)")
     isam2_relinearize_skip: int = Field(10, ge=1, description="iSAM2 checks relinearisation every this many updates (count, ≥ 1)")
     batch_iterations: int = Field(100, ge=0, le=10000, description="Levenberg-Marquardt iterations at the end of the run (count, 0 = skip)")
@@ -140,6 +143,7 @@ class VroFicpEstimator(Estimator):
             icp_min_conditioning=c.icp_min_conditioning,
             icp_min_overlap=c.icp_min_overlap,
             icp_max_rmse_m=c.icp_max_rmse_m,
+            icp_feature_bound=c.icp_feature_bound,
             bootstrap_draws=c.bootstrap_draws,
             bootstrap_fraction=c.bootstrap_fraction,
             bootstrap_cap=c.bootstrap_cap,
@@ -242,7 +246,13 @@ class VroFicpEstimator(Estimator):
         for k, kf in enumerate(chosen):
             self._kf_attempts += 1
             m: Measurement = estimate_motion(kf.view, view, self._detector, self._motion, self._rng, allow_icp_only=False)
-            good = m.ok and m.method != "icp" and m.sigmas[:3].max() <= max_rot and m.sigmas[3:].max() <= c.keyframe_max_sigma_trans_m
+            good = (
+                m.ok
+                and m.method != "icp"
+                and m.sigmas[:3].max() <= max_rot
+                and m.sigmas[3:].max() <= c.keyframe_max_sigma_trans_m
+                and m.disagreement <= c.keyframe_max_disagreement
+            )
             if good:
                 self._graph.add_edge(kf.node, node, m.T, m.sigmas, robust=True)
                 self._kf_edges += 1

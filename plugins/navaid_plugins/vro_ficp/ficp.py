@@ -192,7 +192,7 @@ def point_to_plane_icp(
     max_distance_m: float = 0.05,
     huber_m: float = 0.01,
     iterations: int = 15,
-    min_conditioning: float = 1e-2,
+    min_conditioning: float = 3e-3,
     tolerance: float = 1e-5,
 ) -> IcpResult | None:
     """Refine T_ref_cur from ``T_init`` by aligning ``source`` (current-view points) to ``target``.

@@ -9,7 +9,7 @@ reference view) as a :class:`Measurement`:
    hull of the inlier features (all points when the hull is too small or degenerate:
    feature-sparse views). An ICP result is discarded when too few points overlap
    (``icp_min_overlap``), its RMS residual exceeds ``icp_max_rmse_m``, or it leaves the
-   features' RMS 3D residual above twice the RANSAC bound (a gross failure). Otherwise FICP either replaces VRO's estimate (``fuse_with_vro`` False:
+   features' RMS 3D residual above ``icp_feature_bound`` × the RANSAC bound. Otherwise FICP either replaces VRO's estimate (``fuse_with_vro`` False:
    the paper's refinement; the σ stay the bootstrap's) or the two are combined by their
    information (``fuse_with_vro`` True, :func:`~.uncertainty.fuse`): the bootstrap Ω of VRO and FICP's
    Gauss–Newton Ω scaled to the bootstrap's sample size, per direction. The paper does not say
@@ -31,7 +31,7 @@ import numpy as np
 
 from .features import FeatureDetector, ratio_matches
 from .ficp import point_to_plane_icp, source_points, surface_samples
-from .geometry import transform_points
+from .geometry import so3_log, transform_points
 from .uncertainty import bootstrap_sigmas, fuse
 from .view import View
 from .vro import ransac_arun
@@ -58,9 +58,10 @@ class MotionSettings:
     icp_iterations: int = 12
     min_hull_fraction: float = 0.15
     min_hull_conditioning: float = 1e-2
-    icp_min_conditioning: float = 1e-2
+    icp_min_conditioning: float = 3e-3
     icp_min_overlap: float = 0.6
     icp_max_rmse_m: float = 0.015
+    icp_feature_bound: float = 1.0
     bootstrap_draws: int = 50
     bootstrap_fraction: float = 0.75
     bootstrap_cap: int = 40
@@ -77,7 +78,8 @@ class Measurement:
     fallback: ICP on all points) or ``icp`` (no VRO; ICP alone from the prediction).
     ``sigmas`` (6,) = (rotation rad ×3, translation m ×3) standard deviations.
     ``inliers``/``matches``: VRO counts; ``residual_m``: final RMS residual (ICP point-to-plane,
-    or the VRO inliers' 3D residual); ``icp_iterations``.
+    or the VRO inliers' 3D residual); ``icp_iterations``; ``disagreement``: the Mahalanobis
+    distance² between the VRO estimate and ``T`` under VRO's bootstrap σ (0 without FICP).
     """
 
     ok: bool
@@ -89,6 +91,7 @@ class Measurement:
     matches: int = 0
     residual_m: float | None = None
     icp_iterations: int = 0
+    disagreement: float = 0.0
 
     @property
     def inlier_ratio(self) -> float:
@@ -141,16 +144,19 @@ def estimate_motion(
             (s.min_sigma_rot_rad, s.min_sigma_trans_m),
         )
         T, method, residual, iters = vro.T, "vro", vro.rmse_m, 0
+        vro_sigmas = sigmas
         if s.icp:
             result, used_hull = _icp(ref, cur, fb.pixels[pairs[inl, 0]], vro.T, s)
-            if _icp_acceptable(result, s) and _feature_rmse(result.T, p[inl], q[inl]) <= 2.0 * s.ransac_threshold_m:
+            if _icp_acceptable(result, s) and _feature_rmse(result.T, p[inl], q[inl]) <= s.icp_feature_bound * s.ransac_threshold_m:
                 if s.fuse_with_vro:
                     T, sigmas = fuse(vro.T, sigmas, result.T, result.information_right(s.bootstrap_cap))
                 else:
                     T = result.T
                 method = "vro-ficp" if used_hull else "vro-icp"
                 residual, iters = result.rmse_m, result.iterations
-        return Measurement(True, T, sigmas, method, "", vro.count, matches, residual, iters)
+        D = np.linalg.inv(vro.T) @ T
+        z = np.concatenate([so3_log(D[:3, :3]), D[:3, 3]]) / vro_sigmas
+        return Measurement(True, T, sigmas, method, "", vro.count, matches, residual, iters, float(z @ z))
     reason = f"vro: {vro.count} inliers of {matches} matches"
     if not (allow_icp_only and s.icp and prediction is not None):
         return Measurement(False, method="", reason=reason, inliers=vro.count, matches=matches)

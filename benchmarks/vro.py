@@ -1,0 +1,182 @@
+"""Benchmark of the ``vro-ficp`` estimator (CRC paper §IV, Table I).
+
+Figures (medians over repeated runs in this process; the machine may be shared, so absolute
+timings are noisy — compare figures from the same run):
+
+* ``fps_176x144``: frames/s of the estimator (VRO-FICP + iSAM2 pose graph on) on 176×144 sim ToF
+  frames (SR4000-like: amplitude, confidence, XYZ), from the median per-frame time;
+* ``ms_640x480``: median ms per 640×480 RGB-D frame on ``../shared/data/tum_fr1_rpy``;
+* RPE (m/s, deg/s) on tum_fr1_rpy of the final (batch-optimised) trajectory and of dead reckoning;
+* Table I: FPE (% of path length) of dead reckoning (DR) and of the pose-graph optimisation (PGO)
+  on looped sim ToF walks (20–40 m) in feature-rich (Group I) and feature-sparse (Group II)
+  scenes, and the error reduction ER = FPE_DR − FPE_PGO (percentage points, as the paper's
+  Table I computes it), with each group's mean and standard deviation.
+
+Usage: ``python benchmarks/vro.py [--json] [--repeats N] [--quick]``; with ``--json`` the last
+line is a JSON object with at least ``fps_176x144`` and ``ms_640x480``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+from tempfile import TemporaryDirectory
+
+import numpy as np
+
+from navaid import RunContext, State
+from navaid.metrics.trajectory import fpe, rpe
+from navaid.tum import read_trajectory
+
+ROOT = Path(__file__).resolve().parents[1]
+TUM = ROOT / ".." / "shared" / "data" / "tum_fr1_rpy"
+
+#: (scene, seed, feature_sparse) of the Table I loops: Group I feature-rich, Group II sparse.
+LOOPS = [
+    ("corridor", 0, False),
+    ("office", 0, False),
+    ("cluttered", 0, False),
+    ("doorway", 0, False),
+    ("corridor", 0, True),
+    ("office", 0, True),
+    ("doorway", 0, True),
+]
+QUICK_LOOPS = [("doorway", 0, False), ("doorway", 0, True)]
+
+
+def _sim_frames(scene: str, seed: int, sparse: bool, frames: int | None = None) -> list:
+    """The sim sensor's ToF frames of a looped walk, cane-height camera (SR4000-like)."""
+    from navaid_plugins.sim import SimSensor
+
+    config = SimSensor.Config(
+        scene=scene, seed=seed, trajectory="loop", mode="tof", feature_sparse=sparse,
+        camera_height=0.8, pitch_deg=20.0, frames=frames,
+    )
+    sensor = SimSensor(config)
+    sensor.open()
+    out = []
+    try:
+        while (frame := sensor.read()) is not None:
+            frame.truth = None  # only the pose ground truth is needed here
+            out.append(frame)
+    finally:
+        sensor.close()
+    return out
+
+
+def _tum_frames() -> list:
+    from navaid_plugins.recording import RecordingSensor
+
+    sensor = RecordingSensor(RecordingSensor.Config(path=str(TUM)))
+    sensor.open()
+    out = []
+    try:
+        while (frame := sensor.read()) is not None:
+            out.append(frame)
+    finally:
+        sensor.close()
+    return out
+
+
+def run_estimator(frames: list, out_dir: Path, **config) -> dict:
+    """Run vro-ficp over ``frames``; per-frame times (ms), the final poses, the DR trajectory."""
+    from navaid_plugins.vro_ficp import VroFicpEstimator
+
+    est = VroFicpEstimator(VroFicpEstimator.Config(**config), RunContext(out_dir=out_dir))
+    est.open()
+    times = []
+    for frame in frames:
+        t0 = time.perf_counter()
+        est.process(State(frame))
+        times.append((time.perf_counter() - t0) * 1e3)
+    result = est.finish()
+    est.close()
+    stamps = np.array([f.timestamp for f in frames])
+    gt = (stamps, np.array([f.ground_truth_pose for f in frames]))
+    pgo = (stamps, np.array([result["poses"][f.index] for f in frames])) if "poses" in result else None
+    dr = read_trajectory(out_dir / "trajectory_dead_reckoning.tum")
+    return {"ms": times[1:], "pgo": pgo, "dr": dr, "gt": gt, "report": result}
+
+
+def table_one(rows: list[dict]) -> dict:
+    """The paper's Table I from per-loop rows {scene, sparse, length_m, fpe_dr, fpe_pgo}:
+    rows with ER = DR − PGO (points), and per group (I: feature-rich, II: sparse) mean and
+    standard deviation of ER."""
+    out: dict = {"loops": [], "groups": {}}
+    for row in rows:
+        out["loops"].append({**row, "er": row["fpe_dr"] - row["fpe_pgo"]})
+    for group, sparse in (("I", False), ("II", True)):
+        ers = [r["er"] for r in out["loops"] if r["sparse"] == sparse]
+        if ers:
+            out["groups"][group] = {
+                "mean_er": statistics.fmean(ers),
+                "std_er": statistics.stdev(ers) if len(ers) > 1 else 0.0,
+                "pgo_better_everywhere": all(e > 0 for e in ers),
+            }
+    return out
+
+
+def _print_table(table: dict) -> None:
+    print("\nTable I — FPE [% of path length] on sim ToF loops")
+    print(f"{'group':5} {'scene':10} {'len m':>6} {'DR':>6} {'PGO':>6} {'ER':>6}")
+    for r in table["loops"]:
+        g = "II" if r["sparse"] else "I"
+        print(f"{g:5} {r['scene']:10} {r['length_m']:6.1f} {r['fpe_dr']:6.2f} {r['fpe_pgo']:6.2f} {r['er']:6.2f}")
+    for g, s in table["groups"].items():
+        print(f"group {g}: mean ER {s['mean_er']:.2f}, std {s['std_er']:.2f}, PGO better on every loop: {s['pgo_better_everywhere']}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print a JSON line last")
+    parser.add_argument("--repeats", type=int, default=3, help="timing repeats (median taken)")
+    parser.add_argument("--quick", action="store_true", help="two short loops only (smoke run)")
+    args = parser.parse_args(argv)
+    figures: dict = {}
+    with TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        # -- 176×144 ToF frames/s with the pose graph on
+        tof = _sim_frames("corridor", 0, False, frames=150)
+        ms = [statistics.median(run_estimator(tof, tmp, pose_graph=True)["ms"]) for _ in range(args.repeats)]
+        figures["ms_176x144"] = statistics.median(ms)
+        figures["fps_176x144"] = 1e3 / figures["ms_176x144"]
+        print(f"176×144 ToF, PGO on: {figures['ms_176x144']:.1f} ms/frame = {figures['fps_176x144']:.1f} frames/s (bar ≥ 54)")
+        # -- 640×480 RGB-D and RPE on TUM fr1/rpy
+        if TUM.exists():
+            frames = _tum_frames()
+            runs = [run_estimator(frames, tmp) for _ in range(args.repeats)]
+            figures["ms_640x480"] = statistics.median(statistics.median(r["ms"]) for r in runs)
+            print(f"640×480 RGB-D: {figures['ms_640x480']:.1f} ms/frame (bar ≤ 50)")
+            r = runs[0]
+            pgo_t, pgo_r, _ = rpe(r["pgo"], r["gt"])
+            dr_t, dr_r, _ = rpe(r["dr"], r["gt"])
+            figures["rpe_tum_fr1_rpy"] = {"pgo_m_s": pgo_t, "pgo_deg_s": pgo_r, "dr_m_s": dr_t, "dr_deg_s": dr_r}
+            print(f"tum_fr1_rpy RPE: PGO {pgo_t:.4f} m/s {pgo_r:.2f} deg/s; DR {dr_t:.4f} m/s {dr_r:.2f} deg/s (bar ≤ 0.05 m/s, ≤ 3 deg/s)")
+        else:
+            figures["ms_640x480"] = None
+            print(f"{TUM} is absent: no 640×480 timing or RPE", file=sys.stderr)
+        # -- Table I on sim ToF loops
+        rows = []
+        for scene, seed, sparse in QUICK_LOOPS if args.quick else LOOPS:
+            frames = _sim_frames(scene, seed, sparse)
+            r = run_estimator(frames, tmp)
+            p = r["gt"][1][:, :3, 3]
+            rows.append({
+                "scene": scene, "seed": seed, "sparse": sparse,
+                "length_m": float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))),
+                "fpe_dr": fpe(r["dr"], r["gt"]), "fpe_pgo": fpe(r["pgo"], r["gt"]),
+            })
+            print(f"loop {scene} sparse={sparse}: {rows[-1]['length_m']:.1f} m, FPE DR {rows[-1]['fpe_dr']:.2f} %, PGO {rows[-1]['fpe_pgo']:.2f} %")
+        figures["table_1"] = table_one(rows)
+        _print_table(figures["table_1"])
+    if args.json:
+        print(json.dumps(figures))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,71 @@
+"""The ``vro-ficp`` plugin on real data: TUM fr1/rpy (RGB-D) and the VCU SR4000 frames (ToF).
+
+Both need ``../shared/data`` beside the checkout; they skip when it is absent.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from navaid import RunContext, State
+from navaid.metrics.trajectory import rpe
+from navaid.testing import run_profile
+from navaid.tum import read_trajectory
+from navaid_plugins.vro_ficp import VroFicpEstimator
+from navaid_plugins.vro_ficp.geometry import rotation_angle
+
+DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+TUM = DATA / "tum_fr1_rpy"
+SR4000 = DATA / "sr4000_vcu_samples" / "slam_matlab_VRO_Translation"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not TUM.exists(), reason=f"{TUM} is absent (real TUM data lives in ../shared/data)")
+def test_tum_fr1_rpy_accuracy(tmp_path):
+    profile = {"name": "vro-tum", "sensor": {"plugin": "recording", "path": str(TUM)}, "estimators": [{"plugin": "vro-ficp"}]}
+    result = run_profile(profile, out_dir=tmp_path)
+    assert result.exit_code == 0 and result.frames == 150
+    assert not result.report["errors"]
+    gt = read_trajectory(tmp_path / "groundtruth.tum")
+    pgo = read_trajectory(tmp_path / "trajectory.tum")  # the batch-optimised trajectory
+    dr = read_trajectory(tmp_path / "trajectory_dead_reckoning.tum")
+    assert len(pgo[0]) == len(dr[0]) == 150
+    pgo_t, pgo_r, _ = rpe(pgo, gt)
+    dr_t, dr_r, _ = rpe(dr, gt)
+    # measured (seed 0): PGO 0.049 m/s, 2.5 deg/s; DR 0.057 m/s, 2.3 deg/s
+    assert pgo_t <= 0.05 and pgo_r <= 3.0
+    assert pgo_t <= dr_t
+    section = result.report["plugins"]["vro-ficp"]
+    assert section["graph_error_optimised"] < section["graph_error_dead_reckoning"]
+    assert section["keyframe_edges"] > 0
+
+
+@pytest.mark.skipif(not SR4000.exists(), reason=f"{SR4000} is absent (VCU SR4000 frames live in ../shared/data)")
+@pytest.mark.parametrize("group", ["Y1", "Y2", "Y3", "Y4"])
+def test_sr4000_static_groups_do_not_move(group):
+    """Four frames ~32 ms apart from a static SR4000: every frame-to-frame motion is noise."""
+    from navaid_plugins.recording import RecordingSensor
+
+    sensor = RecordingSensor(RecordingSensor.Config(path=str(SR4000 / group)))
+    sensor.open()
+    est = VroFicpEstimator(VroFicpEstimator.Config(), RunContext())
+    est.open()
+    poses, tracking = [], []
+    while (frame := sensor.read()) is not None:
+        assert frame.points is not None and frame.points.shape == (144, 176, 3)
+        out = est.process(State(frame))
+        poses.append(out["pose"])
+        tracking.append(out["tracking"])
+    sensor.close()
+    assert len(poses) == 4
+    assert all(t.ok for t in tracking)
+    for a, b in zip(poses, poses[1:]):
+        d = np.linalg.inv(a) @ b
+        # measured: at most 1.0 cm and 0.25° (bar: 1.5 cm, 0.5°)
+        assert np.linalg.norm(d[:3, 3]) <= 0.015
+        assert np.degrees(rotation_angle(d[:3, :3])) <= 0.5
+    poses_final = est.finish()["poses"]
+    assert sorted(poses_final) == [0, 1, 2, 3]
