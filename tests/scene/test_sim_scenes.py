@@ -60,7 +60,6 @@ def _score(scene: str, seed: int, frames: int = 12) -> dict[str, list[float]]:
     return out
 
 
-@pytest.mark.slow
 KNOWN_FAILURE = pytest.mark.xfail(
     strict=True,
     reason="doorway seed 5, frames 8–9: the line clustering settles on a wrong yaw (Manhattan error "
@@ -68,6 +67,7 @@ KNOWN_FAILURE = pytest.mark.xfail(
 )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "scene,seed",
     [(s, 0) for s in SCENES] + [("office", 3), pytest.param("doorway", 5, marks=KNOWN_FAILURE)],
@@ -103,3 +103,15 @@ def test_state_jsonl_fields(navaid_run, tmp_path):
         assert {"centroid_camera", "footprint_abs", "height", "distance", "bearing"} <= set(o)
     T = np.asarray(rec["world_from_camera"])
     assert T.shape == (4, 4)
+
+
+@pytest.mark.parametrize("plugin", ["manhattan-floor", "free-space"])
+def test_conformance(plugin, navaid_conformance):
+    """navaid's conformance suite: documented config, known fields, declared outputs only,
+    idempotent close, deterministic offline runs."""
+    profile = {
+        "name": "conformance",
+        "sensor": {"plugin": "sim", "scene": "corridor", "frames": 4},
+        "scene": [{"plugin": "manhattan-floor"}, {"plugin": "free-space"}],
+    }
+    navaid_conformance(plugin, profile)
