@@ -6,6 +6,7 @@ timings are noisy — compare figures from the same run):
 * ``fps_176x144``: frames/s of the estimator (VRO-FICP + iSAM2 pose graph on) on 176×144 sim ToF
   frames (SR4000-like: amplitude, confidence, XYZ), from the median per-frame time;
 * ``ms_640x480``: median ms per 640×480 RGB-D frame on ``../shared/data/tum_fr1_rpy``;
+* ``cpu_ms_*``: the same as process CPU time (all threads), less sensitive to other load;
 * RPE (m/s, deg/s) on tum_fr1_rpy of the final (batch-optimised) trajectory and of dead reckoning;
 * Table I: FPE (% of path length) of dead reckoning (DR) and of the pose-graph optimisation (PGO)
   on looped sim ToF walks (20–40 m) in feature-rich (Group I) and feature-sparse (Group II)
@@ -88,18 +89,19 @@ def run_estimator(frames: list, out_dir: Path, **config) -> dict:
 
     est = VroFicpEstimator(VroFicpEstimator.Config(**config), RunContext(out_dir=out_dir))
     est.open()
-    times = []
+    times, cpu = [], []
     for frame in frames:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         est.process(State(frame))
         times.append((time.perf_counter() - t0) * 1e3)
+        cpu.append((time.process_time() - c0) * 1e3)
     result = est.finish()
     est.close()
     stamps = np.array([f.timestamp for f in frames])
     gt = (stamps, np.array([f.ground_truth_pose for f in frames]))
     pgo = (stamps, np.array([result["poses"][f.index] for f in frames])) if "poses" in result else None
     dr = read_trajectory(out_dir / "trajectory_dead_reckoning.tum")
-    return {"ms": times[1:], "pgo": pgo, "dr": dr, "gt": gt, "report": result}
+    return {"ms": times[1:], "cpu_ms": cpu[1:], "pgo": pgo, "dr": dr, "gt": gt, "report": result}
 
 
 def table_one(rows: list[dict]) -> dict:
@@ -141,16 +143,21 @@ def main(argv: list[str] | None = None) -> int:
         tmp = Path(tmp)
         # -- 176×144 ToF frames/s with the pose graph on
         tof = _sim_frames("corridor", 0, False, frames=150)
-        ms = [statistics.median(run_estimator(tof, tmp, pose_graph=True)["ms"]) for _ in range(args.repeats)]
-        figures["ms_176x144"] = statistics.median(ms)
+        runs = [run_estimator(tof, tmp, pose_graph=True) for _ in range(args.repeats)]
+        figures["ms_176x144"] = statistics.median(statistics.median(r["ms"]) for r in runs)
+        figures["cpu_ms_176x144"] = statistics.median(statistics.median(r["cpu_ms"]) for r in runs)
         figures["fps_176x144"] = 1e3 / figures["ms_176x144"]
-        print(f"176×144 ToF, PGO on: {figures['ms_176x144']:.1f} ms/frame = {figures['fps_176x144']:.1f} frames/s (bar ≥ 54)")
+        print(
+            f"176×144 ToF, PGO on: {figures['ms_176x144']:.1f} ms/frame = {figures['fps_176x144']:.1f} frames/s "
+            f"(bar ≥ 54); CPU {figures['cpu_ms_176x144']:.1f} ms/frame (all threads)"
+        )
         # -- 640×480 RGB-D and RPE on TUM fr1/rpy
         if TUM.exists():
             frames = _tum_frames()
             runs = [run_estimator(frames, tmp) for _ in range(args.repeats)]
             figures["ms_640x480"] = statistics.median(statistics.median(r["ms"]) for r in runs)
-            print(f"640×480 RGB-D: {figures['ms_640x480']:.1f} ms/frame (bar ≤ 50)")
+            figures["cpu_ms_640x480"] = statistics.median(statistics.median(r["cpu_ms"]) for r in runs)
+            print(f"640×480 RGB-D: {figures['ms_640x480']:.1f} ms/frame (bar ≤ 50); CPU {figures['cpu_ms_640x480']:.1f} ms/frame")
             r = runs[0]
             pgo_t, pgo_r, _ = rpe(r["pgo"], r["gt"])
             dr_t, dr_r, _ = rpe(r["dr"], r["gt"])

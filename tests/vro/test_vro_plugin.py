@@ -69,3 +69,26 @@ def test_sr4000_static_groups_do_not_move(group):
         assert np.degrees(rotation_angle(d[:3, :3])) <= 0.5
     poses_final = est.finish()["poses"]
     assert sorted(poses_final) == [0, 1, 2, 3]
+
+
+@pytest.mark.slow
+def test_sim_tof_loop_final_position_error(tmp_path):
+    """A looped walk (15 m) through the sim's feature-rich doorway scene with an SR4000-like
+    camera at cane height: the PGO trajectory's loop closes within 1.5 % of its length, better
+    than dead reckoning (measured: DR 2.0 %)."""
+    from navaid.metrics.trajectory import fpe
+
+    profile = {
+        "name": "vro-sim-loop",
+        "sensor": {"plugin": "sim", "scene": "doorway", "trajectory": "loop", "mode": "tof", "camera_height": 0.8, "pitch_deg": 20.0},
+        "estimators": [{"plugin": "vro-ficp"}],
+    }
+    result = run_profile(profile, out_dir=tmp_path)
+    assert result.exit_code == 0 and not result.report["errors"]
+    gt = read_trajectory(tmp_path / "groundtruth.tum")
+    pgo = read_trajectory(tmp_path / "trajectory.tum")
+    dr = read_trajectory(tmp_path / "trajectory_dead_reckoning.tum")
+    fpe_pgo, fpe_dr = fpe(pgo, gt), fpe(dr, gt)
+    print(f"FPE PGO {fpe_pgo:.2f} %, DR {fpe_dr:.2f} %")
+    assert fpe_pgo <= 1.5
+    assert fpe_pgo < fpe_dr
