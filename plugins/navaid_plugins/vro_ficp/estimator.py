@@ -20,6 +20,14 @@ Per frame i:
 At the end of a run (``finish``) Levenberg–Marquardt optimises the whole graph; its poses replace
 trajectory.tum, and the DR trajectory is written to ``trajectory_dead_reckoning.tum``.
 
+How FICP refines VRO (``refinement``, a choice the paper leaves open): ``auto`` replaces VRO's
+estimate by FICP's on ToF frames and fuses the two by their information on RGB-D frames. Measured
+while building this plugin: on the VCU SR4000 frames VRO alone moved a static camera by up to
+6 cm (its feature points carry range bias the bootstrap cannot see) while FICP kept it under
+1 cm; on TUM fr1/rpy (fast rotation, Kinect v1) ICP started from the ground truth drifts from it
+by ~0.5° per frame pair, and replacing VRO by FICP raised the RPE from 0.05 to 0.08 m/s, while
+fusing kept the better of the two per direction.
+
 Provides ``pose`` (T_odom_camera, frame 0 = identity), ``pose_information`` (Ω of E_(i−1)i,
 rotation first) and ``tracking`` (``ok`` False when the constant-motion fallback was used;
 ``residual`` = final RMS residual divided by ``icp_huber_m``, unitless; ``inlier_ratio`` = VRO
@@ -30,8 +38,7 @@ inliers / ratio-test matches). Uses ``color`` + ``depth`` (RGB-D) or ``amplitude
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
