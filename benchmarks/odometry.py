@@ -8,6 +8,10 @@ times, round-robin so the machine's load affects every method alike. Reported pe
   (:mod:`navaid.metrics.trajectory`), against the sensor's ground truth (groundtruth.tum);
 * ms/frame: the median over repeats of the estimator's median per-frame latency inside the plugin
   (report.json ``latency_ms``), so image decoding is not counted;
+* CPU ms/frame: the median over frames of the process CPU time (all threads) one ``process`` call
+  takes, the plugin called directly on the decoded frames: unlike wall time it hardly depends
+  on what else the machine runs (wall time ≈ CPU time for a single-threaded estimator on an idle
+  core; a multi-threaded one can take less wall time than CPU time);
 * ATE on a short sequence (default ``tum_fr1_desk_9f``, 9 frames: too short for a 1 s RPE);
 * ratios to the best Open3D method, per figure (our value / the smallest Open3D value).
 
@@ -21,11 +25,14 @@ import json
 import statistics
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from navaid import RunContext, State  # noqa: E402
 from navaid.metrics.trajectory import evaluate  # noqa: E402
+from navaid.registry import get_registry  # noqa: E402
 from navaid.testing import run_profile  # noqa: E402
 from navaid.tum import read_trajectory  # noqa: E402
 
@@ -51,6 +58,27 @@ def run_once(estimator: dict, recording: Path, out: Path) -> tuple[dict, float, 
     metrics = evaluate(est, gt).to_json()
     ms = float(result.report["latency_ms"][estimator["plugin"]]["p50"])
     return metrics, ms, result.report["plugins"].get(estimator["plugin"], {})
+
+
+def cpu_ms_per_frame(estimator: dict, recording: Path) -> float:
+    """Median process CPU time (ms) of one ``process`` call over the recording's frames (first excluded)."""
+    from navaid_plugins.recording import RecordingConfig, RecordingSensor
+
+    sensor = RecordingSensor(RecordingConfig(path=str(recording)), RunContext())
+    frames = []
+    while (frame := sensor.read()) is not None:
+        frames.append(frame)
+    sensor.close()
+    cls = get_registry().get(estimator["plugin"])
+    plugin = cls(cls.Config(**{k: v for k, v in estimator.items() if k != "plugin"}), RunContext())
+    plugin.open()
+    cpu = []
+    for frame in frames:
+        t0 = time.process_time()
+        plugin.process(State(frame))
+        cpu.append(time.process_time() - t0)
+    plugin.close()
+    return 1e3 * statistics.median(cpu[1:])
 
 
 def main() -> None:
@@ -81,6 +109,7 @@ def main() -> None:
             else:
                 short_ate[label] = None
 
+    cpu = {label: cpu_ms_per_frame(estimator, args.rpy) for label, estimator in METHODS.items()}
     rows = []
     for label in METHODS:
         m = metrics[label]
@@ -92,19 +121,20 @@ def main() -> None:
                 "rpe_deg_s": m["rpe_rot_deg_s"],
                 "ms_per_frame": statistics.median(times[label]),
                 "ms_per_frame_runs": times[label],
+                "cpu_ms_per_frame": cpu[label],
                 "short_ate_m": short_ate[label],
                 "tracking_losses": reports[label].get("tracking_losses"),
             }
         )
     open3d_rows = [r for r in rows if r["method"].startswith("open3d")]
     ours = rows[0]
-    figures = ("ate_m", "rpe_m_s", "rpe_deg_s", "ms_per_frame", "short_ate_m")
+    figures = ("ate_m", "rpe_m_s", "rpe_deg_s", "ms_per_frame", "cpu_ms_per_frame", "short_ate_m")
     best = {f: min(r[f] for r in open3d_rows if r[f] is not None) if any(r[f] is not None for r in open3d_rows) else None for f in figures}
     ratios = {f: (ours[f] / best[f]) if ours[f] is not None and best[f] else None for f in figures}
 
     print(f"sequence {args.rpy.name} ({metrics['dense-odometry']['matched_poses']} poses, "
           f"{metrics['dense-odometry']['duration_s']:.2f} s), short {args.short.name}; {args.repeats} repeats")
-    header = f"{'method':22s} {'ATE m':>8s} {'RPE m/s':>8s} {'RPE °/s':>8s} {'ms/frame':>9s} {'ATE short':>9s}"
+    header = f"{'method':22s} {'ATE m':>8s} {'RPE m/s':>8s} {'RPE °/s':>8s} {'ms/frame':>9s} {'CPU ms':>8s} {'ATE short':>9s}"
     print(header)
     print("-" * len(header))
 
@@ -113,9 +143,9 @@ def main() -> None:
 
     for r in rows:
         print(f"{r['method']:22s} {fmt(r['ate_m'], '8.4f')} {fmt(r['rpe_m_s'], '8.4f')} {fmt(r['rpe_deg_s'], '8.2f')} "
-              f"{fmt(r['ms_per_frame'], '9.1f')} {fmt(r['short_ate_m'], '9.4f')}")
+              f"{fmt(r['ms_per_frame'], '9.1f')} {fmt(r['cpu_ms_per_frame'], '8.1f')} {fmt(r['short_ate_m'], '9.4f')}")
     print(f"{'ours / best Open3D':22s} {fmt(ratios['ate_m'], '8.2f')} {fmt(ratios['rpe_m_s'], '8.2f')} {fmt(ratios['rpe_deg_s'], '8.2f')} "
-          f"{fmt(ratios['ms_per_frame'], '9.2f')} {fmt(ratios['short_ate_m'], '9.2f')}")
+          f"{fmt(ratios['ms_per_frame'], '9.2f')} {fmt(ratios['cpu_ms_per_frame'], '8.2f')} {fmt(ratios['short_ate_m'], '9.2f')}")
     if args.json:
         print(json.dumps({"sequence": str(args.rpy), "short": str(args.short), "repeats": args.repeats, "rows": rows, "best_open3d": best, "ratios": ratios}))
 
