@@ -63,7 +63,7 @@ def _score(scene: str, seed: int, frames: int = 12) -> dict[str, list[float]]:
 KNOWN_FAILURE = pytest.mark.xfail(
     strict=True,
     reason="doorway seed 5, frames 8–9: the line clustering settles on a wrong yaw (Manhattan error "
-    "2.4° and 3.4° > 2°) without a pose; open issue, see the scene helper's report",
+    "2.4° and 3.8° > 2°) without a pose; open issue, see the scene helper's report",
 )
 
 

@@ -40,6 +40,7 @@ class ManhattanFloorConfig(PluginConfig):
     lines_every: int = Field(10, ge=1, description="with a pose, re-estimate the Manhattan directions from lines every N frames, carrying them by the pose in between (frames, ≥ 1; without a pose: every frame)")
     drift_deg: float = Field(2.0, gt=0.0, le=20.0, description="re-estimate when the measured floor normal departs from the carried z_Abs by more than this (deg, 0–20)")
     assign_deg: float = Field(3.0, gt=0.1, le=10.0, description="line-to-vanishing-point assignment threshold on |d_opt| (deg, 0.1–10)")
+    wall_normal_range_m: float = Field(3.5, gt=0.5, le=20.0, description="vertical-plane normals vote for the yaw only from points nearer than this (m, 0.5–20)")
     up_weight: float = Field(50.0, ge=0.0, description="weight of the floor normal in the so(3) optimisation, in 100-px lines (≥ 0)")
     wall_weight: float = Field(10.0, ge=0.0, description="weight of the wall normals in the so(3) optimisation, in 100-px lines (≥ 0)")
     floor_normal_deg: float = Field(15.0, gt=1.0, le=45.0, description="points whose PCA normal is within this of z_Abs are floor candidates (deg, 1–45)")
@@ -124,7 +125,8 @@ class ManhattanFloor(Scene):
                 self.since_lines = 0
                 self.stats["line_estimates"] += 1
                 self.stats["drift_reestimates"] += int(drift)
-            walls_n = N[np.abs(N @ up) < np.sin(np.deg2rad(10.0))]
+            # vertical-plane normals; near ones only (the depth noise, along the rays, biases far ones)
+            walls_n = N[(np.abs(N @ up) < np.sin(np.deg2rad(10.0))) & (P[:, 2] < c.wall_normal_range_m)]
             fitm = fit_manhattan(up, lines, walls_n, prior, self.rng, c.up_weight, c.wall_weight, c.assign_deg)
             R_abs_cam = fitm.R_cam_abs.T
             if pose is not None:

@@ -154,6 +154,8 @@ def fit_manhattan(
     assign_deg: float = 3.0,
     good_length_px: float = 40.0,
     min_lines: int = 10,
+    min_wall_normals: int = 30,
+    rough_window_deg: float = 6.0,
 ) -> ManhattanFit:
     """Manhattan rotation from the measured ``up`` (unit, camera frame), the image ``lines`` and
     the normals of vertical planes ``wall_normals`` (m, 3).
@@ -162,25 +164,46 @@ def fit_manhattan(
     it); without it, x is the horizontal direction nearest the camera's forward. ``up_weight`` and
     ``wall_weight`` weigh the pseudo-lines of the floor normal and of each wall-normal cluster
     against one 100-px line; ``assign_deg`` is the line-to-vanishing-point threshold.
-    The wall normals are biased towards the viewing rays by the depth noise (it runs along the
-    rays), so they only vote for the yaw and, when fewer than ``min_lines`` lines were assigned,
-    constrain the optimisation.
+    The yaw's rough candidate comes from the wall normals (at least ``min_wall_normals``), else
+    from the prior; when the lines' RANSAC (votes weighted by length²) settles farther than
+    ``rough_window_deg`` from it, its winner is kept only on a first estimate (no ``prior``) with
+    at least five times the support of the best line cluster near the candidate; otherwise that
+    nearby cluster wins (so the many short texture segments of a feature-poor view cannot); without
+    lines the rough candidate is the yaw. The wall normals are biased towards the viewing rays by
+    the depth noise (it runs along the rays), so beyond that they only constrain the optimisation
+    when fewer than ``min_lines`` lines were assigned.
     """
     e1, e2 = horizontal_basis(up)
     tol = np.deg2rad(assign_deg)
-    # --- RANSAC clustering of the horizontal directions (yaw modulo 90°) ---
+    # --- rough yaw candidate (modulo 90°): the vertical-plane normals, else the prior ---
+    rough = None
+    if len(wall_normals) >= min_wall_normals:
+        votes = wall_normals[rng.choice(len(wall_normals), size=min(400, len(wall_normals)), replace=False)]
+        rough = ransac_yaw(_yaw_mod90(votes, e1, e2), np.ones(len(votes)), tol, rng)
+    elif prior is not None:
+        px = prior[:, 0] - up * (prior[:, 0] @ up)
+        if np.linalg.norm(px) > 1e-6:
+            rough = float(_yaw_mod90(px[None, :] / np.linalg.norm(px), e1, e2)[0])
+    # --- RANSAC clustering of the horizontal lines' directions up × l̄_i near the candidate ---
     horiz = np.abs(lines.normals @ up) > 0.2
     line_dirs = np.cross(up, lines.normals[horiz])
     norms = np.linalg.norm(line_dirs, axis=1)
-    line_dirs = line_dirs[norms > 1e-6] / norms[norms > 1e-6, None]
-    yaws = [_yaw_mod90(line_dirs, e1, e2)]
-    weights = [lines.lengths[horiz][norms > 1e-6] / 100.0]
-    if len(wall_normals):
-        votes = wall_normals[rng.choice(len(wall_normals), size=min(400, len(wall_normals)), replace=False)]
-        yaws.append(_yaw_mod90(votes, e1, e2))
-        weights.append(np.full(len(votes), 0.2 * wall_weight / len(votes)))
-    yaws_all, w_all = np.concatenate(yaws), np.concatenate(weights)
-    yaw = ransac_yaw(yaws_all, w_all, tol, rng) if len(yaws_all) else None
+    ok = norms > 1e-6
+    line_yaws = _yaw_mod90(line_dirs[ok] / norms[ok, None], e1, e2)
+    line_w = (lines.lengths[horiz][ok] / 100.0) ** 2  # long structural lines outvote short texture
+    yaw = ransac_yaw(line_yaws, line_w, tol, rng) if line_w.sum() >= 1.0 else rough
+    if rough is not None and yaw is not None and _circ_diff90(np.array([yaw]), rough)[0] > np.deg2rad(rough_window_deg):
+        # the lines' winner disagrees with the rough candidate: keep it only on a first estimate
+        # (no prior) and when its consensus is at least five times that of the best line cluster
+        # near the candidate
+        near = _circ_diff90(line_yaws, rough) < np.deg2rad(rough_window_deg)
+        near_yaw = ransac_yaw(line_yaws[near], line_w[near], tol, rng) if line_w[near].sum() >= 1.0 else rough
+
+        def support(y: float) -> float:
+            return float(line_w[_circ_diff90(line_yaws, y) < tol].sum())
+
+        if prior is not None or support(yaw) < 5.0 * support(near_yaw):
+            yaw = near_yaw
     if yaw is None:
         if prior is not None:
             x = prior[:, 0] - up * (prior[:, 0] @ up)
