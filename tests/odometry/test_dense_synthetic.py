@@ -172,7 +172,29 @@ def test_se3_exp_log_round_trip():
 
 def test_gyro_rotation_integrates_constant_rate():
     omega = np.array([0.3, -1.2, 0.5])  # rad/s, camera frame
-    frame = rendered_frame(0, np.eye(4), TOF)
-    frame.imu = [ImuSample(t, gyro=tuple(omega)) for t in np.linspace(0.0, 1 / 30, 5)]
-    R = _gyro_rotation(frame)
+    frame = rendered_frame(1, np.eye(4), TOF, timestamp=1 / 30)
+    frame.imu = [ImuSample(t, gyro=tuple(omega)) for t in np.linspace(0.004, 0.03, 5)]
+    R = _gyro_rotation(frame, 0.0)
     np.testing.assert_allclose(R, se3_exp(np.concatenate([np.zeros(3), omega / 30]))[:3, :3], atol=1e-12)
+    assert _gyro_rotation(frame, None) is None
+
+
+def test_gyro_prior_recovers_a_fast_rotation_from_rest():
+    """12.5 deg in one frame from rest: the constant-velocity prior (zero) lands in a wrong
+    minimum, which the tracker reports as a loss ("jump"); the gyro samples' rotation as the prior
+    recovers it (measured 1.46 mm, 0.032 deg)."""
+    omega = np.radians([3.0, -12.0, 2.0]) * 30  # rad/s, held for 1/30 s
+    T_true = se3_exp(np.concatenate([[0.01, 0.0, 0.005], omega / 30]))
+    first = rendered_frame(0, np.eye(4), QVGA)
+    second = rendered_frame(1, T_true, QVGA)
+    second.imu = [ImuSample(t, gyro=tuple(omega)) for t in np.linspace(0.005, 1 / 30, 6)]
+    blind = _odometry(use_gyro=False)
+    blind.process(State(first))
+    out = blind.process(State(second))
+    assert not out["tracking"].ok and out["tracking"].reason == "jump"
+    guided = _odometry()
+    guided.process(State(first))
+    out = guided.process(State(second))
+    dt, dr = pose_error(out["pose"], T_true)
+    assert out["tracking"].ok
+    assert dt < 1.5e-3 and dr < 0.05, f"{dt * 1e3:.3f} mm, {dr:.4f} deg"

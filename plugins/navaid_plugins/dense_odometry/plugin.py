@@ -165,7 +165,7 @@ class DenseOdometry(Estimator):
     def process(self, state):
         frame = state.frame
         pyramid = self._pyramid(frame)
-        gyro = _gyro_rotation(frame) if self.config.use_gyro else None
+        gyro = _gyro_rotation(frame, self._tracker.last_timestamp) if self.config.use_gyro else None
         result = self._tracker.track(pyramid, frame.timestamp, gyro)
         self._frames += 1
         if not result.ok:
@@ -190,18 +190,20 @@ class DenseOdometry(Estimator):
         return {"frames": self._frames, "keyframes": self._tracker.keyframes, "tracking_losses": dict(self._losses), "lost_frames": list(self._lost_frames)}
 
 
-def _gyro_rotation(frame: Frame) -> np.ndarray | None:
-    """R_prev_cur integrated from the frame's gyro samples (camera frame, rad/s), or None."""
-    samples = [s for s in frame.imu if s.gyro is not None]
-    if len(samples) < 2:
+def _gyro_rotation(frame: Frame, t_previous: float | None) -> np.ndarray | None:
+    """R_prev_cur integrated over [t_previous, frame.timestamp] from the frame's gyro samples
+    (camera frame, rad/s), each rate held from the previous sample (or t_previous) up to its own
+    time and the last one up to the frame; None without gyro samples or a previous frame."""
+    samples = sorted((s for s in frame.imu if s.gyro is not None), key=lambda s: s.timestamp)
+    if not samples or t_previous is None:
         return None
-    R = np.eye(4)
-    for a, b in zip(samples[:-1], samples[1:]):
-        dt = b.timestamp - a.timestamp
-        if dt > 0:
-            w = 0.5 * (np.asarray(a.gyro) + np.asarray(b.gyro)) * dt
-            R = R @ se3_exp(np.concatenate([np.zeros(3), w]))
-    return R[:3, :3]
+    R = np.eye(3)
+    t = t_previous
+    for sample in samples:
+        end = min(max(sample.timestamp, t), frame.timestamp)
+        R = R @ se3_exp(np.concatenate([np.zeros(3), np.asarray(sample.gyro) * (end - t)]))[:3, :3]
+        t = end
+    return R @ se3_exp(np.concatenate([np.zeros(3), np.asarray(samples[-1].gyro) * (frame.timestamp - t)]))[:3, :3]
 
 
 def _warm_up(settings: TrackerSettings) -> None:
