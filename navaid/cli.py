@@ -335,7 +335,7 @@ def eval_trajectory(estimate: str, groundtruth: str, as_json: bool, plot: str | 
 @click.argument("profiles", nargs=-1, type=click.Path(dir_okay=False))
 @click.option("--recording", "recordings", multiple=True, type=click.Path(exists=True), help="Replay on this recording instead of the manifest's (repeatable).")
 @click.option("--all", "all_cases", is_flag=True, help="Every replay of the manifest.")
-@click.option("--manifest", type=click.Path(dir_okay=False, exists=True), default="profiles/regress.yaml", show_default=True, help="The replays of the shipped profiles.")
+@click.option("--manifest", type=click.Path(dir_okay=False, exists=True), default="profiles/regress/manifest.yaml", show_default=True, help="The replays of the shipped profiles.")
 @click.option("--golden", type=click.Path(file_okay=False), help="Golden folder (default: the manifest's).")
 @click.option("--update", is_flag=True, help="Rewrite the goldens from this run.")
 @click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True, help="Replays in parallel (one process each).")

@@ -14,7 +14,7 @@ each ``--sweep``. Its metrics are compared with golden values:
   (of 255) between the run's phosphene frames (``phosphenes/NNNNNN.png``, every
   ``image_every``-th) and the golden frames: a phosphene that moved, vanished or changed level.
 
-The manifest (``profiles/regress.yaml``) lists the replays of the shipped profiles and how outputs
+The manifest (``profiles/regress/manifest.yaml``) lists the replays of the shipped profiles and how outputs
 that need hardware are replaced. Goldens live in ``<golden>/<replay id>/`` (``metrics.yaml`` and
 ``phosphenes/``); tolerances in ``<golden>/tolerances.yaml``: ``{pattern: {abs: a, rel: r}}`` with
 fnmatch patterns over metric names, the most specific (longest) match winning; a value passes when
@@ -75,7 +75,7 @@ class ManifestCase(BaseModel):
 
 
 class Manifest(BaseModel):
-    """``profiles/regress.yaml``."""
+    """``profiles/regress/manifest.yaml``."""
 
     model_config = ConfigDict(extra="forbid")
 

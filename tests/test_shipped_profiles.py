@@ -10,8 +10,8 @@ from navaid.registry import get_registry
 from navaid.profile import load_profile
 from tests.conftest import ROOT
 
-MANIFEST = Manifest.load(ROOT / "profiles" / "regress.yaml")
-PROFILES = sorted(p for p in (ROOT / "profiles").glob("*.yaml") if p.name != "regress.yaml")
+MANIFEST = Manifest.load(ROOT / "profiles" / "regress" / "manifest.yaml")
+PROFILES = sorted((ROOT / "profiles").glob("*.yaml"))
 
 
 @pytest.mark.parametrize("path", PROFILES, ids=lambda p: p.stem)

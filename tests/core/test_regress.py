@@ -92,6 +92,6 @@ def test_format_and_junit_of_a_passing_outcome(setup, tmp_path):
 
 
 def test_shipped_manifest_is_valid():
-    manifest = Manifest.load(ROOT / "profiles" / "regress.yaml")
+    manifest = Manifest.load(ROOT / "profiles" / "regress" / "manifest.yaml")
     for case in manifest.cases:
         assert (ROOT / case.profile).exists(), case.profile

@@ -1,6 +1,8 @@
 """TUM RGB-D folders (Sturm et al., IROS 2012): ``rgb.txt`` and ``depth.txt`` list
 ``timestamp filename`` lines; ``groundtruth.txt`` (``timestamp tx ty tz qx qy qz qw``, T_world_camera)
 and ``accelerometer.txt`` (``timestamp ax ay az``, m/s², the Kinect's own axes) are optional.
+Accelerometer samples are turned into the camera frame (OpenCV axes) as (−a_x, −a_y, a_z): the
+mapping fitted against fr1/rpy's ground truth (gravity direction within 3°).
 
 Colour and depth are paired one-to-one within 20 ms, greedily by smallest time difference, as the
 TUM tools' ``associate.py`` does (the Kinect's colour and depth are not simultaneous). A frame's
@@ -32,6 +34,8 @@ TUM_INTRINSICS: dict[str, Intrinsics] = {
     "fr3": Intrinsics(640, 480, 535.4, 539.2, 320.1, 247.6),
 }
 DEPTH_SCALE = 1.0 / 5000.0
+#: Kinect accelerometer axes → camera axes (x right, y down, z forward), per component.
+KINECT_ACCEL_TO_CAMERA = (-1.0, -1.0, 1.0)
 MAX_DIFFERENCE = 0.02
 
 
@@ -130,7 +134,8 @@ class TumSource:
         self.acc_t = np.empty(0)
         self.acc = np.empty((0, 3))
         if (path / "accelerometer.txt").is_file():
-            self.acc_t, self.acc = read_table(path / "accelerometer.txt", 4)
+            self.acc_t, acc = read_table(path / "accelerometer.txt", 4)
+            self.acc = acc * KINECT_ACCEL_TO_CAMERA
             provides.append("imu")
         self.provides = tuple(provides)
 
