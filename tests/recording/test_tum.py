@@ -82,7 +82,8 @@ def test_ground_truth_and_accelerometer_are_carried_along(tmp_path):
         if k > 0:
             assert all(t > frames[k - 1].timestamp for t in times)
             assert 15 <= len(times) <= 18  # 500 Hz over 1/30 s
-        assert all(s.accel[1] == pytest.approx(-9.8) and s.gyro is None for s in frame.imu)
+        # the file says a_y = -9.8 (Kinect axes); the camera frame has y = -a_y
+        assert all(s.accel[1] == pytest.approx(9.8) and s.gyro is None for s in frame.imu)
     first = frames[0].imu
     assert first[0].timestamp == pytest.approx(1000.0 - 10 / 500)  # everything before frame 0
 
