@@ -32,6 +32,7 @@ import numpy as np
 from navaid import RunContext, State
 from navaid.metrics.trajectory import fpe, rpe
 from navaid.tum import read_trajectory
+from navaid_plugins.vro_ficp.table import format_table_one, table_one
 
 ROOT = Path(__file__).resolve().parents[1]
 TUM = ROOT / ".." / "shared" / "data" / "tum_fr1_rpy"
@@ -104,34 +105,6 @@ def run_estimator(frames: list, out_dir: Path, **config) -> dict:
     return {"ms": times[1:], "cpu_ms": cpu[1:], "pgo": pgo, "dr": dr, "gt": gt, "report": result}
 
 
-def table_one(rows: list[dict]) -> dict:
-    """The paper's Table I from per-loop rows {scene, sparse, length_m, fpe_dr, fpe_pgo}:
-    rows with ER = DR − PGO (points), and per group (I: feature-rich, II: sparse) mean and
-    standard deviation of ER."""
-    out: dict = {"loops": [], "groups": {}}
-    for row in rows:
-        out["loops"].append({**row, "er": row["fpe_dr"] - row["fpe_pgo"]})
-    for group, sparse in (("I", False), ("II", True)):
-        ers = [r["er"] for r in out["loops"] if r["sparse"] == sparse]
-        if ers:
-            out["groups"][group] = {
-                "mean_er": statistics.fmean(ers),
-                "std_er": statistics.stdev(ers) if len(ers) > 1 else 0.0,
-                "pgo_better_everywhere": all(e > 0 for e in ers),
-            }
-    return out
-
-
-def _print_table(table: dict) -> None:
-    print("\nTable I — FPE [% of path length] on sim ToF loops")
-    print(f"{'group':5} {'scene':10} {'len m':>6} {'DR':>6} {'PGO':>6} {'ER':>6}")
-    for r in table["loops"]:
-        g = "II" if r["sparse"] else "I"
-        print(f"{g:5} {r['scene']:10} {r['length_m']:6.1f} {r['fpe_dr']:6.2f} {r['fpe_pgo']:6.2f} {r['er']:6.2f}")
-    for g, s in table["groups"].items():
-        print(f"group {g}: mean ER {s['mean_er']:.2f}, std {s['std_er']:.2f}, PGO better on every loop: {s['pgo_better_everywhere']}")
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print a JSON line last")
@@ -179,7 +152,8 @@ def main(argv: list[str] | None = None) -> int:
             })
             print(f"loop {scene} sparse={sparse}: {rows[-1]['length_m']:.1f} m, FPE DR {rows[-1]['fpe_dr']:.2f} %, PGO {rows[-1]['fpe_pgo']:.2f} %")
         figures["table_1"] = table_one(rows)
-        _print_table(figures["table_1"])
+        print("\nTable I — FPE [% of path length] on sim ToF loops")
+        print(format_table_one(figures["table_1"]))
     if args.json:
         print(json.dumps(figures))
     return 0

@@ -68,7 +68,11 @@ class VroFicpConfig(PluginConfig):
     max_range_m: float | None = Field(None, gt=0, le=20, description="farthest valid range/depth (m, ≤ 20); default 5 for ToF (the SR4000's range), 3 for RGB-D (structured-light noise > 2.5 cm beyond)")
     # -- VRO
     feature_max_width: int = Field(320, ge=64, description="images wider than this are reduced by an integer factor for SIFT (px, ≥ 64)")
-    sift_contrast_threshold: float = Field(0.02, gt=0, le=0.2, description="OpenCV SIFT contrastThreshold (unitless, (0, 0.2])")
+    sift_contrast_threshold: float | None = Field(
+        None, gt=0, le=0.2,
+        description="OpenCV SIFT contrastThreshold (unitless, (0, 0.2]); default 0.02 on RGB-D, 0.005 on ToF "
+        "(176×144 amplitude images have little contrast: at 0.02 the sim's office loop gives 10-30 features a frame)",
+    )
     ratio: float = Field(0.8, gt=0, le=1, description="Lowe's ratio test: nearest / second-nearest descriptor distance (unitless, (0, 1])")
     ransac_threshold_m: float = Field(0.03, gt=0, le=0.5, description="RANSAC inlier bound on the 3D residual ‖p − Rq − T‖ (m, ≤ 0.5)")
     ransac_iterations: int = Field(200, ge=10, le=5000, description="RANSAC 3-point hypotheses per estimate (count, 10–5000)")
@@ -160,7 +164,8 @@ class VroFicpEstimator(Estimator):
         fuse = {"auto": None, "replace": False, "fuse": True}[c.refinement]
         self._motion_rgbd = replace(self._motion, fuse_with_vro=True if fuse is None else fuse)
         self._motion_tof = replace(self._motion, fuse_with_vro=False if fuse is None else fuse)
-        self._detector = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold, c.edge_fraction)
+        self._detector_rgbd = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold or 0.02, c.edge_fraction)
+        self._detector_tof = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold or 0.005, c.edge_fraction)
         self._rng = np.random.default_rng(c.seed)
         self._graph = PoseGraph(c.isam2_relinearize_threshold, c.isam2_relinearize_skip) if c.pose_graph else None
         self._prev: View | None = None
@@ -183,7 +188,9 @@ class VroFicpEstimator(Estimator):
 
     def _process(self, state) -> dict[str, Any]:
         view = build_view(state.frame, self._view_settings)
-        self._motion = self._motion_tof if state.frame.points is not None else self._motion_rgbd
+        tof = state.frame.points is not None
+        self._motion = self._motion_tof if tof else self._motion_rgbd
+        self._detector = self._detector_tof if tof else self._detector_rgbd
         i = view.index
         self._stamps[i] = view.timestamp
         if self._prev is None:
