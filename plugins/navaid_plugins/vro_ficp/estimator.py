@@ -174,7 +174,6 @@ class VroFicpEstimator(Estimator):
         self._last_edge: tuple[np.ndarray, np.ndarray] | None = None
         self._dr_pose = np.eye(4)
         self._dead_reckoning: dict[int, tuple[float, np.ndarray]] = {}
-        self._stamps: dict[int, float] = {}
         self._methods: Counter[str] = Counter()
         self._kf_attempts = 0
         self._kf_edges = 0
@@ -192,7 +191,6 @@ class VroFicpEstimator(Estimator):
         self._motion = self._motion_tof if tof else self._motion_rgbd
         self._detector = self._detector_tof if tof else self._detector_rgbd
         i = view.index
-        self._stamps[i] = view.timestamp
         if self._prev is None:
             return self._first(view)
         prev = self._prev
