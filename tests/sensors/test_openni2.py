@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -100,28 +99,25 @@ def test_no_device_names_the_uri():
         sensor.close()
 
 
-def record_dummy(path: Path, n: int) -> dict[int, np.ndarray]:
-    """Record ``n`` frames from the Dummy device with OpenNI2's Recorder; {device µs: depth mm}."""
-    sensor = open_dummy()
-    recorder = openni2.Recorder(str(path).encode())
-    recorder.attach(sensor._depth)
-    recorder.attach(sensor._color)
-    recorder.start()
+ROUND_TRIP = Path(__file__).with_name("oni_round_trip.py")
+
+
+def oni_round_trip(path: Path, frames: int, timeout_s: float) -> dict:
+    """Record ``frames`` Dummy frames into ``path`` and play them back (oni_round_trip.py, in a
+    subprocess with a timeout: OpenNI2's runtime has hung a test process in rare runs)."""
     try:
-        seen = {}
-        for _ in range(n):
-            frame = sensor.read()
-            seen[round(frame.timestamp * 1e6)] = np.round(frame.depth * 1000).astype(np.uint16)
-    finally:
-        recorder.stop()
-        recorder.close()
-        sensor.close()
-    return seen
+        proc = subprocess.run(
+            [sys.executable, str(ROUND_TRIP), str(path), str(frames), str(timeout_s)],
+            capture_output=True, text=True, timeout=120,
+        )
+    except subprocess.TimeoutExpired:
+        pytest.fail("the OpenNI2 record/playback subprocess hung for 120 s")
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 @pytest.mark.xfail(
     strict=True,
-    raises=SensorError,
     reason="Debian's OniFile driver drops every frame of a recording made from the Dummy device: "
     "the Dummy streams lack the CROPPING property, so the recording has none, and "
     "PlayerStream::OnNewDataCallback returns early when getProperty(CROPPING) fails (later "
@@ -129,40 +125,41 @@ def record_dummy(path: Path, n: int) -> dict[int, np.ndarray]:
     "cropping off)",
 )
 def test_oni_round_trip_is_bit_exact(tmp_path):
+    result = oni_round_trip(tmp_path / "dummy.oni", 30, 2.0)
+    assert result["recorded"] == 30 and result["bytes"] > 1_000_000
+    assert result["error"] == ""
+    assert result["played"] >= 30 and result["in_order"]
+    assert result["matched"] >= 25 and result["bit_exact"]
+
+
+def test_a_recording_that_delivers_nothing_is_a_sensor_error(tmp_path):
+    """Also the unplugged-mid-run path: no frame for ``timeout_s`` → SensorError naming the URI
+    (instead of blocking forever); the recording itself was written."""
     path = tmp_path / "dummy.oni"
-    live = record_dummy(path, 30)
-    assert path.stat().st_size > 1_000_000
-    player = OpenNI2Sensor(OpenNI2Config(uri=str(path), timeout_s=2.0), RunContext(mode="offline"))
-    player.open()
+    result = oni_round_trip(path, 10, 1.0)
+    assert result["recorded"] == 10 and result["bytes"] > 100_000
+    assert result["played"] == 0
+    assert result["error"] == f"OpenNI2 device {str(path)!r}: no depth frame for 1 s (unplugged, or a recording that delivers no frames)"
+
+
+def test_a_lost_device_ends_the_run_cleanly(tmp_path):
+    """Through `navaid run`: the sensor error ends the run with exit status 1, one error line, no
+    traceback, report.json written."""
+    path = tmp_path / "dummy.oni"
+    oni_round_trip(path, 10, 0.5)
+    profile = tmp_path / "oni.yaml"
+    profile.write_text(f"name: oni\nsensor: {{plugin: openni2, uri: '{path}', timeout_s: 1.0}}\n")
     try:
-        frames = []
-        while (frame := player.read()) is not None:
-            frames.append(frame)
-    finally:
-        player.close()
-    stamps = [f.timestamp for f in frames]
-    assert stamps == sorted(stamps) and len(frames) >= 30
-    matched = 0
-    for frame in frames:
-        mm = live.get(round(frame.timestamp * 1e6))
-        if mm is not None:
-            np.testing.assert_array_equal(np.round(frame.depth * 1000).astype(np.uint16), mm)
-            matched += 1
-    assert matched >= 25
-
-
-def test_a_recording_that_delivers_nothing_ends_the_run_cleanly(tmp_path):
-    """Also the unplugged-mid-run path: no frame for ``timeout_s`` → SensorError naming the URI,
-    the run ends with exit status 1 and its files written."""
-    path = tmp_path / "dummy.oni"
-    record_dummy(path, 10)
-    profile = {"name": "oni", "sensor": {"plugin": "openni2", "uri": str(path), "timeout_s": 1.0}}
-    t0 = time.monotonic()
-    result = run_profile(profile, out_dir=tmp_path / "run")
-    assert time.monotonic() - t0 < 10
-    assert result.exit_code == 1
-    assert f"OpenNI2 device {str(path)!r}: no depth frame for 1 s" in result.report["sensor_error"]
-    assert json.loads((tmp_path / "run" / "report.json").read_text())["sensor_error"] == result.report["sensor_error"]
+        proc = subprocess.run(
+            [str(NAVAID), "run", str(profile), "--out", str(tmp_path / "run"), "--no-progress"],
+            capture_output=True, text=True, timeout=120,
+        )
+    except subprocess.TimeoutExpired:
+        pytest.fail("the OpenNI2 playback run hung for 120 s")
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    message = f"OpenNI2 device {str(path)!r}: no depth frame for 1 s (unplugged, or a recording that delivers no frames)"
+    assert f"error: the sensor failed: {message}" in proc.stderr.splitlines()
+    assert json.loads((tmp_path / "run" / "report.json").read_text())["sensor_error"] == message
 
 
 @pytest.mark.slow
