@@ -133,6 +133,7 @@ def test_navaid_run_ends_cleanly_when_the_camera_is_unplugged(mesasr_standin, mo
 def test_navaid_run_realtime(mesasr_standin, tmp_path):
     profile = {"name": "sr4000-standin", "sensor": {"plugin": "sr4000", "library": str(mesasr_standin)}}
     result = run_profile(profile, out_dir=tmp_path / "run", max_frames=20, mode="realtime")
-    assert result.exit_code == 0 and result.frames == 20
+    # the stand-in delivers frames as fast as it is asked: keep-last-1 may drop some
+    assert result.exit_code == 0 and result.frames + result.report["dropped"] == 20 and result.frames > 0
     assert result.report["sensor_error"] is None and not result.report["errors"]
     assert result.report["sensor"]["intrinsics"]["fx"] == pytest.approx(F)
