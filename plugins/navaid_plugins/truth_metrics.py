@@ -3,8 +3,9 @@
 Per frame, when the frame carries ``truth`` (the ``sim`` sensor) and the state has the estimate:
 
 * ``iou``: free-space polygon IoU: ``free_space.polygon_camera`` taken into the sim's world frame
-  through the true camera pose, against ``truth["free_space_abs"]`` (so odometry drift does not
-  count against the free space);
+  through the true camera pose (so odometry drift does not count against the free space), against
+  the truth the sensor can observe: ``truth["free_space_sensed_abs"]`` (the visibility region cut
+  at the sensor's depth range) when ``sensed: true``, else ``truth["free_space_abs"]`` (10 m);
 * ``unsafe_fraction``: the part of the predicted polygon that the truth does not call free;
 * ``floor_err_deg``: angle between the estimated and true floor normals (camera frame);
 * ``manhattan_err_deg``: rotation error of ``world_from_camera`` against the true
@@ -41,6 +42,7 @@ __all__ = ["TruthMetrics"]
 
 class TruthMetricsConfig(PluginConfig):
     rows: int = Field(2000, ge=100, le=20000, description="scanlines of the polygon intersection (count; more = finer, ~0.1 % at 4000)")
+    sensed: bool = Field(True, description="score free space against the truth within the sensor's depth range (true) or to 10 m (false)")
     collision_radius_m: float = Field(0.2, gt=0, le=2, description="the user touches an obstacle or wall closer than this (m, 0-2]")
     min_visible_fraction: float = Field(
         0.001, ge=0, le=1, description="a true label counts as in view when it covers at least this fraction of the image (0-1)"
@@ -67,7 +69,9 @@ class TruthMetrics(Output):
     def emit(self, state) -> None:
         truth = state.frame.truth or {}
         self.frames += 1
-        true_poly = truth.get("free_space_abs")
+        true_poly = truth.get("free_space_sensed_abs" if self.config.sensed else "free_space_abs")
+        if true_poly is None:
+            true_poly = truth.get("free_space_abs")
         T_world_camera = truth.get("world_from_camera")
         if state.free_space is not None and true_poly is not None and len(true_poly) >= 3 and T_world_camera is not None:
             pred = polygon_camera_to_world(state.free_space.polygon_camera, T_world_camera)

@@ -37,6 +37,8 @@ from .walker import GuidedWalker
 
 __all__ = ["SimSensor", "SimConfig", "make_scene", "RGBD_INTRINSICS", "TOF_INTRINSICS"]
 
+#: the SR4000's unambiguous range at 30 MHz (m): the free space a ToF camera can observe.
+TOF_RANGE_M = 5.0
 RGBD_INTRINSICS = Intrinsics(width=640, height=480, fx=525.0, fy=525.0, cx=319.5, cy=239.5)
 #: SR4000: 176×144 px over 43.6° × 34.6°.
 TOF_INTRINSICS = Intrinsics(
@@ -304,7 +306,7 @@ class SimSensor(Sensor):
             self._bank.offset(rng), c.color_noise if (c.noise and not tof) else 0.0, self._bands,
         )
         self._recast.append(r.recast_fraction)
-        truth = self._truth.view(T, intr)
+        truth = self._truth.view(T, intr, sensed_range_m=TOF_RANGE_M if tof else c.depth_max)
         truth.update(
             labels=r.labels,
             label_names=self.scene.label_names(),

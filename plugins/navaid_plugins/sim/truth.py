@@ -87,16 +87,17 @@ class SceneTruth:
         (0 inside one)."""
         return float(self._solid.distance(Point(float(xy[0]), float(xy[1]))))
 
-    def visibility_polygon(self, origin, yaw: float, right: float, left: float) -> np.ndarray:
+    def visibility_polygon(self, origin, yaw: float, right: float, left: float, max_range_m: float = MAX_RANGE_M) -> np.ndarray:
         """(N, 2) free-space polygon from ``origin`` (x, y) for the wedge [yaw − right,
-        yaw + left] (rad), counter-clockwise; (0, 2) when the origin is inside a blocker."""
+        yaw + left] (rad) out to ``max_range_m``, counter-clockwise; (0, 2) when the origin is
+        inside a blocker."""
         o = np.asarray(origin, np.float64)
         seg = self.blockers
         a, e = seg[:, 0] - o, seg[:, 1] - seg[:, 0]
         ends = np.concatenate([seg[:, 0], seg[:, 1]]) - o
         ang = np.arctan2(ends[:, 1], ends[:, 0]) - yaw
         ang = (ang + np.pi) % (2 * np.pi) - np.pi
-        near = np.hypot(ends[:, 0], ends[:, 1]) < MAX_RANGE_M + 1.0
+        near = np.hypot(ends[:, 0], ends[:, 1]) < max_range_m + 1.0
         crit = ang[(ang > -right) & (ang < left) & near]
         n_arc = max(2, int(math.ceil((left + right) / _ARC_STEP)) + 1)
         angles = np.unique(np.concatenate([np.linspace(-right, left, n_arc), crit - _EPS_ANGLE, crit + _EPS_ANGLE]))
@@ -108,7 +109,7 @@ class SceneTruth:
             u = (a[None, :, 0] * r[:, None, 1] - a[None, :, 1] * r[:, None, 0]) / den
         ok = (np.abs(den) > 1e-12) & (s > 1e-9) & (u >= -1e-9) & (u <= 1 + 1e-9)
         dist = np.where(ok, s, np.inf).min(axis=1) if len(seg) else np.full(len(angles), np.inf)
-        dist = np.minimum(dist, MAX_RANGE_M)
+        dist = np.minimum(dist, max_range_m)
         pts = o + r * dist[:, None]
         poly = Polygon(np.vstack([o, pts])).buffer(0)
         if not self._footprints.is_empty:
@@ -122,8 +123,11 @@ class SceneTruth:
         poly = orient(poly.simplify(1e-6), 1.0)
         return np.asarray(poly.exterior.coords, np.float64)[:-1]
 
-    def view(self, world_from_camera: np.ndarray, intr: Intrinsics) -> dict[str, Any]:
-        """The per-view truth fields for the camera at ``world_from_camera`` (T_world_camera)."""
+    def view(self, world_from_camera: np.ndarray, intr: Intrinsics, sensed_range_m: float | None = None) -> dict[str, Any]:
+        """The per-view truth fields for the camera at ``world_from_camera`` (T_world_camera).
+
+        With ``sensed_range_m`` (the depth sensor's range), ``free_space_sensed_abs`` is the same
+        visibility region cut at that range: the free space a depth-based method can observe."""
         rot, t = world_from_camera[:3, :3], world_from_camera[:3, 3]
         normal = rot.T @ np.array([0.0, 0.0, 1.0])
         floor = np.array([*normal, t[2]])
@@ -139,4 +143,9 @@ class SceneTruth:
             "camera_yaw": yaw,
             "fov_half_angles": (right, left),
             "clearance": self.clearance(t[:2]),
+            **(
+                {"free_space_sensed_abs": self.visibility_polygon(t[:2], yaw, right, left, sensed_range_m), "sensed_range_m": sensed_range_m}
+                if sensed_range_m is not None
+                else {}
+            ),
         }
