@@ -1,5 +1,6 @@
 """Guidance: floorplans and paths, Manhattan heading with hysteresis, free-space corridors, wall
-matching, the plugin's instructions, and the closed loop in simulation."""
+matching and the plugin's instructions. The closed loop in simulation is measured by
+benchmarks/guidance.py."""
 
 from __future__ import annotations
 
@@ -13,7 +14,6 @@ from navaid import FreeSpace, Guidance, WallPlane
 from navaid_plugins.guidance.floorplan import FloorplanError, load_floorplan, plan_path
 from navaid_plugins.guidance.heading import ManhattanHeading, corridor_heading
 from navaid_plugins.guidance.wayfinding import Navigator, spoken_distance
-from tests.conftest import run_navaid
 
 ROOM = """
 walls:
@@ -129,29 +129,3 @@ def test_plugin_in_a_pipeline_without_floorplan(navaid_registry):
     state.free_space = FreeSpace(polygon_abs=np.array([[0, -2], [5, -2], [5, 2], [0, 2]], float), polygon_camera=np.zeros((4, 3)))
     g = plugin.process(state)["guidance"]
     assert isinstance(g, Guidance) and g.source == "manhattan" and g.heading == 0.0
-
-
-@pytest.mark.slow
-def test_closed_loop_office_reaches_the_destination(tmp_path):
-    plan = tmp_path / "office.yaml"
-    out = run_navaid("sim", "floorplan", "office", "--seed", "1", "--out", str(plan))
-    assert out.returncode == 0, out.stderr
-    import yaml
-
-    goal = np.asarray(yaml.safe_load(plan.read_text())["destinations"]["far-corner"])
-    profile = tmp_path / "loop.yaml"
-    profile.write_text(
-        "name: loop\n"
-        "sensor: {plugin: sim, scene: office, seed: 1, walker: follow-guidance, width: 320, height: 240, fx: 262.5, fy: 262.5, max_duration_s: 60}\n"
-        "estimators: [{plugin: dense-odometry}]\n"
-        f"scene: [{{plugin: manhattan-floor}}, {{plugin: free-space}}, {{plugin: guidance, floorplan: '{plan}', destination: far-corner}}]\n"
-        "outputs: [{plugin: truth-metrics}]\n"
-    )
-    out = run_navaid("run", str(profile), "--out", str(tmp_path / "run"), timeout=900)
-    assert out.returncode == 0, out.stderr
-    report = json.loads((tmp_path / "run" / "report.json").read_text())
-    assert report["plugins"]["guidance"]["arrived"] is True
-    metrics = report["plugins"]["truth-metrics"]["metrics"]
-    assert metrics["collisions"] == 0 and metrics["clearance_min_m"] >= 0.2
-    last = json.loads((tmp_path / "run" / "state.jsonl").read_text().splitlines()[-1])
-    assert np.linalg.norm(np.asarray(last["ground_truth_pose"])[:2, 3] - goal) <= 0.5

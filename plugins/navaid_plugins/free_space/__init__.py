@@ -133,6 +133,8 @@ class FreeSpacePlugin(Scene):
 
     def process(self, state: State):
         c = self.config
+        if state.world_from_camera is None or state.floor is None:
+            return None  # no orientation or floor this frame: no polygon rather than a wrong one
         T = np.asarray(state.world_from_camera, dtype=np.float64)
         R, t = T[:3, :3], T[:3, 3]
         plane = np.asarray(state.floor.plane_camera, dtype=np.float64)

@@ -19,6 +19,7 @@ Provides ``guidance`` (navaid.state.Guidance) with an instruction for the speech
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Literal
 
@@ -100,6 +101,7 @@ class GuidancePlugin(Scene):
                 wall_matching=c.wall_matching, start=start,
             )
         self.sources: dict[str, int] = {}
+        self._last: Guidance | None = None
 
     def _waypoint(self, state, T: np.ndarray, position: np.ndarray):
         target = self.config.target
@@ -121,6 +123,11 @@ class GuidancePlugin(Scene):
 
     def process(self, state):
         c = self.config
+        if state.world_from_camera is None:
+            # the orientation was lost for this frame: repeat the last guidance, marked unsure
+            if self._last is None:
+                return None
+            return {"guidance": dataclasses.replace(self._last, confidence=0.0)}
         T = np.asarray(state.world_from_camera, float)
         position = T[:2, 3]
         forward = T[:2, 2]
@@ -164,8 +171,7 @@ class GuidancePlugin(Scene):
                 heading, source = adjusted, "free-space"
             confidence = min(confidence, clear / limit if limit > 0 else 1.0)
         self.sources[source] = self.sources.get(source, 0) + 1
-        return {
-            "guidance": Guidance(
+        self._last = Guidance(
                 heading=float(wrap(heading)),
                 source=source,
                 confidence=float(np.clip(confidence, 0.0, 1.0)),
@@ -174,7 +180,7 @@ class GuidancePlugin(Scene):
                 instruction=instruction,
                 arrived=bool(arrived),
             )
-        }
+        return {"guidance": self._last}
 
     def finish(self) -> dict:
         out = {"sources": self.sources, "manhattan_changes": self.manhattan.changes}
