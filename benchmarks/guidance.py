@@ -49,7 +49,7 @@ def closed_loop(scene: str, seed: int, folder: Path, drift: bool = False, wall_m
         "estimators": estimators,
         "scene": [
             {"plugin": "manhattan-floor"},
-            {"plugin": "free-space"},
+            {"plugin": "free-space", "max_range_m": 4.5},
             {"plugin": "guidance", "floorplan": str(floorplan), "destination": DESTINATIONS[scene], "wall_matching": wall_matching},
         ],
         "outputs": [{"plugin": "truth-metrics"}],
