@@ -1,5 +1,5 @@
 frames: 40
 plugin_errors: 0
-trajectory.ate_rmse_m: 0.008856441773273153
-trajectory.rpe_rot_deg_s: 1.7939576114682667
-trajectory.rpe_trans_m_s: 0.018856409955576945
+trajectory.ate_rmse_m: 0.01121735069747073
+trajectory.rpe_rot_deg_s: 1.8858849147319414
+trajectory.rpe_trans_m_s: 0.028646983883243153

@@ -1,0 +1,3 @@
+frames: 30
+plugin_errors: 0
+trajectory.ate_rmse_m: 0.010044259902061434

@@ -1,0 +1,2 @@
+frames: 30
+plugin_errors: 0
