@@ -17,6 +17,7 @@ import numpy as np
 from .scene import Box, Item
 
 __all__ = [
+    "room_walls",
     "Door",
     "floor",
     "ceiling",
@@ -69,6 +70,28 @@ def ceiling(rects, z: float, material: str = "ceiling", rng=None) -> Item:
     """An unlabelled ceiling item of slabs whose underside is at ``z``."""
     boxes = [Box.from_bounds((x0, y0, z), (x1, y1, z + SLAB), material) for x0, y0, x1, y1 in rects]
     return Item(None, "ceiling", boxes, "ceiling", _offset(rng))
+
+
+def room_walls(x0, y0, x1, y1, height, thickness, material, doors=None, labels=None, rng=None, name="room") -> list[Item]:
+    """Walls whose inner faces bound [x0, x1] × [y0, y1]; sides S (y = y0), E, N, W, each wall
+    running in +x or +y. ``material()`` names each side's material (called once per built side,
+    in that order); ``doors`` {side: [Door]} with ``at`` measured from x0 or y0; ``labels``
+    {side: label, or None to leave the side out}."""
+    t = thickness
+    doors = doors or {}
+    labels = labels or {}
+    lines = {
+        "S": ((x0, y0 - t / 2), (x1, y0 - t / 2)),
+        "E": ((x1 + t / 2, y0), (x1 + t / 2, y1)),
+        "N": ((x0, y1 + t / 2), (x1, y1 + t / 2)),
+        "W": ((x0 - t / 2, y0), (x0 - t / 2, y1)),
+    }
+    items: list[Item] = []
+    for side, (p0, p1) in lines.items():
+        if side in labels and labels[side] is None:
+            continue
+        items += wall(p0, p1, height, t, material(), doors.get(side, []), labels.get(side, "wall"), rng, name=f"{name}-{side}")
+    return items
 
 
 def wall(

@@ -52,23 +52,7 @@ class _Style:
 def _room(x0, y0, x1, y1, height, style: _Style, doors=None, labels=None, rng=None, name="room") -> list[Item]:
     """Walls whose inner faces bound [x0, x1] × [y0, y1]; sides S (y = y0), E, N, W, each wall
     running in +x or +y; ``doors`` {side: [Door]} with ``at`` measured from x0 or y0."""
-    t = THICKNESS
-    doors = doors or {}
-    labels = labels or {}
-    lines = {
-        "S": ((x0, y0 - t / 2), (x1, y0 - t / 2)),
-        "E": ((x1 + t / 2, y0), (x1 + t / 2, y1)),
-        "N": ((x0, y1 + t / 2), (x1, y1 + t / 2)),
-        "W": ((x0 - t / 2, y0), (x0 - t / 2, y1)),
-    }
-    items: list[Item] = []
-    for side, (p0, p1) in lines.items():
-        if side in labels and labels[side] is None:
-            continue
-        items += b.wall(
-            p0, p1, height, t, style.wall(), doors.get(side, []), labels.get(side, "wall"), rng, name=f"{name}-{side}"
-        )
-    return items
+    return b.room_walls(x0, y0, x1, y1, height, THICKNESS, style.wall, doors, labels, rng, name)
 
 
 def _loop(x_lo, y_lo, x_hi, y_hi, x_start) -> Path2D:

@@ -78,18 +78,7 @@ def _room(spec: dict, rng) -> list[Item]:
     t = float(spec.get("thickness", 0.12))
     material = spec.get("material", "plaster")
     doors = {side: [_door(d) for d in ds] for side, ds in (spec.get("doors") or {}).items()}
-    labels = spec.get("labels") or {}
-    lines = {
-        "S": ((x0, y0 - t / 2), (x1, y0 - t / 2)),
-        "E": ((x1 + t / 2, y0), (x1 + t / 2, y1)),
-        "N": ((x0, y1 + t / 2), (x1, y1 + t / 2)),
-        "W": ((x0 - t / 2, y0), (x0 - t / 2, y1)),
-    }
-    items: list[Item] = []
-    for side, (p0, p1) in lines.items():
-        if side in labels and labels[side] is None:
-            continue
-        items += b.wall(p0, p1, height, t, material, doors.get(side, []), labels.get(side, "wall"), rng, name=f"room-{side}")
+    items = b.room_walls(x0, y0, x1, y1, height, t, lambda: material, doors, spec.get("labels"), rng)
     if spec.get("floor"):
         items.append(b.floor([(x0 - t, y0 - t, x1 + t, y1 + t)], spec["floor"], rng=rng))
     if spec.get("ceiling", True):
