@@ -7,6 +7,10 @@ Per frame, when the frame carries ``truth`` (the ``sim`` sensor) and the state h
   the truth the sensor can observe: ``truth["free_space_sensed_abs"]`` (the visibility region cut
   at the sensor's depth range) when ``sensed: true``, else ``truth["free_space_abs"]`` (10 m);
 * ``unsafe_fraction``: the part of the predicted polygon that the truth does not call free;
+
+  both from one exact polygon intersection (shapely/GEOS, ~0.3 ms for the sim's polygons; the
+  numpy scanline metric of :mod:`navaid.metrics.polygon` costs ~50 ms per call at 2000 rows, too
+  much for a realtime run); a self-touching prediction is repaired with ``make_valid`` first;
 * ``floor_err_deg``: angle between the estimated and true floor normals (camera frame);
 * ``manhattan_err_deg``: rotation error of ``world_from_camera`` against the true
   ``truth["world_from_camera"]`` (modulo quarter turns about z: which horizontal Manhattan axis is
@@ -28,20 +32,14 @@ import numpy as np
 from pydantic import Field
 
 from navaid import Output, PluginConfig, hookimpl
-from navaid.geometry import point_segment_distance, points_in_polygon
-from navaid.metrics.polygon import (
-    manhattan_error_deg,
-    plane_normal_error_deg,
-    polygon_camera_to_world,
-    polygon_iou,
-    unsafe_area,
-)
+import shapely
+from navaid.geometry import points_in_polygon
+from navaid.metrics.polygon import manhattan_error_deg, plane_normal_error_deg, polygon_camera_to_world
 
 __all__ = ["TruthMetrics"]
 
 
 class TruthMetricsConfig(PluginConfig):
-    rows: int = Field(2000, ge=100, le=20000, description="scanlines of the polygon intersection (count; more = finer, ~0.1 % at 4000)")
     sensed: bool = Field(True, description="score free space against the truth within the sensor's depth range (true) or to 10 m (false)")
     collision_radius_m: float = Field(0.2, gt=0, le=2, description="the user touches an obstacle or wall closer than this (m, 0-2]")
     min_visible_fraction: float = Field(
@@ -76,8 +74,9 @@ class TruthMetrics(Output):
         if state.free_space is not None and true_poly is not None and len(true_poly) >= 3 and T_world_camera is not None:
             pred = polygon_camera_to_world(state.free_space.polygon_camera, T_world_camera)
             if len(pred) >= 3:
-                self.values["iou"].append(polygon_iou(pred, true_poly, rows=self.config.rows))
-                self.values["unsafe_fraction"].append(unsafe_area(pred, true_poly, rows=self.config.rows)[1])
+                iou, unsafe = iou_and_unsafe_fraction(pred, np.asarray(true_poly, float))
+                self.values["iou"].append(iou)
+                self.values["unsafe_fraction"].append(unsafe)
             else:
                 self.values["iou"].append(0.0)
         if state.floor is not None and truth.get("floor_plane_camera") is not None:
@@ -97,11 +96,11 @@ class TruthMetrics(Output):
             self.classes_seen.add(obj.label)
         labels, names = truth.get("labels"), truth.get("label_names")
         if labels is not None and names:
-            ids, counts = np.unique(np.asarray(labels), return_counts=True)
-            total = np.asarray(labels).size
-            for i, c in zip(ids.tolist(), counts.tolist()):
+            labels = np.asarray(labels)
+            counts = np.bincount(labels.ravel().astype(np.intp, copy=False))
+            for i in np.flatnonzero(counts >= self.config.min_visible_fraction * labels.size).tolist():
                 name = names.get(i) or names.get(str(i))
-                if i and name and c / total >= self.config.min_visible_fraction:
+                if i and name:
                     self.classes_true.add(name)
 
     def finish(self) -> dict:
@@ -124,20 +123,49 @@ class TruthMetrics(Output):
         return {"metrics": metrics}
 
 
+def _polygonal(points: np.ndarray) -> shapely.Geometry:
+    """The (N, 2) ring as a valid shapely geometry (its polygonal part when it self-touches)."""
+    shape = shapely.Polygon(points)
+    if shape.is_valid:
+        return shape
+    parts = shapely.get_parts(shapely.make_valid(shape))
+    return shapely.union_all([p for p in parts if p.geom_type in ("Polygon", "MultiPolygon")])
+
+
+def iou_and_unsafe_fraction(pred: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+    """(IoU, unsafe fraction) of the predicted free polygon ``pred`` (N, 2) against the true one
+    ``truth`` (M, 2), both in the world frame (m): the unsafe fraction is the predicted area
+    outside the truth over the predicted area (0 for an empty prediction)."""
+    a, b = _polygonal(pred), _polygonal(truth)
+    inter = shapely.area(shapely.intersection(a, b))
+    area_a, area_b = a.area, b.area
+    union = area_a + area_b - inter
+    iou = float(inter / union) if union > 0 else 0.0
+    unsafe = float(max(area_a - inter, 0.0) / area_a) if area_a > 0 else 0.0
+    return iou, unsafe
+
+
 def _clearance(p: np.ndarray, truth: dict) -> float:
     """Least distance (m) from the point p (x, y) to the true obstacle footprints (0 inside one)
-    and walls."""
-    best = np.inf
+    and walls (all segments at once)."""
+    starts, ends = [], []
     for obs in truth.get("obstacles") or []:
         fp = np.asarray(obs["footprint_abs"], float).reshape(-1, 2)
         if len(fp) >= 3 and points_in_polygon(p[None], fp)[0]:
             return 0.0
-        for k in range(len(fp)):
-            best = min(best, float(point_segment_distance(p, fp[k], fp[(k + 1) % len(fp)])[0]))
+        starts.append(fp)
+        ends.append(np.roll(fp, -1, axis=0))
     for wall in truth.get("walls") or []:
         w = np.asarray(wall, float).reshape(2, 2)
-        best = min(best, float(point_segment_distance(p, w[0], w[1])[0]))
-    return best
+        starts.append(w[:1])
+        ends.append(w[1:])
+    if not starts:
+        return float("inf")
+    a, b = np.concatenate(starts), np.concatenate(ends)
+    ab = b - a
+    L2 = np.einsum("ij,ij->i", ab, ab)
+    s = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(p - (a + s[:, None] * ab), axis=1)))
 
 
 @hookimpl
