@@ -321,8 +321,14 @@ def _entry_model(name: str, config: type[PluginConfig]) -> type[BaseModel]:
     )
 
 
-def _kind_union(registry: Registry, kind: str) -> Any:
-    models = [_entry_model(n, c.Config) for n, c in registry.available(kind).items()]
+def _kind_union(registry: Registry, kind: str, names: set[str] | None = None) -> Any:
+    """The discriminated union of the Configs of ``kind`` (of just ``names`` when given, so only
+    the plugins a profile names are imported)."""
+    if names is None:
+        classes = registry.available(kind)
+    else:
+        classes = {n: registry.get(n, kind) for n in sorted(names)}
+    models = [_entry_model(n, c.Config) for n, c in classes.items()]
     if not models:
         return None
     if len(models) == 1:
@@ -330,14 +336,16 @@ def _kind_union(registry: Registry, kind: str) -> Any:
     return Annotated[Union[tuple(models)], Field(discriminator="plugin")]
 
 
-def _profile_model(registry: Registry) -> type[BaseModel]:
+def _profile_model(registry: Registry, named: dict[str, set[str]] | None = None) -> type[BaseModel]:
+    """The profile model over every installed plugin, or over the plugins ``named`` by kind."""
     fields: dict[str, Any] = {}
-    sensor = _kind_union(registry, "sensor")
+    pick = (lambda kind: None) if named is None else (lambda kind: named.get(kind, set()))
+    sensor = _kind_union(registry, "sensor", pick("sensor"))
     fields["sensor"] = (sensor if sensor is not None else Any, Field(description="the sensor plugin"))
     for kind, (key, _) in KIND_KEYS.items():
         if kind == "sensor":
             continue
-        union = _kind_union(registry, kind)
+        union = _kind_union(registry, kind, pick(kind))
         fields[key] = (list[union] if union is not None else list[Any], Field(default_factory=list, description=f"{kind} plugins, in order"))
     return create_model("ProfileSchema", __base__=Profile, **fields)
 
@@ -374,8 +382,19 @@ def _did_you_mean(word: str, choices: list[str]) -> str:
     return f"({hint}valid: {', '.join(choices) if choices else 'none installed'})"
 
 
+def _named_plugins(data: dict) -> dict[str, set[str]]:
+    """The plugin names a (checked) profile uses, by kind."""
+    named: dict[str, set[str]] = {}
+    for kind, (key, is_list) in KIND_KEYS.items():
+        entries = (data.get(key) or []) if is_list else [data.get(key)]
+        named[kind] = {str(e["plugin"]) for e in entries if isinstance(e, dict) and "plugin" in e}
+    return named
+
+
 def _check_plugins(data: dict, registry: Registry, where: dict) -> list[str]:
-    """Names of plugins: unknown, unavailable or of the wrong kind. One line each."""
+    """Names of plugins: unknown, unavailable or of the wrong kind. One line each.
+
+    Only the named plugins are imported, unless a problem needs the list of valid choices."""
     problems = []
     for kind, (key, is_list) in KIND_KEYS.items():
         if key not in data:
@@ -393,20 +412,22 @@ def _check_plugins(data: dict, registry: Registry, where: dict) -> list[str]:
             items = [((key, i), v) for i, v in enumerate(value)]
         else:
             items = [((key,), value)]
-        valid = list(registry.available(kind))
+        def valid(kind: str = kind) -> list[str]:
+            return list(registry.available(kind))
+
         for path, entry in items:
             if not isinstance(entry, dict) or "plugin" not in entry:
-                problems.append(f"{_at(where, path)}: a {kind} entry is a mapping with a `plugin:` key {_did_you_mean('', valid)}")
+                problems.append(f"{_at(where, path)}: a {kind} entry is a mapping with a `plugin:` key {_did_you_mean('', valid())}")
                 continue
             name = entry["plugin"]
             info = registry.info(str(name), kind)
             loc = _at(where, path + ("plugin",))
             if info is None:
-                problems.append(f"{loc}: unknown {kind} plugin {name!r} {_did_you_mean(name, valid)}")
+                problems.append(f"{loc}: unknown {kind} plugin {name!r} {_did_you_mean(name, valid())}")
             elif info.status != "ok":
                 problems.append(f"{loc}: plugin {name!r} is unavailable: {info.error} (see `navaid plugins`)")
             elif info.kind != kind:
-                problems.append(f"{loc}: {name!r} is a {info.kind} plugin, not a {kind} {_did_you_mean(name, valid)}")
+                problems.append(f"{loc}: {name!r} is a {info.kind} plugin, not a {kind} {_did_you_mean(name, valid())}")
     return problems
 
 
@@ -490,7 +511,7 @@ def profile_from_dict(
     problems = _check_plugins(data, registry, where)
     if problems:
         raise ProfileError(problems)
-    model = _profile_model(registry)
+    model = _profile_model(registry, _named_plugins(data))
     try:
         profile = model.model_validate({**data, "source": source})
     except ValidationError as exc:

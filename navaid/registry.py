@@ -1,8 +1,15 @@
 """Discovers plugin modules through the ``navaid`` entry-point group and registers their classes.
 
-Loading is guarded: a module that fails to import (missing driver or library) is recorded as
-*unavailable* with its reason and the others still load. The environment variable
-``NAVAID_PLUGINS`` (comma-separated plugin names) restricts what is loaded.
+Loading is lazy and guarded. :meth:`Registry.load` only reads the entry points; a module is
+imported when one of its plugins is asked for (a profile naming ``depthai`` imports the ``depthai``
+entry point and nothing else), and every module is imported when a listing is asked for
+(``navaid plugins``, the valid choices in an error message, the profile schema). A plugin is found
+first in the entry point of the same name, then in all the others. A module that fails to import
+(missing driver or library) is recorded as *unavailable* with its reason and the others still load.
+The environment variable ``NAVAID_PLUGINS`` (comma-separated plugin names) restricts what is loaded.
+
+Duplicate names: the plugin registered by the entry point of its own name wins; otherwise the one
+whose entry point comes first in name order. The other is listed as unavailable, naming both.
 """
 
 from __future__ import annotations
@@ -45,6 +52,8 @@ class PluginInfo:
     error: str = ""
     cls: type[Plugin] | None = None
     summary: str = ""
+    #: name of the entry point that registered it ("" for modules given directly)
+    entry_point: str = ""
 
     def to_json(self) -> dict[str, str]:
         return {
@@ -81,14 +90,16 @@ class Registry:
         #: modules that failed to load, and rejected duplicates.
         self.load_errors: list[PluginInfo] = []
         self._only: set[str] | None = None
+        #: entry points not imported yet, in name order
+        self._pending: list[metadata.EntryPoint] = []
 
     # -- loading ---------------------------------------------------------------------------
     @classmethod
     def load(cls, only: Iterable[str] | None = None) -> Registry:
-        """Load every module of the ``navaid`` entry-point group.
+        """Read the ``navaid`` entry-point group; modules are imported when first needed.
 
         ``only`` (default: ``NAVAID_PLUGINS`` from the environment) restricts loading to those
-        plugin names; an entry point whose name is not among them is not imported.
+        plugin names; an entry point whose name is not among them is never imported.
         """
         reg = cls()
         if only is None and os.environ.get("NAVAID_PLUGINS", "").strip():
@@ -100,20 +111,34 @@ class Registry:
             if (ep.name, ep.value) in seen:  # the same distribution found twice on sys.path
                 continue
             seen.add((ep.name, ep.value))
-            if reg._only is not None and ep.name not in reg._only:
-                continue
-            dist = ep.dist.name if ep.dist is not None else "?"
-            version = ep.dist.version if ep.dist is not None else ""
-            source = f"{dist}: {ep.value}"
-            try:
-                module = ep.load()
-            except BaseException as exc:  # noqa: BLE001 - any import failure is reported
-                if isinstance(exc, KeyboardInterrupt):
-                    raise
-                reg._record_failure(ep.name, source, version, exc)
-                continue
-            reg.add_module(module, source=source, version=version)
+            if reg._only is None or ep.name in reg._only:
+                reg._pending.append(ep)
         return reg
+
+    def _import_entry_point(self, ep: metadata.EntryPoint) -> None:
+        dist = ep.dist.name if ep.dist is not None else "?"
+        version = ep.dist.version if ep.dist is not None else ""
+        source = f"{dist}: {ep.value}"
+        try:
+            module = ep.load()
+        except BaseException as exc:  # noqa: BLE001 - any import failure is reported
+            if isinstance(exc, KeyboardInterrupt):
+                raise
+            self._record_failure(ep.name, source, version, exc)
+            return
+        self.add_module(module, source=source, version=version, entry_point=ep.name)
+
+    def _load_pending(self, name: str | None = None) -> None:
+        """Import the pending entry point ``name``, or every pending one when ``name`` is None."""
+        chosen = [ep for ep in self._pending if name is None or ep.name == name]
+        self._pending = [ep for ep in self._pending if ep not in chosen]
+        for ep in chosen:
+            self._import_entry_point(ep)
+
+    def load_all(self) -> Registry:
+        """Import every entry point not imported yet (listings need them all)."""
+        self._load_pending()
+        return self
 
     @classmethod
     def from_modules(cls, *modules: ModuleType | str) -> Registry:
@@ -138,7 +163,7 @@ class Registry:
         )
         self.load_errors.append(info)
 
-    def add_module(self, module: ModuleType, source: str, version: str = "") -> None:
+    def add_module(self, module: ModuleType, source: str, version: str = "", entry_point: str = "") -> None:
         """Register the plugin classes of one module through its ``navaid_register_plugins``."""
         self.pm.register(module, name=f"{source}")
         impls = [
@@ -151,7 +176,7 @@ class Registry:
 
         def register(plugin_cls: type[Plugin]) -> None:
             registered.append(plugin_cls)
-            self.add_class(plugin_cls, source=source, version=version)
+            self.add_class(plugin_cls, source=source, version=version, entry_point=entry_point)
 
         name = module.__name__.rsplit(".", 1)[-1]
         for impl in impls:
@@ -166,31 +191,16 @@ class Registry:
                 LookupError(f"module {module.__name__} implements neither navaid_register_plugins nor navaid_register_commands"),
             )
 
-    def add_class(self, plugin_cls: type[Plugin], source: str, version: str = "") -> None:
-        """Register one plugin class; a duplicate name is rejected with both sources named."""
+    def add_class(self, plugin_cls: type[Plugin], source: str, version: str = "", entry_point: str = "") -> None:
+        """Register one plugin class; a duplicate name is rejected with both sources named
+        (the entry point of the plugin's own name wins, else the first registered)."""
         kind = _kind_of(plugin_cls)
         name = plugin_cls.name
         if not name:
             raise TypeError(f"{plugin_cls.__qualname__} has no `name`")
         if self._only is not None and name not in self._only:
             return
-        previous = self.plugins.get((kind, name))
-        if previous is not None:
-            self.load_errors.append(
-                PluginInfo(
-                    name=name,
-                    kind=kind,
-                    status="unavailable",
-                    source=source,
-                    version=version,
-                    error=(
-                        f"duplicate plugin name {name!r}: registered by {previous.source} "
-                        f"and again by {source}; the second is rejected"
-                    ),
-                )
-            )
-            return
-        self.plugins[(kind, name)] = PluginInfo(
+        new = PluginInfo(
             name=name,
             kind=kind,
             status="ok",
@@ -198,11 +208,34 @@ class Registry:
             version=version,
             cls=plugin_cls,
             summary=_summary(plugin_cls),
+            entry_point=entry_point,
         )
+        previous = self.plugins.get((kind, name))
+        if previous is not None:
+            keep, reject = previous, new
+            if entry_point == name and previous.entry_point != name:
+                keep, reject = new, previous
+            self.plugins[(kind, name)] = keep
+            self.load_errors.append(
+                PluginInfo(
+                    name=name,
+                    kind=kind,
+                    status="unavailable",
+                    source=reject.source,
+                    version=reject.version,
+                    error=(
+                        f"duplicate plugin name {name!r}: registered by {keep.source} "
+                        f"and again by {reject.source}; the latter is rejected"
+                    ),
+                )
+            )
+            return
+        self.plugins[(kind, name)] = new
 
     # -- queries ---------------------------------------------------------------------------
     def available(self, kind: str | None = None) -> dict[str, type[Plugin]]:
-        """Loaded plugin classes by name, optionally of one kind."""
+        """Plugin classes by name, optionally of one kind (imports every module)."""
+        self.load_all()
         return {
             n: i.cls
             for (k, n), i in sorted(self.plugins.items(), key=lambda item: item[0][1])
@@ -210,17 +243,32 @@ class Registry:
         }
 
     def classes(self) -> list[type[Plugin]]:
-        """Every loaded plugin class (all kinds)."""
+        """Every plugin class (all kinds; imports every module)."""
+        self.load_all()
         return [i.cls for i in self.plugins.values() if i.cls is not None]
 
     def listing(self) -> list[PluginInfo]:
         """Every plugin and every load failure, for ``navaid plugins``."""
+        self.load_all()
         rows = list(self.plugins.values()) + self.load_errors
         return sorted(rows, key=lambda i: (i.name, i.status != "ok", i.kind))
 
     def info(self, name: str, kind: str | None = None) -> PluginInfo | None:
         """What is known of ``name``: the plugin of that kind, else one of another kind, else the
-        load failure of an entry point of that name; None when nothing is known."""
+        load failure of an entry point of that name; None when nothing is known.
+
+        Imports the entry point named ``name`` first, and every other one only when that does not
+        provide it."""
+        found = self._lookup(name, kind)
+        if found is None or found.status != "ok" or (kind is not None and found.kind != kind):
+            self._load_pending(name)
+            found = self._lookup(name, kind)
+        if found is None or found.status != "ok" or (kind is not None and found.kind != kind):
+            self.load_all()
+            found = self._lookup(name, kind)
+        return found
+
+    def _lookup(self, name: str, kind: str | None) -> PluginInfo | None:
         if kind is not None and (kind, name) in self.plugins:
             return self.plugins[(kind, name)]
         for (_, n), info in self.plugins.items():
@@ -240,7 +288,8 @@ class Registry:
         return info.cls
 
     def register_commands(self, cli) -> None:
-        """Let every loaded module add its CLI subcommands (``navaid_register_commands``)."""
+        """Let every module add its CLI subcommands (``navaid_register_commands``)."""
+        self.load_all()
         for impl in self.pm.hook.navaid_register_commands.get_hookimpls():
             try:
                 impl.function(cli=cli)

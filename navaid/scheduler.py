@@ -348,7 +348,8 @@ class Runner:
                 except Exception as exc:  # noqa: BLE001 - closing must reach every plugin
                     self._fault(plugin, None, exc)
         if self.sensor_error:
-            log.error("sensor %s failed: %s", pipeline.label(pipeline.sensor), self.sensor_error)
+            # the report carries it and the CLI prints it once; the log has it only when verbose
+            log.debug("sensor %s failed: %s", pipeline.label(pipeline.sensor), self.sensor_error)
         report = self._report(t_wall, sections, dropped_outputs)
         self.writer.close(report, poses_override)
         return RunResult(report=report, exit_code=1 if self.sensor_error else 0)

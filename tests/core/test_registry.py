@@ -109,3 +109,61 @@ def test_registry_api_get_errors(memory_registry):
         memory_registry.get("nope")
     with pytest.raises(PluginUnavailable, match="is a sensor, not a output"):
         memory_registry.get("memory", "output")
+
+
+def _python(code: str, env: dict[str, str]) -> str:
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, **env}, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip()
+
+
+def test_a_profile_imports_only_the_plugins_it_names(tmp_path):
+    """Validating a profile of `recording` + `hello` imports those two entry points, not the
+    other built-ins (open3d, gtsam, depthai stay unimported) nor the broken one."""
+    env = _third_party(tmp_path)
+    profile = tmp_path / "p.yaml"
+    profile.write_text("name: p\nsensor: {plugin: recording, path: .}\noutputs:\n  - plugin: hello\n")
+    code = (
+        "import sys, json\n"
+        "from navaid.registry import Registry\n"
+        "from navaid.profile import load_profile\n"
+        "reg = Registry.load()\n"
+        f"load_profile({str(profile)!r}, reg)\n"
+        "mods = [m for m in ('navaid_plugins.recording', 'thirdparty_good', 'navaid_plugins.sim', "
+        "'navaid_plugins.vro_ficp', 'navaid_plugins.depthai_sensor', 'thirdparty_broken', 'open3d', 'gtsam') if m in sys.modules]\n"
+        "print(json.dumps(mods))\n"
+    )
+    assert json.loads(_python(code, env)) == ["navaid_plugins.recording", "thirdparty_good"]
+
+
+def test_an_unknown_name_still_lists_every_valid_choice(tmp_path):
+    env = _third_party(tmp_path)
+    profile = tmp_path / "p.yaml"
+    profile.write_text("name: p\nsensor: {plugin: recording, path: .}\noutputs:\n  - plugin: helo\n")
+    out = run_navaid("profile", "validate", str(profile), env=env)
+    assert out.returncode == 2
+    assert "unknown output plugin 'helo' (did you mean 'hello'?" in out.stderr
+    assert "phosphene" in out.stderr and "speech" in out.stderr
+
+
+def test_the_entry_point_of_a_plugins_own_name_wins_a_duplicate(tmp_path):
+    """`aa-dup` sorts before `recording` and re-registers `recording`: the built-in (whose entry
+    point is named `recording`) wins both in a lazy lookup and in the full listing."""
+    env = _third_party(tmp_path)
+    site = Path(env["PYTHONPATH"].split(os.pathsep)[0])
+    (site / "navaid_thirdparty-0.1.dist-info" / "entry_points.txt").write_text(
+        "[navaid]\nhello = thirdparty_good\naa-dup = thirdparty_dup\n"
+    )
+    code = (
+        "from navaid.registry import Registry\n"
+        "lazy = Registry.load().get('recording', 'sensor').__module__\n"
+        "full = Registry.load().load_all().get('recording', 'sensor').__module__\n"
+        "print(lazy, full)\n"
+    )
+    assert _python(code, env).split() == ["navaid_plugins.recording", "navaid_plugins.recording"]
+    rows = json.loads(run_navaid("plugins", "--json", env=env).stdout)
+    dup = [r for r in rows if r["name"] == "recording" and r["status"] == "unavailable"]
+    assert len(dup) == 1 and "thirdparty_dup" in dup[0]["source"]
