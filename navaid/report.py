@@ -1,7 +1,9 @@
 """The files every run writes into ``--out DIR``.
 
-* ``report.json``: profile, mode, frames, dropped, fps, latency_ms (per plugin and end_to_end,
-  each p50/p95/max), errors, and each plugin's own section.
+* ``report.json``: profile, mode, frames, dropped, fps, latency_ms (wall time per plugin call,
+  the sensor's read included, and end_to_end from frame received to output done, each
+  p50/p95/max), cpu_ms (CPU time of each plugin call on its own thread), errors, and each
+  plugin's own section.
 * ``state.jsonl``: one JSON object per processed frame with every non-image state field.
 * ``trajectory.tum``: the estimated ``pose`` per frame (TUM format), when a pose was provided.
 * ``groundtruth.tum``: the sensor's ``ground_truth_pose`` per frame, when it provided one.

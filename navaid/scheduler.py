@@ -106,6 +106,8 @@ class Runner:
         self.stop_event = threading.Event()
         self.stop_requested = False
         self.latency = LatencyRecorder()
+        #: CPU time (ms) of each plugin call on its own thread: the honest cost on a busy machine
+        self.cpu = LatencyRecorder()
         self.writer = RunWriter(out_dir, write_state=write_state)
         self.errors: list[dict[str, Any]] = []
         self.error_counts: dict[str, int] = {}
@@ -146,7 +148,7 @@ class Runner:
                 state.set(name, value)
         for plugin in (*self.pipeline.estimators, *self.pipeline.scene):
             label = self.pipeline.label(plugin)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             try:
                 result = plugin.process(state)
                 if result:
@@ -156,6 +158,7 @@ class Runner:
             ms = (time.perf_counter() - t0) * 1e3
             state.timings_ms[label] = ms
             self.latency.add(label, ms)
+            self.cpu.add(label, (time.thread_time() - c0) * 1e3)
 
     def _store(self, plugin: Plugin, state: State, result: dict[str, Any]) -> None:
         for name, value in result.items():
@@ -168,7 +171,7 @@ class Runner:
 
     def _emit(self, output: Output, state: State, first: bool) -> None:
         label = self.pipeline.label(output)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         try:
             result = output.emit(state)
             if result:
@@ -181,6 +184,7 @@ class Runner:
             self._fault(output, state.frame.index, exc)
         t1 = time.perf_counter()
         self.latency.add(label, (t1 - t0) * 1e3)
+        self.cpu.add(label, (time.thread_time() - c0) * 1e3)
         self.latency.add(f"end_to_end:{label}", (t1 - state.t_received) * 1e3)
         if first:
             self.latency.add("end_to_end", (t1 - state.t_received) * 1e3)
@@ -203,8 +207,15 @@ class Runner:
             self.progress(self.frames)
 
     def _read(self) -> Frame | None:
+        sensor = self.pipeline.sensor
+        t0, c0 = time.perf_counter(), time.thread_time()
         try:
-            return self.pipeline.sensor.read()
+            frame = sensor.read()
+            if frame is not None:
+                label = self.pipeline.label(sensor)
+                self.latency.add(label, (time.perf_counter() - t0) * 1e3)
+                self.cpu.add(label, (time.thread_time() - c0) * 1e3)
+            return frame
         except SensorError as exc:
             self.sensor_error = str(exc)
         except Exception as exc:  # noqa: BLE001 - any sensor failure ends the run cleanly
@@ -370,6 +381,7 @@ class Runner:
             "fps": fps,
             "wall_s": time.time() - t_wall,
             "latency_ms": self.latency.summary(),
+            "cpu_ms": self.cpu.summary(),
             "errors": self.errors,
             "error_counts": self.error_counts,
             "sensor_error": self.sensor_error,

@@ -38,8 +38,11 @@ def test_offline_writes_run_files_and_is_deterministic(tmp_path, memory_registry
     assert result.exit_code == 0 and report["frames"] == 40 and report["dropped"] == 0
     assert report["mode"] == "offline" and report["profile"] == "t" and report["errors"] == []
     assert report["fps"] > 0
-    for key in ("null-estimator", "counting-output", "end_to_end"):
+    for key in ("memory", "null-estimator", "counting-output", "end_to_end"):
         assert set(report["latency_ms"][key]) >= {"p50", "p95", "max"}
+    for key in ("memory", "null-estimator", "counting-output"):
+        cpu = report["cpu_ms"][key]
+        assert cpu["n"] == 40 and 0.0 <= cpu["p50"] <= cpu["max"]
 
     def strip(path):
         rows = [json.loads(line) for line in path.read_text().splitlines()]
