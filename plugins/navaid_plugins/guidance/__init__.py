@@ -13,7 +13,10 @@ Heading sources, tried in the configured ``priority`` order; the first that has 
 Then, when ``free_space`` is present, the heading inside the free-space polygon nearest the
 preferred one that leaves a clear corridor of the user's width for the look-ahead distance
 (:func:`.heading.corridor_heading`) becomes the final heading (source ``free-space`` when it had
-to deviate). Headings are in the absolute frame (rad, 0 = +x, counter-clockwise).
+to deviate). Headings are in the absolute frame (rad, 0 = +x, counter-clockwise) as
+:class:`.frame_guard.AbsoluteFrameGuard` keeps it: when the upstream orientation jumps by more
+than ``max_frame_jump_deg`` relative to the odometry, the last accepted frame is held and the
+pose, free space, walls and waypoints are mapped into it.
 Provides ``guidance`` (navaid.state.Guidance) with an instruction for the speech output.
 """
 
@@ -29,6 +32,7 @@ from pydantic import Field
 from navaid import Guidance, PluginConfig, PluginError, Scene, hookimpl
 
 from .floorplan import FloorplanError, load_floorplan
+from .frame_guard import AbsoluteFrameGuard
 from .heading import ManhattanHeading, corridor_heading, wrap
 from .wayfinding import Navigator, spoken_distance
 
@@ -60,7 +64,9 @@ class GuidanceConfig(PluginConfig):
     arrive_radius_m: float = Field(0.3, gt=0.05, le=3.0, description="floorplan: the destination is reached within this distance (m)")
     wall_matching: bool = Field(True, description="floorplan: reset odometry drift by matching detected walls to the floorplan's walls")
     wall_gain: float = Field(0.3, gt=0, le=1, description="floorplan: share of a wall-matching offset corrected per frame (0-1]")
-    match_distance_m: float = Field(0.6, gt=0, le=3, description="floorplan: largest wall offset that is matched (m)")
+    match_distance_m: float = Field(0.4, gt=0, le=3, description="floorplan: largest offset between a detected wall and its floorplan face that is matched (m, 0-3)")
+    min_wall_extent_m: float = Field(1.0, ge=0, le=10, description="floorplan: detected walls shorter than this are not matched (furniture, boxes) (m, 0-10)")
+    max_frame_jump_deg: float = Field(10.0, gt=0, le=180, description="hold the absolute frame when the upstream orientation (world_from_camera · pose⁻¹) jumps by more than this (deg, 0-180)")
 
 
 class GuidancePlugin(Scene):
@@ -70,7 +76,7 @@ class GuidancePlugin(Scene):
     name = "guidance"
     Config = GuidanceConfig
     needs = ("world_from_camera",)
-    uses = ("free_space", "objects", "waypoints", "walls")
+    uses = ("pose", "free_space", "objects", "waypoints", "walls")
     provides = ("guidance",)
 
     def __init__(self, config=None, context=None):
@@ -90,6 +96,7 @@ class GuidancePlugin(Scene):
     def open(self) -> None:
         c = self.config
         self.manhattan = ManhattanHeading(c.hysteresis_deg, c.confirm_s)
+        self.guard = AbsoluteFrameGuard(c.max_frame_jump_deg)
         self.navigator = None
         if self.plan is not None:
             start = None
@@ -98,12 +105,13 @@ class GuidancePlugin(Scene):
             self.navigator = Navigator(
                 self.plan, c.destination, clearance_m=c.clearance_m, look_ahead_m=c.path_look_ahead_m,
                 arrive_radius_m=c.arrive_radius_m, gain=c.wall_gain, match_distance_m=c.match_distance_m,
+                min_wall_extent_m=c.min_wall_extent_m,
                 wall_matching=c.wall_matching, start=start,
             )
         self.sources: dict[str, int] = {}
         self._last: Guidance | None = None
 
-    def _waypoint(self, state, T: np.ndarray, position: np.ndarray):
+    def _waypoint(self, state, T: np.ndarray, C: np.ndarray, position: np.ndarray):
         target = self.config.target
         if target is None:
             return None
@@ -114,7 +122,7 @@ class GuidancePlugin(Scene):
                 candidates.append(p)
         for wp in state.waypoints or []:
             if wp.kind == target:
-                candidates.append(np.asarray(wp.position_abs, float)[:2])
+                candidates.append(C[:2, :2] @ np.asarray(wp.position_abs, float)[:2] + C[:2, 3])
         if not candidates:
             return None
         p = min(candidates, key=lambda q: float(np.linalg.norm(q - position)))
@@ -128,7 +136,13 @@ class GuidancePlugin(Scene):
             if self._last is None:
                 return None
             return {"guidance": dataclasses.replace(self._last, confidence=0.0)}
-        T = np.asarray(state.world_from_camera, float)
+        C = self.guard.correction(state.world_from_camera, state.pose)
+        T = C @ np.asarray(state.world_from_camera, float)
+        walls, free_space = state.walls, None if state.free_space is None else np.asarray(state.free_space.polygon_abs, float)
+        if not np.allclose(C, np.eye(4)):
+            walls = [dataclasses.replace(w, plane_abs=np.linalg.inv(C).T @ np.asarray(w.plane_abs, float)) for w in walls or []]
+            if free_space is not None:
+                free_space = free_space @ C[:2, :2].T + C[:2, 3]
         position = T[:2, 3]
         forward = T[:2, 2]
         facing = math.atan2(forward[1], forward[0])
@@ -144,11 +158,11 @@ class GuidancePlugin(Scene):
             if name == "floorplan" and self.navigator is not None:
                 if self.navigator.phi is None:
                     self.navigator.align(position, facing)
-                step = self.navigator.step(position, state.walls)
+                step = self.navigator.step(position, walls)
                 heading, waypoint, remaining = step.heading, step.destination_abs, step.remaining_m
                 instruction, arrived = step.instruction, step.arrived
             elif name == "waypoint":
-                found = self._waypoint(state, T, position)
+                found = self._waypoint(state, T, C, position)
                 if found is not None:
                     heading, waypoint, remaining = found
                     instruction = f"{c.target} ahead, {spoken_distance(remaining)}"
@@ -159,10 +173,10 @@ class GuidancePlugin(Scene):
                 break
         if heading is None:
             heading, source, confidence = facing, "none", 0.0
-        if c.free_space and state.free_space is not None and not arrived:
+        if c.free_space and free_space is not None and not arrived:
             limit = c.look_ahead_m if remaining is None else max(0.6, min(c.look_ahead_m, remaining))
             adjusted, clear = corridor_heading(
-                state.free_space.polygon_abs, position, heading, c.user_width_m, limit, c.max_deviation_deg
+                free_space, position, heading, c.user_width_m, limit, c.max_deviation_deg
             )
             if abs(wrap(adjusted - heading)) > 1e-6:
                 side = "left" if wrap(adjusted - heading) > 0 else "right"
@@ -183,10 +197,12 @@ class GuidancePlugin(Scene):
         return {"guidance": self._last}
 
     def finish(self) -> dict:
-        out = {"sources": self.sources, "manhattan_changes": self.manhattan.changes}
+        out = {"sources": self.sources, "manhattan_changes": self.manhattan.changes, "frame_held_frames": self.guard.held_frames}
         if self.navigator is not None:
             out["wall_corrections"] = self.navigator.corrections
             out["arrived"] = self.navigator.arrived
+            if self.navigator.position_plan is not None:
+                out["position_plan"] = [float(v) for v in self.navigator.position_plan]
         return out
 
 

@@ -30,7 +30,7 @@ import yaml
 
 from navaid.geometry import point_segment_distance
 
-__all__ = ["Floorplan", "FloorplanError", "load_floorplan", "plan_path", "OccupancyGrid"]
+__all__ = ["Floorplan", "FloorplanError", "load_floorplan", "plan_path", "OccupancyGrid", "segments_cross"]
 
 
 class FloorplanError(ValueError):
@@ -193,3 +193,18 @@ def plan_path(grid: OccupancyGrid, start: np.ndarray, goal: np.ndarray) -> np.nd
         shortened.append(points[nxt])
         k = nxt
     return np.asarray(shortened)
+
+
+def segments_cross(p: np.ndarray, ends: np.ndarray, walls: np.ndarray) -> np.ndarray:
+    """(K,) bool: whether the segment from ``p`` (2,) to each of ``ends`` (K, 2) crosses or touches
+    any wall segment of ``walls`` (N, 2, 2) (m, one frame)."""
+    p = np.asarray(p, float)
+    r = np.asarray(ends, float).reshape(-1, 2) - p  # (K, 2)
+    a = walls[:, 0] - p  # (N, 2)
+    e = walls[:, 1] - walls[:, 0]
+    den = r[:, None, 0] * e[None, :, 1] - r[:, None, 1] * e[None, :, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (a[None, :, 0] * e[None, :, 1] - a[None, :, 1] * e[None, :, 0]) / den  # along the segment
+        u = (a[None, :, 0] * r[:, None, 1] - a[None, :, 1] * r[:, None, 0]) / den  # along the wall
+    hit = (np.abs(den) > 1e-12) & (s >= 0.0) & (s <= 1.0) & (u >= 0.0) & (u <= 1.0)
+    return hit.any(axis=1)

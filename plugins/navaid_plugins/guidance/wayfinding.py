@@ -9,15 +9,27 @@ the absolute frame, snapped to a multiple of 90° when within ``snap_deg`` (both
 Manhattan-aligned), and t = start − R(φ)·(first position).
 
 Wall matching (the paper's §VII resets the drift of the dead-reckoned position with the walls it
-detects): a detected vertical wall n·x + d = 0 (absolute frame) becomes a line in the plan frame;
-it is matched to the floorplan wall face with the same orientation (within ``match_angle_deg``)
-whose offset along n is nearest, when that difference is below ``match_distance_m``; the difference
-shifts t along n by ``gain`` × the difference. Faces are single sides of the floorplan's walls, so
-a thick wall offers both faces and the one seen is nearest.
+detects): a detected vertical wall n·x + d = 0 (absolute frame, n pointing to the side it was seen
+from) becomes a line n·x + c = 0 in the plan frame. Data association, per detected wall:
 
-Interpretation choice (the paper does not give the matching rule): one correction per wall
-orientation and frame, averaged over the walls of that orientation, so a corridor's two walls do
-not pull in opposite directions.
+1. only walls at least ``min_wall_extent_m`` long are used (furniture sides, boxes, cabinets and
+   monitors are shorter and are not on the floorplan);
+2. the candidates are the floorplan faces parallel to it (within ``match_angle_deg``) written as
+   n·x + e = 0 with the user on their positive side, whose offset gap c − e is within
+   ``match_distance_m``;
+3. a candidate must be visible from the believed position: some point of the face within
+   ``wall_range_m`` is reached by a straight segment that crosses no other floorplan wall (so the
+   far face of a thick wall, or a wall behind another, is never matched);
+4. the visible candidate with the smallest gap is the match.
+
+The matched gaps give a shift of t along each plan axis: their extent-weighted mean, times ``gain``
+(a share of the offset corrected per frame, so single noisy frames do not jump the estimate);
+an axis whose gaps disagree by more than ``match_spread_m`` in one frame is ambiguous and not
+corrected. Faces are single sides of the floorplan's walls, so a thick wall offers both faces.
+
+Interpretation choices (the paper does not give the matching rule): the gating, visibility and
+weighting above; one correction per plan axis and frame, so a corridor's two walls do not pull in
+opposite directions.
 """
 
 from __future__ import annotations
@@ -27,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .floorplan import Floorplan, FloorplanError, plan_path
+from .floorplan import Floorplan, FloorplanError, plan_path, segments_cross
 from .heading import wrap
 
 __all__ = ["Navigator", "NavigationStep", "spoken_distance"]
@@ -76,7 +88,10 @@ class Navigator:
         replan_distance_m: float = 1.0,
         snap_deg: float = 20.0,
         match_angle_deg: float = 8.0,
-        match_distance_m: float = 0.6,
+        match_distance_m: float = 0.4,
+        min_wall_extent_m: float = 1.0,
+        wall_range_m: float = 5.0,
+        match_spread_m: float = 0.25,
         gain: float = 0.3,
         wall_matching: bool = True,
         start: np.ndarray | None = None,
@@ -96,6 +111,9 @@ class Navigator:
         self.snap = math.radians(snap_deg)
         self.match_cos = math.cos(math.radians(match_angle_deg))
         self.match_distance_m = match_distance_m
+        self.min_wall_extent_m = min_wall_extent_m
+        self.wall_range_m = wall_range_m
+        self.match_spread_m = match_spread_m
         self.gain = gain
         self.wall_matching = wall_matching
         self.phi: float | None = None
@@ -103,6 +121,8 @@ class Navigator:
         self.path: np.ndarray | None = None
         self.arrived = False
         self.corrections = 0
+        #: the user's latest estimated position (m, plan frame)
+        self.position_plan: np.ndarray | None = None
         faces = np.asarray(plan.walls, float)
         d = faces[:, 1] - faces[:, 0]
         length = np.linalg.norm(d, axis=1)
@@ -130,8 +150,25 @@ class Navigator:
         return _rot(-self.phi) @ (np.asarray(p_plan, float) - self.t)
 
     # -- wall matching ---------------------------------------------------------------------
+    def _face_visible(self, k: int, p: np.ndarray) -> bool:
+        """Whether some point of face ``k`` within ``wall_range_m`` of ``p`` (plan frame) is seen
+        from ``p`` past every other floorplan wall; samples every 0.5 m along the face."""
+        a, b = self.faces[k]
+        length = float(np.linalg.norm(b - a))
+        s = np.clip(np.append(np.arange(0.0, length, 0.5), length), 0.0, length)
+        points = a + s[:, None] * self.face_dir[k]
+        points = points[np.linalg.norm(points - p, axis=1) <= self.wall_range_m]
+        if len(points) == 0:
+            return False
+        # stop 2 cm short of the face so that the face itself and its corners do not block
+        to = points - p
+        dist = np.linalg.norm(to, axis=1, keepdims=True)
+        ends = p + to * np.clip((dist - 0.02) / np.maximum(dist, 1e-9), 0.0, 1.0)
+        return bool((~segments_cross(p, ends, self.plan.walls)).any())
+
     def match_walls(self, walls, position_plan: np.ndarray) -> np.ndarray:
-        """Shift δ of t (m, plan frame) from the detected walls (WallPlane list, absolute frame).
+        """Shift δ of t (m, plan frame) from the detected walls (WallPlane list, absolute frame);
+        see the module docstring for the data association.
 
         A detected line n·x + c = 0 (plan frame, unit n) moves to n·x + (c − n·δ) = 0 when every
         position shifts by δ; it should lie on its matched face n·x + e = 0, so n·δ = c − e.
@@ -139,11 +176,11 @@ class Navigator:
         if not self.wall_matching or not walls:
             return np.zeros(2)
         R = _rot(self.phi)
-        per_axis: dict[int, list[float]] = {0: [], 1: []}
-        length = np.linalg.norm(self.faces[:, 1] - self.faces[:, 0], axis=1)
-        along = ((position_plan - self.faces[:, 0]) * self.face_dir).sum(1)
-        in_reach = (along > -2.0) & (along < length + 2.0)
+        p = np.asarray(position_plan, float)
+        per_axis: dict[int, list[tuple[float, float]]] = {0: [], 1: []}
         for wall in walls:
+            if wall.extent_m < self.min_wall_extent_m:
+                continue
             plane = np.asarray(wall.plane_abs, float)
             norm = float(np.linalg.norm(plane[:2]))
             if norm < 0.9:  # not a vertical wall
@@ -151,20 +188,23 @@ class Navigator:
             n = R @ (plane[:2] / norm)
             c = plane[3] / norm - n @ self.t
             cos = self.face_normal @ n
-            candidates = (np.abs(cos) >= self.match_cos) & in_reach
-            if not candidates.any():
-                continue
             e = self.face_offset * np.sign(cos)  # each face written with its normal along n
-            gap = np.where(candidates, c - e, np.inf)
-            k = int(np.argmin(np.abs(gap)))
-            if abs(gap[k]) > self.match_distance_m:
-                continue
-            axis = int(np.argmax(np.abs(n)))
-            per_axis[axis].append(float(gap[k]) * float(np.sign(n[axis])))
+            gap = c - e
+            candidates = (np.abs(cos) >= self.match_cos) & (np.abs(gap) <= self.match_distance_m) & ((self.face_normal * np.sign(cos)[:, None]) @ p + e > 0.0)
+            for k in np.flatnonzero(candidates)[np.argsort(np.abs(gap[candidates]))]:
+                if self._face_visible(int(k), p):
+                    axis = int(np.argmax(np.abs(n)))
+                    per_axis[axis].append((float(gap[k]) * float(np.sign(n[axis])), float(wall.extent_m)))
+                    break
         delta = np.zeros(2)
-        for axis, values in per_axis.items():
-            if values:
-                delta[axis] = self.gain * float(np.mean(values))
+        for axis, matches in per_axis.items():
+            if not matches:
+                continue
+            shifts = np.array([m[0] for m in matches])
+            if np.ptp(shifts) > self.match_spread_m:
+                continue  # the walls of this axis disagree: ambiguous frame
+            weights = np.array([m[1] for m in matches])
+            delta[axis] = self.gain * float(np.average(shifts, weights=weights))
         return delta
 
     # -- per frame -------------------------------------------------------------------------
@@ -176,6 +216,7 @@ class Navigator:
             self.t = self.t + delta
             self.corrections += 1
             p = self.to_plan(position_abs)
+        self.position_plan = p
         path = self.path
         seg_a, seg_b = path[:-1], path[1:]
         d = seg_b - seg_a
