@@ -29,22 +29,30 @@ bindings register it with ``atexit``; the plugin unregisters it).
 from __future__ import annotations
 
 import atexit
+import bisect
 import glob
 import math
 import os
+import shutil
+import struct
 import tempfile
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO, Callable, Iterator
 
+import click
 import numpy as np
 from openni import openni2
 from pydantic import Field
 
 from navaid import Frame, Intrinsics, PluginConfig, Sensor, SensorError, hookimpl
 
-__all__ = ["OpenNI2Sensor", "OpenNI2Config", "runtime_dir", "choose_mode", "XTION_FOV_RAD"]
+__all__ = [
+    "OpenNI2Sensor", "OpenNI2Config", "runtime_dir", "choose_mode", "XTION_FOV_RAD",
+    "oni_streams_without_cropping", "add_cropping_records", "record_oni",
+]
 
 #: Field of view (horizontal, vertical) in radians that PS1080 (Xtion Pro Live, Carmine 1.08)
 #: reports for its depth and colour streams at 640×480.
@@ -56,6 +64,9 @@ _DEPTH_FORMATS = {
     openni2.PIXEL_FORMAT_DEPTH_100_UM: 10000.0,
 }
 _COLOR_FORMATS = (openni2.PIXEL_FORMAT_RGB888,)
+#: the newest OpenNI2 runtime known to drop the frames of .oni streams without a cropping record
+#: (Debian's libopenni2-0 2.2.0.33; see :func:`oni_streams_without_cropping`)
+_PLAYER_NEEDS_CROPPING_UP_TO = (2, 2, 0, 33)
 _init_lock = threading.Lock()
 
 
@@ -215,13 +226,30 @@ class OpenNI2Sensor(Sensor):
                     raise SensorError("no OpenNI2 device found (uri: any); is the camera plugged in?")
                 self.uri = uris[0].decode(errors="replace")
                 return openni2.Device(uris[0])
-            if self.is_file and not Path(self.uri).is_file():
-                raise SensorError(f"OpenNI2 recording {self.uri} does not exist")
+            if self.is_file:
+                self._check_recording()
             return openni2.Device(self.uri.encode())
         except SensorError:
             raise
         except Exception as exc:  # noqa: BLE001 - OpenNIError carries the runtime's reason
             raise SensorError(f"cannot open OpenNI2 device {self.uri!r}: {exc}") from None
+
+    def _check_recording(self) -> None:
+        """A missing file, a file that is not a complete ONI recording, or one whose streams
+        OpenNI2 2.2.0.33's player would drop (no ``xnCropping`` record) → SensorError."""
+        if not Path(self.uri).is_file():
+            raise SensorError(f"OpenNI2 recording {self.uri} does not exist")
+        try:
+            missing = oni_streams_without_cropping(self.uri)
+        except ValueError as exc:
+            raise SensorError(f"OpenNI2 recording {self.uri} is not a playable .oni file: {exc}") from None
+        v = openni2.get_version()
+        if missing and (v.major, v.minor, v.maintenance, v.build) <= _PLAYER_NEEDS_CROPPING_UP_TO:
+            raise SensorError(
+                f"OpenNI2 recording {self.uri}: its {' and '.join(missing[n] for n in sorted(missing))} stream(s) have no xnCropping "
+                f"record, and OpenNI2 {v.major}.{v.minor}.{v.maintenance}.{v.build}'s player drops every frame of such "
+                f"a stream; `navaid openni2 fix-oni {self.uri}` adds the record"
+            )
 
     def _create_stream(self, sensor_type, formats, label: str):
         if not self._device.has_sensor(sensor_type):
@@ -395,6 +423,262 @@ class OpenNI2Sensor(Sensor):
                 pass
 
 
+# -- .oni recordings ---------------------------------------------------------------------------
+# OpenNI's file format (facts from OpenNI2's Source/Core/OniDataRecords.{h,cpp} and
+# OniFileRecorder.cpp, and Source/Drivers/OniFile/PlayerNode.cpp, PlayerDevice.cpp,
+# PlayerStream.cpp). All integers little-endian, structures packed. The file header (24 bytes) is
+# followed by records; every record starts with a 28-byte header; its fields (the header
+# included) come next, then its payload.
+
+_ONI_FILE_HEADER = struct.Struct("<4sBBHIQI")  # "NI10", version 1.0.1.0, max timestamp, max node id
+#: magic "NIR\0", record type, node id, fields size (the header included), payload size, undo
+#: position (file offset of the previous record of the same property or stream; 0: none)
+_ONI_RECORD = struct.Struct("<IIIIIQ")
+_ONI_MAGIC = 0x0052494E
+_ONI_NODE_ADDED_TYPES = (0x02, 0x0C, 0x0D)  # v1.0.0.4, v1.0.0.5, current (ends with the seek-table offset)
+_ONI_NODE_ADDED = 0x0D
+_ONI_PROPERTY_TYPES = (0x03, 0x04, 0x05, 0x06)  # int, real, string, general
+_ONI_GENERAL_PROPERTY = 0x06
+_ONI_NEW_DATA = 0x0A
+_ONI_END = 0x0B
+_ONI_SEEK_TABLE = 0x0E
+_ONI_SEEK_ENTRY = struct.Struct("<QIQ")  # timestamp, configuration id, file offset of the frame's record
+_ONI_STREAM_NODE_TYPES = (2, 3, 5)  # depth, image, IR
+_ONI_NAME_FIELD_MAX = 4 + 256  # u32 length + at most ONI_MAX_STR bytes (NUL included)
+#: XnCropping {XnBool bEnabled; XnUInt16 nXOffset, nYOffset, nXSize, nYSize}, cropping off
+#: (12 bytes: the size OniFile's PlayerDevice::OnNodeGeneralPropChanged accepts)
+_XN_CROPPING_OFF = struct.pack("<i4H", 0, 0, 0, 0, 0)
+_XN_PROP_CROPPING = "xnCropping"
+
+
+@dataclass(frozen=True)
+class _OniRecord:
+    pos: int  # file offset of the record
+    type: int
+    node: int
+    fields_size: int  # the 28-byte header included
+    payload_size: int
+    undo: int
+    name: str = ""  # the node's name (NODE_ADDED) or the property's (property records)
+    node_type: int = 0  # NODE_ADDED only: 1 device, 2 depth, 3 image, 5 IR
+
+    @property
+    def end(self) -> int:
+        return self.pos + self.fields_size + self.payload_size
+
+
+def _oni_records(f: BinaryIO) -> Iterator[_OniRecord]:
+    """The records of an open .oni file, up to and including its END record (headers and names
+    only; payloads are skipped). ValueError when the file is not a complete ONI file."""
+    f.seek(0)
+    head = f.read(_ONI_FILE_HEADER.size)
+    if len(head) < _ONI_FILE_HEADER.size or not head.startswith(b"NI10"):
+        raise ValueError("not an ONI file (no NI10 header)")
+    pos = _ONI_FILE_HEADER.size
+    while True:
+        f.seek(pos)
+        raw = f.read(_ONI_RECORD.size + _ONI_NAME_FIELD_MAX + 4)
+        if len(raw) < _ONI_RECORD.size:
+            raise ValueError(f"the file ends at byte {pos} without an END record (an interrupted recording)")
+        magic, rtype, node, fields_size, payload_size, undo = _ONI_RECORD.unpack_from(raw)
+        if magic != _ONI_MAGIC or fields_size < _ONI_RECORD.size:
+            raise ValueError(f"corrupt record at byte {pos}")
+        name, node_type = "", 0
+        if rtype in _ONI_NODE_ADDED_TYPES or rtype in _ONI_PROPERTY_TYPES:
+            (length,) = struct.unpack_from("<I", raw, _ONI_RECORD.size)
+            start = _ONI_RECORD.size + 4
+            name = raw[start : start + length].split(b"\0", 1)[0].decode(errors="replace")
+            if rtype in _ONI_NODE_ADDED_TYPES and len(raw) >= start + length + 4:
+                (node_type,) = struct.unpack_from("<I", raw, start + length)
+        record = _OniRecord(pos, rtype, node, fields_size, payload_size, undo, name, node_type)
+        yield record
+        if rtype == _ONI_END:
+            return
+        pos = record.end
+
+
+def _missing_cropping(records: list[_OniRecord]) -> dict[int, str]:
+    """{node id: node name} of the stream nodes whose first frame comes before any xnCropping
+    record of theirs."""
+    waiting: dict[int, str] = {}
+    missing: dict[int, str] = {}
+    for r in records:
+        if r.type in _ONI_NODE_ADDED_TYPES and r.node_type in _ONI_STREAM_NODE_TYPES:
+            waiting[r.node] = r.name
+        elif r.type == _ONI_GENERAL_PROPERTY and r.name == _XN_PROP_CROPPING:
+            waiting.pop(r.node, None)
+        elif r.type == _ONI_NEW_DATA and r.node in waiting:
+            missing[r.node] = waiting.pop(r.node)
+    return missing
+
+
+def oni_streams_without_cropping(path: str | Path) -> dict[int, str]:
+    """{node id: stream name} of the streams of the .oni file ``path`` that have no ``xnCropping``
+    record before their first frame.
+
+    OpenNI2's Recorder writes that record only for streams that report
+    ``ONI_STREAM_PROPERTY_CROPPING`` when attached (``FileRecorder::onAttach``); the Dummy
+    device's streams report no property but the video mode. And OniFile 2.2.0.33 (Debian's
+    ``libopenni2-0``) drops every frame of such a stream: ``PlayerStream::OnNewDataCallback``
+    returns before making a frame when ``PlayerSource::GetProperty(ONI_STREAM_PROPERTY_CROPPING)``
+    fails, and a source gets that property only from an ``xnCropping`` record
+    (``PlayerDevice::OnNodeGeneralPropChanged``). ValueError when the file is not a complete ONI file."""
+    with open(path, "rb") as f:
+        return _missing_cropping(list(_oni_records(f)))
+
+
+def _cropping_record(node: int) -> bytes:
+    """A general-property record ``xnCropping`` = cropping off for ``node`` (no undo record)."""
+    name = _XN_PROP_CROPPING.encode() + b"\0"
+    fields = struct.pack("<I", len(name)) + name + struct.pack("<I", len(_XN_CROPPING_OFF)) + _XN_CROPPING_OFF
+    return _ONI_RECORD.pack(_ONI_MAGIC, _ONI_GENERAL_PROPERTY, node, _ONI_RECORD.size + len(fields), 0, 0) + fields
+
+
+def add_cropping_records(path: str | Path, out: str | Path | None = None) -> int:
+    """Make the .oni recording ``path`` playable by OniFile 2.2.0.33: give every stream without
+    one (see :func:`oni_streams_without_cropping`) an ``xnCropping`` record, cropping off, right
+    after its NODE_ADDED record — what OpenNI2's Recorder writes for a device whose cropping is
+    off. Every file offset the recording holds (undo positions, the NODE_ADDED seek-table offset,
+    the seek-table entries) is moved by the bytes inserted before it. The zero bytes that
+    OpenNI2's Recorder leaves after the END record are not copied.
+
+    Writes ``out`` (default: ``path``, replaced atomically); returns the number of records added
+    (0: nothing was missing and nothing was written). ValueError when ``path`` is not a complete
+    ONI file."""
+    path = Path(path)
+    target = Path(out) if out is not None else path
+    with open(path, "rb") as src:
+        records = list(_oni_records(src))
+        missing = _missing_cropping(records)
+        if not missing:
+            if target != path:
+                shutil.copyfile(path, target)
+            return 0
+        inserts = {r.end: _cropping_record(r.node) for r in records
+                   if r.type in _ONI_NODE_ADDED_TYPES and r.node in missing}
+        points = sorted(inserts)
+        shifts = np.cumsum([0] + [len(inserts[p]) for p in points]).tolist()
+
+        def moved(offset: int) -> int:
+            return offset + shifts[bisect.bisect_right(points, offset)] if offset else 0
+
+        tmp = target.with_name(f"{target.name}.{os.getpid()}.tmp")
+        try:
+            with open(tmp, "wb") as dst:
+                src.seek(0)
+                dst.write(src.read(_ONI_FILE_HEADER.size))
+                for r in records:
+                    assert dst.tell() == moved(r.pos)
+                    src.seek(r.pos)
+                    fields = bytearray(src.read(r.fields_size))
+                    if r.undo:
+                        struct.pack_into("<Q", fields, 20, moved(r.undo))
+                    if r.type == _ONI_NODE_ADDED:  # its last field: the seek table's offset
+                        (table,) = struct.unpack_from("<Q", fields, r.fields_size - 8)
+                        struct.pack_into("<Q", fields, r.fields_size - 8, moved(table))
+                    dst.write(fields)
+                    if r.type == _ONI_SEEK_TABLE:
+                        entries = bytearray(src.read(r.payload_size))
+                        for at in range(0, len(entries) - _ONI_SEEK_ENTRY.size + 1, _ONI_SEEK_ENTRY.size):
+                            stamp, config, offset = _ONI_SEEK_ENTRY.unpack_from(entries, at)
+                            _ONI_SEEK_ENTRY.pack_into(entries, at, stamp, config, moved(offset))
+                        dst.write(entries)
+                    else:
+                        _copy_bytes(src, dst, r.payload_size)
+                    dst.write(inserts.get(r.end, b""))
+            os.replace(tmp, target)
+        finally:
+            tmp.unlink(missing_ok=True)
+    return len(inserts)
+
+
+def _copy_bytes(src: BinaryIO, dst: BinaryIO, n: int, chunk: int = 1 << 20) -> None:
+    while n > 0:
+        data = src.read(min(n, chunk))
+        if not data:
+            raise ValueError("the file ends inside a record")
+        dst.write(data)
+        n -= len(data)
+
+
+def record_oni(uri: str, path: str | Path, frames: int, width: int = 640, height: int = 480,
+               fps: int = 30, color: bool = True, on_frame: Callable[[Frame], None] | None = None,
+               add_cropping: bool = True) -> int:
+    """Record ``frames`` frames of the OpenNI2 device ``uri`` into the .oni file ``path`` with
+    OpenNI2's own Recorder (depth: its lossless 16zT codec; colour uncompressed), then add the
+    ``xnCropping`` records the streams lack (:func:`add_cropping_records`; ``add_cropping=False``
+    keeps the Recorder's file as it is) so that OpenNI2's own player plays the file back.
+    ``on_frame`` gets each frame read while recording. Returns the number of records added.
+
+    The Recorder records every frame the device delivers between its start and stop (the frames
+    read are among them) and stores timestamps relative to the first frame it recorded (whose
+    timestamp is 0), not the device's clock (``FileRecorder`` message pump, MESSAGE_RECORD)."""
+    sensor = OpenNI2Sensor(OpenNI2Config(uri=uri, width=width, height=height, fps=fps, color=color))
+    recorder = None
+    try:
+        sensor.open()
+        try:
+            recorder = openni2.Recorder(str(path).encode())
+            for stream in (sensor._depth, sensor._color):
+                if stream is not None:
+                    recorder.attach(stream)
+            recorder.start()
+        except Exception as exc:  # noqa: BLE001 - OpenNIError carries the runtime's reason
+            raise SensorError(f"cannot record OpenNI2 device {uri!r} into {path}: {exc}") from None
+        for _ in range(frames):
+            frame = sensor.read()
+            if on_frame is not None:
+                on_frame(frame)
+    finally:
+        if recorder is not None:
+            recorder.stop()
+            recorder.close()  # detaches the streams: writes the seek tables and the END record
+        sensor.close()
+    return add_cropping_records(path) if add_cropping else 0
+
+
+@click.group("openni2")
+def openni2_group() -> None:
+    """OpenNI2 .oni recordings."""
+
+
+@openni2_group.command("record")
+@click.option("--uri", default="any", show_default=True, help="Device: any, Dummy, or a device URI.")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path), help="The .oni file to write.")
+@click.option("--max-frames", "frames", required=True, type=click.IntRange(min=1), help="Depth frames to record.")
+@click.option("--width", default=640, show_default=True, type=click.IntRange(min=1), help="Image width (px).")
+@click.option("--height", default=480, show_default=True, type=click.IntRange(min=1), help="Image height (px).")
+@click.option("--fps", default=30, show_default=True, type=click.IntRange(min=1), help="Frame rate (Hz).")
+@click.option("--no-color", is_flag=True, help="Depth only.")
+def record_command(uri: str, out: Path, frames: int, width: int, height: int, fps: int, no_color: bool) -> None:
+    """Record an OpenNI2 device with OpenNI2's Recorder into a .oni file playable by the
+    `openni2` sensor (`uri: FILE.oni`)."""
+    try:
+        added = record_oni(uri, out, frames, width, height, fps, color=not no_color)
+    except (SensorError, ValueError) as exc:
+        raise click.ClickException(str(exc)) from None
+    note = f" ({added} xnCropping record(s) added)" if added else ""
+    click.echo(f"recorded {frames} frames of {uri} into {out}{note}")
+
+
+@openni2_group.command("fix-oni")
+@click.argument("path", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), help="Write here instead of in place.")
+def fix_oni_command(path: Path, out: Path | None) -> None:
+    """Add the xnCropping records that OpenNI2 2.2.0.33's player needs to a .oni recording whose
+    streams lack them (e.g. recorded from the Dummy device)."""
+    try:
+        added = add_cropping_records(path, out)
+    except ValueError as exc:
+        raise click.ClickException(f"{path}: {exc}") from None
+    click.echo(f"{out or path}: {added} xnCropping record(s) added" if added else f"{path}: nothing to add")
+
+
 @hookimpl
 def navaid_register_plugins(register):
     register(OpenNI2Sensor)
+
+
+@hookimpl
+def navaid_register_commands(cli):
+    cli.add_command(openni2_group)

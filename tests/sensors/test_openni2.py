@@ -4,6 +4,7 @@ device (320×240 depth and RGB at 30 Hz, synthetic frames through the real drive
 from __future__ import annotations
 
 import json
+import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -14,7 +15,9 @@ from openni import openni2
 
 from navaid import RunContext, SensorError
 from navaid.testing import run_profile
-from navaid_plugins.openni2 import OpenNI2Config, OpenNI2Sensor, choose_mode
+from navaid_plugins.openni2 import (
+    OpenNI2Config, OpenNI2Sensor, _oni_records, add_cropping_records, choose_mode, oni_streams_without_cropping,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 PROFILE = ROOT / "profiles" / "openni2-dummy.yaml"
@@ -102,12 +105,12 @@ def test_no_device_names_the_uri():
 ROUND_TRIP = Path(__file__).with_name("oni_round_trip.py")
 
 
-def oni_round_trip(path: Path, frames: int, timeout_s: float) -> dict:
+def oni_round_trip(path: Path, frames: int, timeout_s: float, raw: bool = False) -> dict:
     """Record ``frames`` Dummy frames into ``path`` and play them back (oni_round_trip.py, in a
     subprocess with a timeout: OpenNI2's runtime has hung a test process in rare runs)."""
     try:
         proc = subprocess.run(
-            [sys.executable, str(ROUND_TRIP), str(path), str(frames), str(timeout_s)],
+            [sys.executable, str(ROUND_TRIP), str(path), str(frames), str(timeout_s)] + (["raw"] if raw else []),
             capture_output=True, text=True, timeout=120,
         )
     except subprocess.TimeoutExpired:
@@ -116,50 +119,118 @@ def oni_round_trip(path: Path, frames: int, timeout_s: float) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Debian's OniFile driver drops every frame of a recording made from the Dummy device: "
-    "the Dummy streams lack the CROPPING property, so the recording has none, and "
-    "PlayerStream::OnNewDataCallback returns early when getProperty(CROPPING) fails (later "
-    "upstream OniFile, e.g. OpenNI/OpenNI2 PlayerStream.cpp at commit 6478002f, treats it as "
-    "cropping off)",
-)
-def test_oni_round_trip_is_bit_exact(tmp_path):
-    result = oni_round_trip(tmp_path / "dummy.oni", 30, 2.0)
-    assert result["recorded"] == 30 and result["bytes"] > 1_000_000
-    assert result["error"] == ""
-    assert result["played"] >= 30 and result["in_order"]
-    assert result["matched"] >= 25 and result["bit_exact"]
-
-
-def test_a_recording_that_delivers_nothing_is_a_sensor_error(tmp_path):
-    """Also the unplugged-mid-run path: no frame for ``timeout_s`` → SensorError naming the URI
-    (instead of blocking forever); the recording itself was written."""
-    path = tmp_path / "dummy.oni"
-    result = oni_round_trip(path, 10, 1.0)
-    assert result["recorded"] == 10 and result["bytes"] > 100_000
-    assert result["played"] == 0
-    assert result["error"] == f"OpenNI2 device {str(path)!r}: no depth frame for 1 s (unplugged, or a recording that delivers no frames)"
-
-
-def test_a_lost_device_ends_the_run_cleanly(tmp_path):
-    """Through `navaid run`: the sensor error ends the run with exit status 1, one error line, no
-    traceback, report.json written."""
-    path = tmp_path / "dummy.oni"
-    oni_round_trip(path, 10, 0.5)
-    profile = tmp_path / "oni.yaml"
-    profile.write_text(f"name: oni\nsensor: {{plugin: openni2, uri: '{path}', timeout_s: 1.0}}\n")
+def navaid(*args, timeout: float = 120) -> subprocess.CompletedProcess:
     try:
-        proc = subprocess.run(
-            [str(NAVAID), "run", str(profile), "--out", str(tmp_path / "run"), "--no-progress"],
-            capture_output=True, text=True, timeout=120,
-        )
+        return subprocess.run([str(NAVAID), *map(str, args)], capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
-        pytest.fail("the OpenNI2 playback run hung for 120 s")
+        pytest.fail(f"navaid {' '.join(map(str, args))} hung for {timeout:g} s")
+
+
+def test_oni_round_trip_is_bit_exact(tmp_path):
+    """The issue's bar: record the Dummy device with OpenNI2's Recorder (plus the xnCropping
+    records its streams lack), play the file back through the plugin with OpenNI2's own player:
+    every frame in order, depth bit-exact."""
+    result = oni_round_trip(tmp_path / "dummy.oni", 30, 2.0)
+    assert result["recorded"] == 30 and result["added"] == 2 and result["error"] == ""
+    # the Recorder records from its start to its stop: the frames read live, give or take one at each end
+    assert result["played"] == result["file_frames"] and 28 <= result["played"] <= 32
+    assert result["steps_us"] == [33000]  # in order, none missing (the Dummy stamps frames 33 ms apart)
+    # the Recorder stores time from its first frame, a live frame of the device
+    assert result["offset_us"] is not None and result["offset_us"] % 33000 == 0
+    assert result["matched"] >= result["played"] - 2 and result["bit_exact"]
+    assert result["color_frames"] == result["played"]
+
+
+def test_added_cropping_records_keep_every_file_offset_right(tmp_path):
+    """After the fix-up every offset the file holds (undo positions, NODE_ADDED's seek-table
+    offset, the seek tables' frame offsets) points at a record of the kind and node it names;
+    the Recorder's trailing zero bytes are gone; a second fix-up adds nothing."""
+    raw, fixed = tmp_path / "raw.oni", tmp_path / "fixed.oni"
+    assert oni_round_trip(raw, 10, 1.0, raw=True)["recorded"] == 10
+    assert oni_streams_without_cropping(raw) == {1: "Depth", 2: "Image"}
+    assert add_cropping_records(raw, fixed) == 2
+    assert oni_streams_without_cropping(fixed) == {} and add_cropping_records(fixed) == 0
+    with open(fixed, "rb") as f:
+        records = list(_oni_records(f))
+        at = {r.pos: r for r in records}
+        assert fixed.stat().st_size == records[-1].end
+        frames = {r.pos for r in records if r.type == 0x0A}
+        for r in records:
+            if r.undo:
+                previous = at[r.undo]
+                if r.type == 0x07:  # NODE_REMOVED points at its NODE_ADDED
+                    assert (previous.type, previous.node) == (0x0D, r.node)
+                else:  # the previous record of the same stream or property
+                    assert (previous.type, previous.node, previous.name) == (r.type, r.node, r.name)
+            if r.type == 0x0D:
+                f.seek(r.pos + r.fields_size - 8)
+                table = at[struct.unpack("<Q", f.read(8))[0]]
+                assert (table.type, table.node) == (0x0E, r.node)
+            if r.type == 0x0E:
+                f.seek(r.pos + r.fields_size)
+                entries = f.read(r.payload_size)
+                offsets = [struct.unpack_from("<QIQ", entries, k)[2] for k in range(20, len(entries), 20)]
+                assert offsets and set(offsets) <= frames and all(at[o].node == r.node for o in offsets)
+        # the same records, in the same order, with the cropping records after each NODE_ADDED
+        with open(raw, "rb") as g:
+            before = [(r.type, r.node, r.name) for r in _oni_records(g)]
+    after = [(r.type, r.node, r.name) for r in records]
+    assert [x for x in after if x[2] != "xnCropping"] == before
+    assert [after[i - 1][0] for i, x in enumerate(after) if x[2] == "xnCropping"] == [0x0D, 0x0D]
+
+
+def test_a_recording_without_cropping_is_refused_then_fixed(tmp_path):
+    """The Recorder's own file of the Dummy device: `navaid run` ends at once with exit status 1,
+    one line naming the file and the fix, no traceback, report.json written; after `navaid
+    openni2 fix-oni` the same run plays it."""
+    path = tmp_path / "dummy.oni"
+    result = oni_round_trip(path, 10, 1.0, raw=True)
+    message = (
+        f"OpenNI2 recording {path}: its Depth and Image stream(s) have no xnCropping record, and OpenNI2 "
+        f"2.2.0.33's player drops every frame of such a stream; `navaid openni2 fix-oni {path}` adds the record"
+    )
+    assert result["played"] == 0 and result["error"] == message
+    profile = tmp_path / "oni.yaml"
+    profile.write_text(f"name: oni\nsensor: {{plugin: openni2, uri: '{path}', timeout_s: 1.0}}\nrun: {{mode: offline}}\n")
+    proc = navaid("run", profile, "--out", tmp_path / "run", "--no-progress")
     assert proc.returncode == 1 and "Traceback" not in proc.stderr
-    message = f"OpenNI2 device {str(path)!r}: no depth frame for 1 s (unplugged, or a recording that delivers no frames)"
     assert f"error: the sensor failed: {message}" in proc.stderr.splitlines()
     assert json.loads((tmp_path / "run" / "report.json").read_text())["sensor_error"] == message
+
+    proc = navaid("openni2", "fix-oni", path)
+    assert proc.returncode == 0 and proc.stdout.strip() == f"{path}: 2 xnCropping record(s) added"
+    proc = navaid("run", profile, "--out", tmp_path / "run2", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((tmp_path / "run2" / "report.json").read_text())
+    assert 9 <= report["frames"] <= 11 and report["sensor_error"] is None
+
+
+def test_a_device_that_stops_delivering_is_a_sensor_error():
+    """The unplugged-mid-run path: no frame for ``timeout_s`` → SensorError naming the URI
+    (instead of blocking forever)."""
+    sensor = open_dummy(color=False, timeout_s=0.5)
+    try:
+        sensor.read()
+        sensor._depth.stop()  # the device stops delivering
+        with pytest.raises(SensorError) as err:
+            sensor.read()
+    finally:
+        sensor.close()
+    assert str(err.value) == "OpenNI2 device 'Dummy': no depth frame for 0.5 s (unplugged, or a recording that delivers no frames)"
+
+
+def test_navaid_openni2_record(tmp_path):
+    """`navaid openni2 record` writes an .oni file that the `openni2` sensor plays."""
+    out = tmp_path / "dummy.oni"
+    proc = navaid("openni2", "record", "--uri", "Dummy", "--out", out, "--max-frames", 15, "--width", 320, "--height", 240)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == f"recorded 15 frames of Dummy into {out} (2 xnCropping record(s) added)"
+    profile = tmp_path / "oni.yaml"
+    profile.write_text(f"name: oni\nsensor: {{plugin: openni2, uri: '{out}'}}\nrun: {{mode: offline}}\n")
+    proc = navaid("run", profile, "--out", tmp_path / "run", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((tmp_path / "run" / "report.json").read_text())
+    assert 14 <= report["frames"] <= 16 and report["sensor"]["device"] == "PrimeSense, Ltd. oni File"
 
 
 @pytest.mark.slow
