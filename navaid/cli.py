@@ -307,28 +307,49 @@ def eval_group() -> None:
 @eval_group.command("trajectory")
 @click.argument("estimate", type=click.Path(exists=True, dir_okay=False))
 @click.argument("groundtruth", type=click.Path(exists=True, dir_okay=False))
+@click.option("--baseline", type=click.Path(exists=True, dir_okay=False), help="A second estimate to compare with (e.g. vro-ficp's trajectory_dead_reckoning.tum against the optimised trajectory.tum): both are evaluated and the error reduction is reported, as in the CRC paper's Table I.")
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as one JSON line.")
-@click.option("--plot", type=click.Path(dir_okay=False), help="Write a PNG: both trajectories from the top, and the error over time.")
+@click.option("--plot", type=click.Path(dir_okay=False), help="Write a PNG: the trajectories from the top, and the error over time.")
 @click.option("--delta", type=float, default=1.0, show_default=True, help="RPE pose-pair spacing in seconds.")
-def eval_trajectory(estimate: str, groundtruth: str, as_json: bool, plot: str | None, delta: float) -> None:
-    """ATE RMSE (after SE(3) Umeyama alignment), RPE (m/s, deg/s) and FPE of ESTIMATE vs GROUNDTRUTH
-    (TUM files; poses associated within 20 ms)."""
-    from .metrics.trajectory import evaluate, plot_evaluation
+def eval_trajectory(estimate: str, groundtruth: str, baseline: str | None, as_json: bool, plot: str | None, delta: float) -> None:
+    """ATE RMSE (after SE(3) Umeyama alignment), RPE (m/s, deg/s) and FPE (% of path length) of
+    ESTIMATE vs GROUNDTRUTH (TUM files; poses associated within 20 ms).
+
+    With --baseline, the same for the baseline and, per metric, the error reduction of ESTIMATE
+    over it in % (positive: ESTIMATE is better). The JSON line is then
+    {"estimate": {...}, "baseline": {...}, "reduction_percent": {...}}."""
+    from .metrics.trajectory import error_reduction, evaluate, plot_evaluation
     from .tum import read_trajectory
 
     try:
         est = read_trajectory(estimate)
         gt = read_trajectory(groundtruth)
         result = evaluate(est, gt, delta=delta)
+        base = read_trajectory(baseline) if baseline else None
+        base_result = evaluate(base, gt, delta=delta) if base is not None else None
     except ValueError as exc:
         _fail(str(exc), 1)
     if plot:
-        plot_evaluation(est, gt, result, Path(plot))
+        plot_evaluation(est, gt, result, Path(plot), baseline=(base, base_result) if base is not None else None)
+
+    def shown(value) -> str:
+        return "-" if value is None else f"{value:.4f}" if isinstance(value, float) else str(value)
+
+    if base_result is None:
+        if as_json:
+            click.echo(json.dumps(result.to_json()))
+        else:
+            for key, value in result.to_json().items():
+                click.echo(f"{key:>24}: {shown(value)}")
+        return
+    reduction = error_reduction(result, base_result)
     if as_json:
-        click.echo(json.dumps(result.to_json()))
-    else:
-        for key, value in result.to_json().items():
-            click.echo(f"{key:>24}: {value if not isinstance(value, float) else f'{value:.4f}'}")
+        click.echo(json.dumps({"estimate": result.to_json(), "baseline": base_result.to_json(), "reduction_percent": reduction}))
+        return
+    click.echo(f"{'':>24}  {'estimate':>10}  {'baseline':>10}  {'reduction %':>11}")
+    for key, value in result.to_json().items():
+        cut = reduction.get(key)
+        click.echo(f"{key:>24}  {shown(value):>10}  {shown(base_result.to_json()[key]):>10}  {shown(cut) if key in reduction else '':>11}")
 
 
 @cli.command()

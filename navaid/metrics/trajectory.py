@@ -191,9 +191,31 @@ def evaluate(est: Trajectory, gt: Trajectory, delta: float = 1.0, max_difference
     )
 
 
-def plot_evaluation(est: Trajectory, gt: Trajectory, metrics: TrajectoryMetrics, path: Path) -> None:
-    """PNG: both trajectories seen from the top (the ground truth's two main horizontal axes),
-    and the ATE error over time."""
+#: the metrics a baseline comparison reports (lower is better for each)
+COMPARED = ("ate_rmse_m", "rpe_trans_m_s", "rpe_rot_deg_s", "fpe_percent")
+
+
+def error_reduction(metrics: TrajectoryMetrics, baseline: TrajectoryMetrics) -> dict[str, float | None]:
+    """Per metric of :data:`COMPARED`, how much lower the estimate's error is than the baseline's,
+    in % of the baseline's (the CRC paper's Table I: PGO against dead reckoning); negative when
+    the estimate is worse, None when either is missing or the baseline's is 0."""
+    out: dict[str, float | None] = {}
+    for key in COMPARED:
+        a, b = getattr(metrics, key), getattr(baseline, key)
+        out[key] = None if a is None or b is None or b == 0 else 100.0 * (b - a) / b
+    return out
+
+
+def plot_evaluation(
+    est: Trajectory,
+    gt: Trajectory,
+    metrics: TrajectoryMetrics,
+    path: Path,
+    baseline: tuple[Trajectory, TrajectoryMetrics] | None = None,
+) -> None:
+    """PNG: the trajectories seen from the top (the ground truth's plane of largest motion), and
+    the ATE error over time; with ``baseline`` (its trajectory and metrics) drawn beside the
+    estimate."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -209,13 +231,22 @@ def plot_evaluation(est: Trajectory, gt: Trajectory, metrics: TrajectoryMetrics,
     e2 = (aligned - centre) @ axes.T
     ax1.plot(g2[:, 0], g2[:, 1], "k-", label="ground truth")
     ax1.plot(e2[:, 0], e2[:, 1], "C1-", label="estimate (aligned)")
+    title = f"top view  ATE {metrics.ate_rmse_m:.3f} m"
+    if baseline is not None:
+        _, b_errors, b_aligned, b_stamps = ate(baseline[0], gt)
+        b2 = (b_aligned - centre) @ axes.T
+        ax1.plot(b2[:, 0], b2[:, 1], "C0--", label="baseline (aligned)")
+        ax2.plot(b_stamps - stamps[0], b_errors, "C0--", label="baseline")
+        title += f" (baseline {baseline[1].ate_rmse_m:.3f} m)"
     ax1.plot(g2[0, 0], g2[0, 1], "ko")
     ax1.set_aspect("equal", adjustable="datalim")
     ax1.set_xlabel("m")
     ax1.set_ylabel("m")
-    ax1.set_title(f"top view  ATE {metrics.ate_rmse_m:.3f} m")
+    ax1.set_title(title)
     ax1.legend()
-    ax2.plot(stamps - stamps[0], errors, "C3-")
+    ax2.plot(stamps - stamps[0], errors, "C3-", label="estimate")
+    if baseline is not None:
+        ax2.legend()
     ax2.set_xlabel("time (s)")
     ax2.set_ylabel("position error (m)")
     rpe_text = f"RPE {metrics.rpe_trans_m_s:.3f} m/s, {metrics.rpe_rot_deg_s:.2f} deg/s" if metrics.rpe_trans_m_s is not None else "RPE n/a"
