@@ -1,9 +1,12 @@
 """Runs a :class:`~navaid.pipeline.Pipeline`: offline (every frame, in order) or realtime.
 
 Realtime: the sensor reads on its own thread into a keep-last-1 slot (a frame not taken before the
-next one arrives is dropped and counted); the processing thread runs the estimators then the scene
-plugins on the latest frame; each output has its own thread and keep-last-1 slot, so a slow output
-(speech) never slows a fast one (phosphenes). The same plugin code runs in both modes.
+next one arrives is dropped and counted); the estimators run on their own thread on the latest
+frame and hand each estimated state to the scene thread through a one-place queue (so the
+estimators work on frame k+1 while the scene plugins work on frame k, and no estimated frame is
+lost between the two); each output has its own thread and keep-last-1 slot, so a slow output
+(speech) never slows a fast one (phosphenes). The same plugin code runs in both modes, and every
+plugin is called from one thread only.
 
 Faults: an estimator, scene or output plugin that raises is logged and counted and the run goes on;
 a sensor that fails ends the run (exit status 1) after every output is flushed. A stop request
@@ -13,6 +16,7 @@ a sensor that fails ends the run (exit status 1) after every output is flushed. 
 from __future__ import annotations
 
 import logging
+import queue
 import threading
 import time
 import traceback
@@ -143,10 +147,22 @@ class Runner:
     # -- stages ----------------------------------------------------------------------------
     def _process(self, state: State) -> None:
         """Estimators, then scene plugins, in profile order."""
+        self._estimate(state)
+        self._understand(state)
+
+    def _estimate(self, state: State) -> None:
+        """The outputs' feedback fields, then the estimators, in profile order."""
         with self._feedback_lock:
             for name, value in self._feedback_fields.items():
                 state.set(name, value)
-        for plugin in (*self.pipeline.estimators, *self.pipeline.scene):
+        self._call(self.pipeline.estimators, state)
+
+    def _understand(self, state: State) -> None:
+        """The scene plugins, in profile order."""
+        self._call(self.pipeline.scene, state)
+
+    def _call(self, plugins, state: State) -> None:
+        for plugin in plugins:
             label = self.pipeline.label(plugin)
             t0, c0 = time.perf_counter(), time.thread_time()
             try:
@@ -275,10 +291,29 @@ class Runner:
             if state is not None:
                 self._emit(output, state, first)
 
+    def _estimator_loop(self, frames: LatestSlot, estimated: queue.Queue) -> None:
+        """Realtime estimator stage: the latest frame through the estimators, then on to the
+        scene stage (waiting while it is busy with the previous frame; the scene stage drains the
+        queue until this thread has ended, so the wait always ends)."""
+        try:
+            while True:
+                state = frames.take(0.1)
+                if state is _END:
+                    return
+                if state is not None:
+                    self._estimate(state)
+                    estimated.put(state)
+        finally:
+            estimated.put(_END)
+
     def _run_realtime(self) -> dict[str, int]:
         frames = LatestSlot()
+        estimated: queue.Queue = queue.Queue(maxsize=1)
         out_slots = [LatestSlot() for _ in self.pipeline.outputs]
-        threads = [threading.Thread(target=self._sensor_loop, args=(frames,), name="navaid-sensor", daemon=True)]
+        threads = [
+            threading.Thread(target=self._sensor_loop, args=(frames,), name="navaid-sensor", daemon=True),
+            threading.Thread(target=self._estimator_loop, args=(frames, estimated), name="navaid-estimators", daemon=True),
+        ]
         for i, (output, slot) in enumerate(zip(self.pipeline.outputs, out_slots)):
             threads.append(
                 threading.Thread(
@@ -292,12 +327,15 @@ class Runner:
             t.start()
         try:
             while True:
-                state = frames.take(0.1)
+                try:
+                    state = estimated.get(timeout=0.1)
+                except queue.Empty:
+                    continue
                 if state is _END:
                     break
-                if state is None:
+                if self._enough():  # estimated after max_frames was reached: not processed
                     continue
-                self._process(state)
+                self._understand(state)
                 for slot in out_slots:
                     slot.put(state)
                 self._finish_frame(state)
@@ -306,9 +344,15 @@ class Runner:
         finally:
             self.stop_event.set()
             threads[0].join(timeout=5.0)
+            frames.close()
+            while threads[1].is_alive():  # let the estimator stage end (it may be mid-frame)
+                try:
+                    estimated.get(timeout=0.1)
+                except queue.Empty:
+                    pass
             for slot in out_slots:
                 slot.close()
-            for t in threads[1:]:
+            for t in threads[2:]:
                 t.join(timeout=30.0)
         self.dropped = frames.dropped
         return {self.pipeline.label(o): s.dropped for o, s in zip(self.pipeline.outputs, out_slots)}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -52,15 +53,21 @@ class NullConfig(PluginConfig):
     pass
 
 
+class DelayConfig(PluginConfig):
+    seconds: float = Field(0.0, ge=0, description="sleep per frame (s)")
+
+
 class NullEstimator(Estimator):
-    """Provides an identity-plus-x pose: x = frame index × 1 cm."""
+    """Provides an identity-plus-x pose: x = frame index × 1 cm (after sleeping ``seconds``)."""
 
     name = "null-estimator"
-    Config = NullConfig
+    Config = DelayConfig
     needs = ("depth",)
     provides = ("pose",)
 
     def process(self, state):
+        if self.config.seconds:
+            time.sleep(self.config.seconds)
         T = np.eye(4)
         T[0, 3] = 0.01 * state.frame.index
         return {"pose": T}
@@ -86,6 +93,20 @@ class NeedsFloor(Scene):
     name = "needs-floor"
     Config = NullConfig
     needs = ("floor",)
+
+
+class SleepingScene(Scene):
+    """Sleeps ``seconds`` per frame and records (thread, frame index, pose x) of each call."""
+
+    name = "sleeping-scene"
+    Config = DelayConfig
+    needs = ("pose",)
+    calls: list[tuple[str, int, float]] = []
+
+    def process(self, state):
+        time.sleep(self.config.seconds)
+        SleepingScene.calls.append((threading.current_thread().name, state.frame.index, float(state.pose[0, 3])))
+        return {}
 
 
 class SleepConfig(PluginConfig):
@@ -132,5 +153,5 @@ class UndeclaredScene(Scene):
 
 @hookimpl
 def navaid_register_plugins(register):
-    for cls in (MemorySensor, NullEstimator, FailingScene, NeedsFloor, CountingOutput, UndeclaredScene):
+    for cls in (MemorySensor, NullEstimator, FailingScene, NeedsFloor, SleepingScene, CountingOutput, UndeclaredScene):
         register(cls)

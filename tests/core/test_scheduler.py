@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -149,3 +150,26 @@ def test_signal_stops_cleanly_and_flushes(tmp_path, signum, code):
     assert report["stopped"] is True and 0 < report["frames"] < 100000
     assert int(flush.read_text()) > 0
     assert "flushing outputs" in err
+
+
+def test_realtime_estimators_and_scene_work_on_consecutive_frames_at_once(memory_registry):
+    """A 40 ms estimator and a 40 ms scene plugin on a 50 Hz sensor: run one after the other they
+    would manage 12.5 frames/s; as two pipelined stages about 25. Every processed frame went
+    through both stages in order, the scene seeing that frame's own pose."""
+    from tests.core.memory_plugins import SleepingScene
+
+    SleepingScene.calls.clear()
+    data = {
+        "sensor": {"plugin": "memory", "frames": 100, "period": 0.02},
+        "estimators": [{"plugin": "null-estimator", "seconds": 0.04}],
+        "scene": [{"plugin": "sleeping-scene", "seconds": 0.04}],
+        "outputs": [{"plugin": "counting-output"}],
+    }
+    result, _ = run(memory_registry, data, mode="realtime")
+    report = result.report
+    assert report["fps"] >= 19.0, report["fps"]
+    assert report["frames"] == len(SleepingScene.calls) and report["frames"] + report["dropped"] == 100
+    indices = [i for _, i, _ in SleepingScene.calls]
+    assert indices == sorted(set(indices))
+    assert all(abs(x - 0.01 * i) < 1e-12 for _, i, x in SleepingScene.calls)
+    assert {t for t, _, _ in SleepingScene.calls} == {threading.main_thread().name}
