@@ -14,9 +14,17 @@ RGB uint8; ``timestamp`` the depth frame's device timestamp (µs → s); colour 
 depth frame whose device timestamp is nearest (within half a frame period). Intrinsics from the
 stream's field of view (OpenNI's own model, ``fx = W / (2·tan(hfov/2))``, ``cx = W/2``) or, when
 the device does not report it, the Xtion Pro Live's (58.6° × 45.6°, PS1080's reported FOV).
+OpenNI2 keeps only the newest frame of a stream, so a frame not read before the next one arrives
+is lost: ``stats()["missed_frames"]`` counts them (gaps in the device's depth frame index).
 
 No device, or no frame for ``timeout_s`` (unplugged mid-run) → :class:`~navaid.SensorError`
 naming the URI; the core then ends the run cleanly with a non-zero exit.
+
+``.oni`` recordings: :func:`record_oni` (``navaid openni2 record``) records with OpenNI2's own
+Recorder; playback uses OpenNI2's own file device. OniFile 2.2.0.33 drops every frame of a stream
+recorded without a cropping property (the Dummy device has none), so :func:`record_oni` adds the
+missing ``xnCropping`` records (:func:`add_cropping_records`, ``navaid openni2 fix-oni``) and the
+sensor refuses, naming the fix, a file that lacks them (:func:`oni_streams_without_cropping`).
 
 The runtime folder: ``openni.openni2.initialize(dir)`` loads ``dir/libOpenNI2.so`` and OpenNI2
 then loads its drivers from ``dir/OpenNI2/Drivers``. Debian installs only ``libOpenNI2.so.0``, so
@@ -184,6 +192,8 @@ class OpenNI2Sensor(Sensor):
         self._frames = 0
         self._started = False
         self._file_frames: int | None = None
+        self._last_index: int | None = None  # the device's index of the last depth frame read
+        self._missed = 0  # depth frames the device delivered that were not read (index gaps)
         self._last_color: tuple[int, np.ndarray] | None = None
         self.intrinsics: Intrinsics | None = None
         self.device_name = ""
@@ -331,10 +341,14 @@ class OpenNI2Sensor(Sensor):
         self._wait(self._depth, "depth")
         frame = self._depth.read_frame()
         try:
+            index = frame.frameIndex
+            if self._last_index is not None and index > self._last_index + 1:
+                self._missed += index - self._last_index - 1
+            self._last_index = index
             raw = np.frombuffer(frame.get_buffer_as_uint8(), dtype=np.uint8)
-            rows = raw.reshape(frame.height, frame.stride)[:, : frame.width * 2]
-            depth = rows.copy().view(np.uint16).astype(np.float32) / np.float32(self._units_per_m)
-            return int(frame.timestamp), depth
+            units = raw.reshape(frame.height, frame.stride)[:, : frame.width * 2].view(np.uint16)
+            # one allocation: the uint16 depth units → float32 metres, straight from OpenNI's buffer
+            return int(frame.timestamp), np.divide(units, self._units_per_m, dtype=np.float32)
         finally:
             frame.close()
 
@@ -390,6 +404,7 @@ class OpenNI2Sensor(Sensor):
             "device": self.device_name,
             "modes": self.modes,
             "unsupported": self.unsupported,
+            "missed_frames": self._missed,
             "intrinsics": self.intrinsics.to_json() if self.intrinsics else None,
         }
 

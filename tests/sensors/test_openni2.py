@@ -236,11 +236,13 @@ def test_navaid_openni2_record(tmp_path):
 @pytest.mark.slow
 def test_realtime_bar_300_frames(tmp_path):
     """The issue's bar: Dummy 320×240 @ 30, realtime, 300 frames: ≥ 28.5 fps delivered, 0 errors.
-    (The Dummy device paces itself with sleeps, so a loaded machine delivers a little less.)"""
+    The Dummy device paces itself: 33 ms of sleep after each frame (at most 30.3 fps), so a loaded
+    machine, which wakes its thread late, gets a little less; the plugin misses none of its frames."""
     result = run_profile(PROFILE, out_dir=tmp_path / "run", max_frames=300)
     report = result.report
     assert result.exit_code == 0 and report["mode"] == "realtime"
     assert report["frames"] == 300 and not report["errors"] and report["sensor_error"] is None
+    assert report["sensor"]["missed_frames"] == 0  # every frame the device delivered was read
     assert report["fps"] >= 28.5
 
 
