@@ -1,0 +1,136 @@
+"""The camera of a recogniser scene: on a cane (0.6–1.0 m above the ground) or on the head
+(1.5–1.8 m), pitched 0–40° down, no roll, looking at the site's main object.
+
+Drawing (all from one generator, so a view is reproducible): the mount (cane or head, even odds),
+the height and the pitch uniformly over their ranges; then an aim point on the object
+(:attr:`Site.aim`), a bearing within ±``Site.bearing_deg`` of +x and a horizontal distance in
+``Site.distance`` such that the aim point lies within :data:`AIM_FRACTION` of the ToF camera's
+vertical half field of view (17.3°, the narrower of the two modes) of the optical axis; the camera
+stands at the aim point minus that distance along the bearing, inside the site's region and 0.3 m
+clear of its keep-out footprints, with a sight line the site accepts; the yaw is the bearing
+± 5°; and every group of the site's ``cover`` boxes (e.g. each side of a doorway's opening, each
+wall of a hallway) must cover its minimum fraction of the ToF image (:func:`coverage`: the union
+of the projected faces that face the camera, without occlusion). Aim points, distances and
+bearings that fail are drawn again (the height and pitch too after every 10 failed aim points),
+so the height and pitch cover their whole ranges.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import shapely
+from shapely.geometry import Point, Polygon
+
+from navaid import Intrinsics
+from navaid_plugins.sim.scene import Box
+from navaid_plugins.sim.sensor import TOF_INTRINSICS
+from navaid_plugins.sim.trajectory import Head
+
+from .scenes_sites import Site
+
+__all__ = ["MOUNTS", "PITCH_DEG", "AIM_FRACTION", "draw_camera", "camera_pose", "distance_interval", "coverage"]
+
+#: camera height ranges (m) above the ground per mount.
+MOUNTS = {"cane": (0.6, 1.0), "head": (1.5, 1.8)}
+#: camera pitch range (deg, positive down).
+PITCH_DEG = (0.0, 40.0)
+#: fraction of the vertical half field of view the aim point may lie off the optical axis.
+AIM_FRACTION = 0.75
+#: ToF vertical half field of view (rad).
+HALF_VFOV = math.atan((TOF_INTRINSICS.cy + 0.5) / TOF_INTRINSICS.fy)
+YAW_JITTER_DEG = 5.0
+KEEPOUT_M = 0.3
+#: nearest camera-frame depth (m) a projected face is clipped at.
+NEAR_M = 0.05
+
+
+def distance_interval(drop: float, pitch: float, half: float) -> tuple[float, float]:
+    """Horizontal distances D (m) at which a point ``drop`` m below the camera lies within
+    ``half`` rad of the optical axis pitched ``pitch`` rad down: tan(pitch − half) ≤ drop / D ≤
+    tan(pitch + half). Returns (lo, hi), lo ≥ hi when no distance works."""
+    lo_a, hi_a = pitch - half, pitch + half
+    t_lo, t_hi = math.tan(max(lo_a, -1.5)), math.tan(min(hi_a, 1.5))
+    if abs(drop) < 1e-9:
+        return (0.0, math.inf) if t_lo <= 0 <= t_hi else (1.0, 0.0)
+    if drop > 0:
+        if t_hi <= 0:
+            return (1.0, 0.0)
+        return drop / t_hi, (drop / t_lo if t_lo > 0 else math.inf)
+    if t_lo >= 0:
+        return (1.0, 0.0)
+    return drop / t_lo, (drop / t_hi if t_hi < 0 else math.inf)
+
+
+def draw_camera(site: Site, rng: np.random.Generator, max_tries: int = 2000) -> dict:
+    """A camera for ``site`` (see the module docstring): {mount, height (m), pitch (rad, down),
+    yaw (rad, from +x), position [x, y] (m, world), aim [x, y, z] (m, world)}."""
+    x0, y0, x1, y1 = site.region
+    keep = shapely.union_all([Polygon(p) for p in site.keepout]) if site.keepout else None
+    mount, height, pitch = "", 0.0, 0.0
+    for k in range(max_tries):
+        if k % 10 == 0:
+            mount = str(rng.choice(list(MOUNTS)))
+            height = float(rng.uniform(*MOUNTS[mount]))
+            pitch = math.radians(float(rng.uniform(*PITCH_DEG)))
+        aim = site.aim(rng)
+        lo, hi = distance_interval(height - float(aim[2]), pitch, AIM_FRACTION * HALF_VFOV)
+        lo, hi = max(lo, site.distance[0]), min(hi, site.distance[1])
+        if lo >= hi:
+            continue
+        dist = float(rng.uniform(lo, hi))
+        bearing = math.radians(float(rng.uniform(-site.bearing_deg, site.bearing_deg)))
+        xy = aim[:2] - dist * np.array([math.cos(bearing), math.sin(bearing)])
+        if not (x0 <= xy[0] <= x1 and y0 <= xy[1] <= y1):
+            continue
+        if keep is not None and keep.distance(Point(float(xy[0]), float(xy[1]))) < KEEPOUT_M:
+            continue
+        if not site.visible(np.array([xy[0], xy[1], height]), aim):
+            continue
+        yaw = bearing + math.radians(float(rng.uniform(-YAW_JITTER_DEG, YAW_JITTER_DEG)))
+        T = camera_pose(height, pitch, yaw, float(xy[0]), float(xy[1]))
+        if any(coverage(boxes, T) < need for boxes, need in site.cover):
+            continue
+        return {"mount": mount, "height": height, "pitch": pitch, "yaw": yaw,
+                "position": [float(xy[0]), float(xy[1])], "aim": [float(v) for v in aim]}
+    raise RuntimeError(f"no camera pose found for the site in {max_tries} tries")
+
+
+def camera_pose(height: float, pitch: float, yaw: float, x: float, y: float) -> np.ndarray:
+    """T_world_camera (4×4) of a still camera (the sim's head model without head motion)."""
+    return Head(height, pitch, 0.0).pose(x, y, yaw, 0.0, False)
+
+
+def _clip_near(pts: np.ndarray) -> np.ndarray:
+    """The convex polygon ``pts`` (N, 3) camera frame clipped to z ≥ NEAR_M (Sutherland–Hodgman)."""
+    out = []
+    for a, b in zip(pts, np.roll(pts, -1, axis=0)):
+        ina, inb = a[2] >= NEAR_M, b[2] >= NEAR_M
+        if ina:
+            out.append(a)
+        if ina != inb:
+            out.append(a + (b - a) * (NEAR_M - a[2]) / (b[2] - a[2]))
+    return np.array(out).reshape(-1, 3)
+
+
+def coverage(boxes: list[Box], world_from_camera: np.ndarray, intr: Intrinsics = TOF_INTRINSICS) -> float:
+    """Fraction of the image covered by the faces of ``boxes`` that face the camera at
+    ``world_from_camera`` (T_world_camera), ignoring occlusion by anything else."""
+    R, t = world_from_camera[:3, :3], world_from_camera[:3, 3]
+    polys = []
+    for box in boxes:
+        for n, _, _, corners in box.faces():
+            if float(n @ (t - corners[0])) <= 1e-9:
+                continue
+            cam = _clip_near((corners - t) @ R)
+            if len(cam) < 3:
+                continue
+            uv = np.stack([intr.fx * cam[:, 0] / cam[:, 2] + intr.cx, intr.fy * cam[:, 1] / cam[:, 2] + intr.cy], axis=1)
+            poly = Polygon(uv)
+            if poly.is_valid and poly.area > 0:
+                polys.append(poly)
+    if not polys:
+        return 0.0
+    image = shapely.box(-0.5, -0.5, intr.width - 0.5, intr.height - 0.5)
+    return float(shapely.union_all(polys).intersection(image).area / image.area)
