@@ -26,7 +26,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["linearise", "student_t_scale", "normal_equations", "robust_cost"]
+__all__ = ["linearise", "student_t_scale", "normal_equations"]
 
 #: fast-math flags without ``nnan``/``ninf``: the samplers signal "no value" with NaN.
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -71,16 +71,22 @@ def _sample_inverse_depth(rho, u, v, edge_ratio):
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
-def linearise(points, ref_gray, T, fx, fy, cx, cy, gray, rho, edge_ratio, r_i, j_i, ok_i, r_d, j_d, ok_d):
+def linearise(points, ref_gray, T, fx, fy, cx, cy, gray, rho, edge_ratio, sigma_i, sigma_d, nu, r_i, j_i, ok_i, r_d, j_d, ok_d):
     """Residuals and Jacobian rows of every keyframe point under T = T_cur_key (see module doc).
 
     ``points`` N×3 keyframe-frame points (m), ``ref_gray`` their N keyframe intensities; ``gray``,
     ``rho`` the current level's intensity and inverse depth; fills the N-vectors ``r_i``/``r_d``,
-    the N×6 ``j_i``/``j_d`` and the boolean masks ``ok_i``/``ok_d``. Returns the number of points
-    that project inside the current image (the overlap).
+    the N×6 ``j_i``/``j_d`` and the boolean masks ``ok_i``/``ok_d``. Returns (the number of points
+    that project inside the current image (the overlap), the robust cost
+    Σ (ν + 1)/2 · log(1 + r²/(ν σ²)) of the residuals of each kind whose scale ``sigma_i`` /
+    ``sigma_d`` is > 0, the cost :func:`normal_equations` reports; 0 for a kind of scale 0).
     """
     h, w = gray.shape
     visible = 0
+    cost = 0.0
+    half_nu1 = 0.5 * (nu + 1.0)
+    inv_nu_si2 = 1.0 / (nu * sigma_i * sigma_i) if sigma_i > 0.0 else 0.0
+    inv_nu_sd2 = 1.0 / (nu * sigma_d * sigma_d) if sigma_d > 0.0 else 0.0
     for k in range(points.shape[0]):
         ok_i[k] = False
         ok_d[k] = False
@@ -104,7 +110,9 @@ def linearise(points, ref_gray, T, fx, fy, cx, cy, gray, rho, edge_ratio, r_i, j
             ax = gx * fx * iz
             ay = gy * fy * iz
             az = -(ax * x + ay * y) * iz
-            r_i[k] = value - ref_gray[k]
+            r = value - ref_gray[k]
+            r_i[k] = r
+            cost += half_nu1 * math.log1p(r * r * inv_nu_si2)
             j_i[k, 0] = ax
             j_i[k, 1] = ay
             j_i[k, 2] = az
@@ -123,7 +131,9 @@ def linearise(points, ref_gray, T, fx, fy, cx, cy, gray, rho, edge_ratio, r_i, j
         ax = dx * fx * iz
         ay = dy * fy * iz
         az = -(ax * x + ay * y) * iz + iz * iz
-        r_d[k] = value - iz
+        r = value - iz
+        r_d[k] = r
+        cost += half_nu1 * math.log1p(r * r * inv_nu_sd2)
         j_d[k, 0] = ax
         j_d[k, 1] = ay
         j_d[k, 2] = az
@@ -131,7 +141,7 @@ def linearise(points, ref_gray, T, fx, fy, cx, cy, gray, rho, edge_ratio, r_i, j
         j_d[k, 4] = z * ax - x * az
         j_d[k, 5] = x * ay - y * ax
         ok_d[k] = True
-    return visible
+    return visible, cost
 
 
 @numba.njit(cache=True, nogil=True)
@@ -191,14 +201,3 @@ def normal_equations(r, J, ok, sigma, nu, H, g):
         for b in range(a):
             H[a, b] = H[b, a]
     return cost, count, inliers
-
-
-@numba.njit(cache=True, nogil=True, fastmath=_FAST)
-def robust_cost(r, ok, sigma, nu):
-    """Σ (ν + 1)/2 · log(1 + r²/(ν σ²)) over r[ok] (the cost :func:`normal_equations` reports)."""
-    inv_s2 = 1.0 / (sigma * sigma)
-    cost = 0.0
-    for k in range(r.shape[0]):
-        if ok[k]:
-            cost += 0.5 * (nu + 1.0) * math.log1p(r[k] * r[k] * inv_s2 / nu)
-    return cost

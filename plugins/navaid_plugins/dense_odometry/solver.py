@@ -10,11 +10,13 @@ is below ``min_step`` (rad and m) or after its iteration budget.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from .residuals import linearise, normal_equations, robust_cost, student_t_scale
+from .residuals import linearise, normal_equations, student_t_scale
 
 __all__ = ["se3_exp", "se3_log", "KeyLevel", "Alignment", "SolverSettings", "align"]
 
@@ -23,23 +25,36 @@ def _skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
+@numba.njit(cache=True, nogil=True)
 def se3_exp(xi: np.ndarray) -> np.ndarray:
-    """4×4 transform exp(ξ^) of a twist ξ = (υ, ω): translation part υ (m) first, rotation ω (rad)."""
-    v, w = np.asarray(xi[:3], dtype=np.float64), np.asarray(xi[3:], dtype=np.float64)
-    theta = float(np.linalg.norm(w))
-    W = _skew(w)
+    """4×4 transform exp(ξ^) of a twist ξ = (υ, ω) (float64 6-vector): translation part υ (m)
+    first, rotation ω (rad). R = I + a W + b W², t = (I + b W + c W²) υ with W = [ω]×, θ = |ω|,
+    a = sin θ/θ, b = (1 − cos θ)/θ², c = (θ − sin θ)/θ³ (first-order terms below θ = 1e-8)."""
+    w0, w1, w2 = xi[3], xi[4], xi[5]
+    theta = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    W = np.array([[0.0, -w2, w1], [w2, 0.0, -w0], [-w1, w0, 0.0]])
+    W2 = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(3):
+            for k in range(3):
+                W2[i, j] += W[i, k] * W[k, j]
     if theta < 1e-8:
-        R = np.eye(3) + W
-        V = np.eye(3) + 0.5 * W
+        a, b, vb, vc = 1.0, 0.0, 0.5, 0.0
     else:
-        a = np.sin(theta) / theta
-        b = (1.0 - np.cos(theta)) / theta**2
-        c = (theta - np.sin(theta)) / theta**3
-        R = np.eye(3) + a * W + b * W @ W
-        V = np.eye(3) + b * W + c * W @ W
+        a = math.sin(theta) / theta
+        b = (1.0 - math.cos(theta)) / (theta * theta)
+        vc = (theta - math.sin(theta)) / (theta * theta * theta)
+        vb = b
     T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = V @ v
+    for i in range(3):
+        for j in range(3):
+            T[i, j] += a * W[i, j] + b * W2[i, j]
+    for i in range(3):
+        acc = 0.0
+        for j in range(3):
+            V = (1.0 if i == j else 0.0) + vb * W[i, j] + vc * W2[i, j]
+            acc += V * xi[j]
+        T[i, 3] = acc
     return T
 
 
@@ -113,65 +128,122 @@ class SolverSettings:
     min_sigma_inverse_depth: float = 1e-3
 
 
-class _Workspace:
-    """Residual and Jacobian buffers for N points; a level keeps two (the accepted linearisation
-    and the trial step) and swaps them when a step is accepted."""
+@numba.njit(cache=True, nogil=True)
+def _solve_spd(A: np.ndarray, b: np.ndarray):
+    """(x, True) with A x = b by Cholesky for a 6×6 symmetric positive-definite A; (0, False) when
+    A is not positive definite."""
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            acc = A[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            if i == j:
+                if not acc > 0.0:
+                    return np.zeros(n), False
+                L[i, i] = math.sqrt(acc)
+            else:
+                L[i, j] = acc / L[j, j]
+    y = np.zeros(n)
+    for i in range(n):
+        acc = b[i]
+        for k in range(i):
+            acc -= L[i, k] * y[k]
+        y[i] = acc / L[i, i]
+    x = np.zeros(n)
+    for i in range(n - 1, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, n):
+            acc -= L[k, i] * x[k]
+        x[i] = acc / L[i, i]
+    return x, True
 
-    def __init__(self, n: int):
-        self.r_i = np.zeros(n)
-        self.j_i = np.zeros((n, 6))
-        self.ok_i = np.zeros(n, dtype=np.bool_)
-        self.r_d = np.zeros(n)
-        self.j_d = np.zeros((n, 6))
-        self.ok_d = np.zeros(n, dtype=np.bool_)
 
-    def linearise(self, key: KeyLevel, level, T: np.ndarray, edge_ratio: float) -> int:
-        K = level.intrinsics
-        return linearise(
-            key.points, key.gray, T, K.fx, K.fy, K.cx, K.cy, level.gray, level.inv_depth, edge_ratio,
-            self.r_i, self.j_i, self.ok_i, self.r_d, self.j_d, self.ok_d,
-        )
+@numba.njit(cache=True, nogil=True)
+def _scale(r, ok, enabled, nu, sigma0, iterations, floor):
+    """Re-estimated Student-t scale of one residual kind, floored at the sensor's noise floor;
+    0 when the kind is switched off or has no residuals."""
+    if not enabled:
+        return 0.0
+    s = student_t_scale(r, ok, nu, sigma0, iterations)
+    return max(s, floor) if s > 0.0 else 0.0
 
 
-def _scales(ws: _Workspace, settings: SolverSettings, s_i: float, s_d: float, iterations: int) -> tuple[float, float]:
-    """Re-estimated Student-t scales (σ_I, σ_ρ), floored at the sensor's noise floor; 0 for a
-    residual kind that is switched off or has no residuals."""
-    nu = settings.nu
-    s_i = student_t_scale(ws.r_i, ws.ok_i, nu, s_i, iterations) if settings.photometric else 0.0
-    s_d = student_t_scale(ws.r_d, ws.ok_d, nu, s_d, iterations) if settings.geometric else 0.0
-    if s_i > 0:
-        s_i = max(s_i, settings.min_sigma_intensity)
-    if s_d > 0:
-        s_d = max(s_d, settings.min_sigma_inverse_depth)
-    return s_i, s_d
-
-
-def _system(ws: _Workspace, s_i: float, s_d: float, nu: float):
+@numba.njit(cache=True, nogil=True)
+def _system(r_i, j_i, ok_i, s_i, r_d, j_d, ok_d, s_d, nu):
+    """Normal equations (H, g) and (robust cost, count, inliers) of both kinds at their scales."""
     H = np.zeros((6, 6))
     g = np.zeros(6)
     cost = 0.0
-    count = inliers = 0
-    for r, J, ok, s in ((ws.r_i, ws.j_i, ws.ok_i, s_i), (ws.r_d, ws.j_d, ws.ok_d, s_d)):
-        if s > 0:
-            c, n, k = normal_equations(r, J, ok, s, nu, H, g)
-            cost, count, inliers = cost + c, count + n, inliers + k
+    count = 0
+    inliers = 0
+    if s_i > 0.0:
+        c, n, k = normal_equations(r_i, j_i, ok_i, s_i, nu, H, g)
+        cost, count, inliers = cost + c, count + n, inliers + k
+    if s_d > 0.0:
+        c, n, k = normal_equations(r_d, j_d, ok_d, s_d, nu, H, g)
+        cost, count, inliers = cost + c, count + n, inliers + k
     return H, g, cost, count, inliers
 
 
-def _cost(ws: _Workspace, s_i: float, s_d: float, nu: float) -> float:
-    cost = 0.0
-    if s_i > 0:
-        cost += robust_cost(ws.r_i, ws.ok_i, s_i, nu)
-    if s_d > 0:
-        cost += robust_cost(ws.r_d, ws.ok_d, s_d, nu)
-    return cost
+@numba.njit(cache=True, nogil=True)
+def _align_level(points, ref_gray, T, fx, fy, cx, cy, gray, rho, edge_ratio, nu, budget, min_step, photometric, geometric, min_s_i, min_s_d):
+    """Levenberg–Marquardt at one level from T (see the module docstring). Two sets of residual
+    and Jacobian buffers are kept (the accepted linearisation and the trial step) and swapped
+    when a step is accepted. Returns (T, H, cost, count, inliers, visible, σ_I, σ_ρ, iterations)."""
+    n = points.shape[0]
+    r_i, j_i, ok_i = np.zeros(n), np.zeros((n, 6)), np.zeros(n, np.bool_)
+    r_d, j_d, ok_d = np.zeros(n), np.zeros((n, 6)), np.zeros(n, np.bool_)
+    t_r_i, t_j_i, t_ok_i = np.zeros(n), np.zeros((n, 6)), np.zeros(n, np.bool_)
+    t_r_d, t_j_d, t_ok_d = np.zeros(n), np.zeros((n, 6)), np.zeros(n, np.bool_)
+    visible, _ = linearise(points, ref_gray, T, fx, fy, cx, cy, gray, rho, edge_ratio, 0.0, 0.0, nu, r_i, j_i, ok_i, r_d, j_d, ok_d)
+    s_i = _scale(r_i, ok_i, photometric, nu, 0.0, 20, min_s_i)
+    s_d = _scale(r_d, ok_d, geometric, nu, 0.0, 20, min_s_d)
+    H, g, cost, count, inliers = _system(r_i, j_i, ok_i, s_i, r_d, j_d, ok_d, s_d, nu)
+    lam = 1e-4
+    iterations = 0
+    A = np.empty((6, 6))
+    for _ in range(budget):
+        if count < 6:
+            break
+        iterations += 1
+        for a in range(6):
+            for b in range(6):
+                A[a, b] = H[a, b]
+            A[a, a] += lam * H[a, a]
+        delta, solved = _solve_spd(A, g)
+        if not solved:
+            break
+        T_new = se3_exp(-delta) @ T
+        visible_new, cost_new = linearise(
+            points, ref_gray, T_new, fx, fy, cx, cy, gray, rho, edge_ratio, s_i, s_d, nu, t_r_i, t_j_i, t_ok_i, t_r_d, t_j_d, t_ok_d
+        )
+        if cost_new <= cost:
+            T, visible = T_new, visible_new
+            r_i, t_r_i = t_r_i, r_i
+            j_i, t_j_i = t_j_i, j_i
+            ok_i, t_ok_i = t_ok_i, ok_i
+            r_d, t_r_d = t_r_d, r_d
+            j_d, t_j_d = t_j_d, j_d
+            ok_d, t_ok_d = t_ok_d, ok_d
+            lam = max(lam * 0.5, 1e-7)
+            s_i = _scale(r_i, ok_i, photometric, nu, s_i, 1, min_s_i)
+            s_d = _scale(r_d, ok_d, geometric, nu, s_d, 1, min_s_d)
+            H, g, cost, count, inliers = _system(r_i, j_i, ok_i, s_i, r_d, j_d, ok_d, s_d, nu)
+            if np.max(np.abs(delta)) < min_step:
+                break
+        else:
+            lam *= 4.0
+            if lam > 1e4:
+                break
+    return T, H, cost, count, inliers, visible, s_i, s_d, iterations
 
 
 def align(keyframe: list[KeyLevel], pyramid: list, T_init: np.ndarray, settings: SolverSettings) -> Alignment:
     """Estimate T_cur_key aligning the keyframe's points (per level) onto the current ``pyramid``
     (list of :class:`pyramid.Level`), starting from ``T_init``; see the module docstring."""
     T = np.array(T_init, dtype=np.float64)
-    nu = settings.nu
     total_iterations = 0
     top = min(len(keyframe), len(pyramid)) - 1
     result = None
@@ -180,35 +252,14 @@ def align(keyframe: list[KeyLevel], pyramid: list, T_init: np.ndarray, settings:
         n = key.points.shape[0]
         if n < 6:
             continue
-        ws, trial = _Workspace(n), _Workspace(n)
-        visible = ws.linearise(key, level, T, settings.edge_ratio)
-        s_i, s_d = _scales(ws, settings, 0.0, 0.0, 20)
-        H, g, cost, count, inliers = _system(ws, s_i, s_d, nu)
-        lam = 1e-4
+        K = level.intrinsics
         budget = settings.iterations[min(lvl, len(settings.iterations) - 1)]
-        for _ in range(budget):
-            if count < 6:
-                break
-            total_iterations += 1
-            A = H + lam * np.diag(np.diag(H))
-            try:
-                delta = -np.linalg.solve(A, g)
-            except np.linalg.LinAlgError:
-                break
-            T_new = se3_exp(delta) @ T
-            visible_new = trial.linearise(key, level, T_new, settings.edge_ratio)
-            if _cost(trial, s_i, s_d, nu) <= cost:
-                T, visible = T_new, visible_new
-                ws, trial = trial, ws
-                lam = max(lam * 0.5, 1e-7)
-                s_i, s_d = _scales(ws, settings, s_i, s_d, 1)
-                H, g, cost, count, inliers = _system(ws, s_i, s_d, nu)
-                if np.max(np.abs(delta)) < settings.min_step:
-                    break
-            else:
-                lam *= 4.0
-                if lam > 1e4:
-                    break
+        T, H, cost, count, inliers, visible, s_i, s_d, iterations = _align_level(
+            key.points, key.gray, T, K.fx, K.fy, K.cx, K.cy, level.gray, level.inv_depth, settings.edge_ratio, settings.nu,
+            budget, settings.min_step, settings.photometric, settings.geometric,
+            settings.min_sigma_intensity, settings.min_sigma_inverse_depth,
+        )
+        total_iterations += iterations
         result = Alignment(
             T_cur_key=T,
             hessian=H,
