@@ -1,0 +1,189 @@
+"""The organised point cloud the recogniser works on, and its per-pixel normals.
+
+A frame's range data (``points`` of a ToF camera, else ``depth`` back-projected through the
+intrinsics) is kept on its pixel grid (an *organised* cloud), subsampled by an integer ``step``
+so that the grid is at most ``max_width`` pixels wide: a 176×144 SR4000 frame is used whole, a
+640×480 RGB-D frame every 4th pixel (160×120). Neighbours on the grid are neighbours in space
+unless the depth jumps, which gives normals without any search:
+
+    n(u, v) ∝ (P(u, v+k) − P(u, v−k)) × (P(u+k, v) − P(u−k, v)),
+
+computed on the points moved along their rays to the 5×5 median depth (edge-preserving denoising of
+the ToF range noise; the cloud keeps these denoised points), averaged over a
+(2r+1)² window of the grid (the average 3D gradient), oriented towards the camera (n·P < 0) and
+normalised. A pixel has no normal when a neighbour is invalid, when the inverse depth (affine in
+the pixel coordinates on a plane) is not straight through it (a depth edge), or when the normals
+of its window disagree (a crease between two planes). Camera frame OpenCV (x right,
+y down, z forward), metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numba
+import numpy as np
+
+from navaid import Frame
+
+__all__ = ["OrganisedCloud", "organised_cloud", "grid_step"]
+
+#: nearest and farthest range used (m): the SR4000 measures 0.1–5 m, a Kinect 0.5–4.5 m.
+MIN_Z_M = 0.1
+MAX_Z_M = 6.0
+#: a ToF pixel whose amplitude × range² is below this fraction of the frame's median sees a dark surface.
+DARK_REFLECTIVITY = 0.3
+
+
+@dataclass
+class OrganisedCloud:
+    """Camera-frame points on a pixel grid.
+
+    ``points`` (h, w, 3) float32 m; ``valid`` (h, w) bool; ``normals`` (h, w, 3) float32 unit
+    normals towards the camera, ``has_normal`` (h, w) bool; ``noisy`` (h, w) bool: ToF pixels of
+    low confidence (dark surfaces such as a monitor's screen, whose range noise is decimetres); ``step`` the subsampling of the
+    frame's pixels (grid pixel (i, j) is frame pixel (i·step, j·step)); ``fx, fy`` the grid's
+    focal lengths (px of the grid).
+    """
+
+    points: np.ndarray
+    valid: np.ndarray
+    normals: np.ndarray
+    has_normal: np.ndarray
+    noisy: np.ndarray
+    step: int
+    fx: float
+    fy: float
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.points.shape[:2]
+
+    def area(self, pixels: np.ndarray, normal: np.ndarray) -> float:
+        """Area (m²) of the surface of unit ``normal`` (camera frame) that the grid pixels
+        ``pixels`` (flat) see: Σ dA, dA = z³ / (fx·fy·|n·P|), at most 20× the frontal area."""
+        p = self.points.reshape(-1, 3)[pixels].astype(np.float64)
+        z = p[:, 2]
+        cos = np.maximum(np.abs(p @ normal), 0.05 * np.linalg.norm(p, axis=-1))
+        return float(np.sum(z**3 / (self.fx * self.fy * np.maximum(cos, 1e-9))))
+
+
+def grid_step(width: int, max_width: int) -> int:
+    """Subsampling step that makes a ``width``-px image at most ``max_width`` grid pixels wide."""
+    return max(1, int(np.ceil(width / max_width)))
+
+
+def _frame_points(frame: Frame) -> np.ndarray:
+    if frame.points is not None:
+        return np.asarray(frame.points, dtype=np.float32)
+    if frame.depth is None:
+        raise ValueError("the frame has neither points nor depth")
+    k = frame.intrinsics
+    z = np.asarray(frame.depth, dtype=np.float32)
+    h, w = z.shape
+    u = (np.arange(w, dtype=np.float32) - k.cx) / k.fx
+    v = (np.arange(h, dtype=np.float32) - k.cy) / k.fy
+    return np.stack([u[None, :] * z, v[:, None] * z, z], axis=-1)
+
+
+@numba.njit(cache=True)
+def _gradient_normals(p, valid, k, jump):
+    """Unnormalised cross products of the central differences at offset ``k`` (see the module
+    docstring) and the mask of pixels that have one."""
+    h, w = valid.shape
+    out = np.zeros((h, w, 3), np.float32)
+    ok = np.zeros((h, w), np.bool_)
+    for v in range(k, h - k):
+        for u in range(k, w - k):
+            if not (valid[v, u] and valid[v, u - k] and valid[v, u + k] and valid[v - k, u] and valid[v + k, u]):
+                continue
+            # a plane has an affine inverse depth on the grid: a depth edge breaks it
+            iz = 1.0 / p[v, u, 2]
+            if (abs(1.0 / p[v, u + k, 2] + 1.0 / p[v, u - k, 2] - 2.0 * iz) > jump * iz
+                    or abs(1.0 / p[v + k, u, 2] + 1.0 / p[v - k, u, 2] - 2.0 * iz) > jump * iz):
+                continue
+            ax = p[v, u + k, 0] - p[v, u - k, 0]
+            ay = p[v, u + k, 1] - p[v, u - k, 1]
+            az = p[v, u + k, 2] - p[v, u - k, 2]
+            bx = p[v + k, u, 0] - p[v - k, u, 0]
+            by = p[v + k, u, 1] - p[v - k, u, 1]
+            bz = p[v + k, u, 2] - p[v - k, u, 2]
+            nx = ay * bz - az * by
+            ny = az * bx - ax * bz
+            nz = ax * by - ay * bx
+            norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+            if norm == 0.0:
+                continue
+            # unit vectors: every pixel weighs the same in the window average
+            out[v, u, 0] = nx / norm
+            out[v, u, 1] = ny / norm
+            out[v, u, 2] = nz / norm
+            ok[v, u] = True
+    return out, ok
+
+
+def _median_along_rays(p: np.ndarray, valid: np.ndarray, ksize: int) -> np.ndarray:
+    """Points moved along their rays to the ``ksize``² median depth (edge-preserving denoising
+    for the normals only; invalid pixels stay 0)."""
+    if ksize <= 1:
+        return p
+    z = p[..., 2]
+    zm = cv2.medianBlur(z, ksize)
+    scale = np.where(valid & (zm > 0), zm / np.maximum(z, 1e-6), 0.0).astype(np.float32)
+    return p * scale[..., None]
+
+
+def _window_normals(p: np.ndarray, valid: np.ndarray, k: int, radius: int, jump: float, agree: float):
+    """(unit normals towards the camera (h, w, 3), mask) at one scale (see the module docstring)."""
+    raw, ok = _gradient_normals(p, valid, k, jump)
+    size = (2 * radius + 1, 2 * radius + 1)
+    summed = cv2.boxFilter(raw, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    count = cv2.boxFilter(ok.astype(np.float32), -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    norm = np.linalg.norm(summed, axis=-1)
+    # a pixel keeps its normal when most of its window has one and the window's normals agree
+    has = ok & (count >= 0.5 * size[0] * size[1]) & (norm >= agree * np.maximum(count, 1.0))
+    n = summed / np.maximum(norm, 1e-12)[..., None]
+    flip = np.einsum("hwc,hwc->hw", n, p) > 0
+    n[flip] *= -1.0
+    return n, has
+
+
+def organised_cloud(
+    frame: Frame, max_width: int = 176, k: int = 1, smooth_radius: int = 2, jump: float = 0.05, median: int = 5, agree: float = 0.8,
+    noisy_confidence: float = 0.35,
+) -> OrganisedCloud:
+    """The frame's organised cloud with normals (see the module docstring).
+
+    ``max_width`` (px) bounds the grid width; ``k`` (grid px) is the central-difference offset;
+    ``smooth_radius`` (grid px) the half-size of the averaging window; ``jump`` (fraction of the
+    inverse depth) the largest second difference of the inverse depth that is not a depth edge;
+    ``median`` (px, 1, 3 or 5) the window of the median depth the points are moved to;
+    ``agree`` the smallest length of the window's mean unit normal (its normals agree). Pixels
+    without a normal at that scale (noisy, dark surfaces) get one at twice ``k`` and
+    ``smooth_radius`` when it exists there. ToF pixels with a confidence below
+    ``noisy_confidence`` (0–1) and a reflectivity (amplitude × range²) below ``DARK_REFLECTIVITY``
+    of the frame's median are marked ``noisy``.
+    """
+    full = _frame_points(frame)
+    step = grid_step(full.shape[1], max_width)
+    p = np.ascontiguousarray(full[::step, ::step])
+    z = p[..., 2]
+    valid = np.isfinite(p).all(axis=-1) & (z > MIN_Z_M) & (z < MAX_Z_M)
+    p = _median_along_rays(np.where(valid[..., None], p, 0.0).astype(np.float32), valid, median)
+    valid &= p[..., 2] > 0
+    n, has = _window_normals(p, valid, k, smooth_radius, jump, agree)
+    coarse, has_coarse = _window_normals(p, valid, 2 * k, 2 * smooth_radius, jump, agree)
+    fill = has_coarse & ~has
+    n[fill] = coarse[fill]
+    has |= fill
+    n = np.where(has[..., None], n, 0.0).astype(np.float32)
+    noisy = np.zeros_like(valid)
+    if frame.confidence is not None and frame.amplitude is not None and valid.any():
+        # a dark surface, not a far one: low confidence and a low reflectivity A·r²
+        amp = np.asarray(frame.amplitude, np.float64)[::step, ::step]
+        reflectivity = amp * np.einsum("hwc,hwc->hw", p, p)
+        dark = reflectivity < DARK_REFLECTIVITY * np.median(reflectivity[valid])
+        noisy = valid & dark & (np.asarray(frame.confidence)[::step, ::step] < noisy_confidence)
+    intr = frame.intrinsics
+    return OrganisedCloud(p, valid, n, has, noisy, step, intr.fx / step, intr.fy / step)

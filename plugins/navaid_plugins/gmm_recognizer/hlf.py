@@ -1,0 +1,217 @@
+"""High Level Features (HLF, Fig. 6 of Ye et al. 2016), the HLF vectors and Q_1 … Q_6.
+
+An HLF is a set of inter-plane relationships (read from the LLF matrices) that exists in one
+object model; a patch that has one is a *complex plane* and gets the HLF vector: its BF vector
+[O, A, H] extended by the HLF's parameters. A ground or wall plane (an *elementary plane*) keeps
+[O, A, H]. Q_t (N×N) records which patches P_j take part in patch P_i's HLF-t.
+
+HLF-1, co-planar with distance d (doorway): A and B vertical and coplanar, not adjacent,
+    d = plane-distance (the opening's width). A wall whose opening is bridged by a lintel is one
+    patch; its coplanar parts below ``DOOR_BAND_M`` are split at the widest gap between them
+    (d = the gap) and the patch is its own partner (Q_1[i, i]).
+HLF-2, parallel and face-to-face with distance d (hallway): A and B vertical, parallel, not
+    coplanar, their normals (towards the viewer) opposite, overlapping along the corridor,
+    d = parallel-distance (the hallway's width).
+HLF-3, step-shape with distance d (stairway): A and C parallel, of the same orientation, near
+    each other (plane-distance below ``STEP_NEAR_M``: joined by the riser or tread B between
+    them) and offset by one step: horizontal A, C differ in height by d (the riser); vertical
+    A, C face the same way and are d apart (the tread).
+HLF-4, parallelepiped-shape (box): A adjacent and perpendicular to B, meeting at a convex edge
+    (each lies behind the other's plane). Vector [O, A, H].
+HLF-5, side-above with distances d1, d2 (monitor): vertical A entirely above horizontal B;
+    d1 = A's projection-distance to B (m), d2 = the minimum horizontal distance between A's points
+    projected onto B and B's points (m).
+HLF-6, above-with-distance d (table): horizontal A above a parallel horizontal B (the largest
+    one, usually the ground) onto whose hull it projects; d = parallel-distance (the height).
+
+The paper calls the HLFs mutually exclusive; here a patch may have several HLFs with different
+partners, except that a step-shape explains a convex edge and a height above a lower tread
+(HLF-3 suppresses HLF-4 and HLF-6) and a convex edge explains a box top above the ground (HLF-4
+suppresses HLF-6). The ranges of d below are this implementation's (broad) choice; the GMMs do
+the fine discrimination.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .llf import LLF, plane_basis
+from .patches import Patch
+
+__all__ = ["HLF_NAMES", "HLF_DIMS", "HlfResult", "extract_hlf"]
+
+HLF_NAMES = {
+    1: "co-planar with distance d",
+    2: "parallel face-to-face with distance d",
+    3: "step-shape with distance d",
+    4: "parallelepiped-shape",
+    5: "side-above with distance d1 and d2",
+    6: "above-with-distance d",
+}
+#: dimension D of each HLF vector (the BF vector [O, A, H] has 3).
+HLF_DIMS = {1: 4, 2: 4, 3: 4, 4: 3, 5: 5, 6: 4}
+
+VERTICAL_RAD = np.radians(70.0)
+HORIZONTAL_RAD = np.radians(20.0)
+DOOR_BAND_M = (0.1, 1.9)
+DOOR_GAP_M = (0.4, 2.0)
+HALL_WIDTH_M = (0.6, 4.0)
+STEP_NEAR_M = 0.45
+STEP_RISE_M = (0.08, 0.30)
+STEP_RUN_M = (0.15, 0.50)
+CONVEX_M = 0.02
+ABOVE_D1_M = (0.04, 0.6)
+ABOVE_D2_M = 0.6
+TABLE_D_M = (0.25, 1.6)
+GAP_BIN_M = 0.05
+
+
+@dataclass
+class HlfResult:
+    """Per patch i: ``vectors[i]`` {t: HLF-t vector}; ``Q`` (6, N, N) bool, Q[t−1, i, j] when P_j
+    takes part in P_i's HLF-t; ``door_centres`` {i: level-frame (x, y) of the opening of P_i's
+    HLF-1}."""
+
+    vectors: list[dict[int, np.ndarray]]
+    Q: np.ndarray
+    door_centres: dict[int, np.ndarray] = field(default_factory=dict)
+
+
+def _internal_gap(p: Patch) -> tuple[float, np.ndarray] | None:
+    """(width, level (x, y) centre) of the widest gap between coplanar parts of a vertical
+    patch below the door band's top, or None."""
+    band = p.points[(p.points[:, 2] > DOOR_BAND_M[0]) & (p.points[:, 2] < DOOR_BAND_M[1])]
+    if len(band) < 20:
+        return None
+    axis = plane_basis(p.normal)[0]
+    s = band @ axis
+    lo = s.min()
+    bins = np.bincount(((s - lo) / GAP_BIN_M).astype(int))
+    occupied = np.flatnonzero(bins >= 2)
+    if occupied.size < 2:
+        return None
+    runs = np.diff(occupied) - 1
+    k = int(np.argmax(runs))
+    width = runs[k] * GAP_BIN_M
+    if not (DOOR_GAP_M[0] <= width <= DOOR_GAP_M[1]):
+        return None
+    centre_s = lo + (occupied[k] + 1 + runs[k] / 2) * GAP_BIN_M
+    # the point of the plane at that position along the wall (level frame, horizontal)
+    on_plane = -p.offset * p.normal
+    centre = on_plane + (centre_s - on_plane @ axis) * axis
+    return float(width), centre[:2]
+
+
+def _closest_midpoint(a: Patch, b: Patch) -> np.ndarray:
+    d = np.linalg.norm(a.sample[:, None, :2] - b.sample[None, :, :2], axis=-1)
+    i, j = np.unravel_index(np.argmin(d), d.shape)
+    return 0.5 * (a.sample[i, :2] + b.sample[j, :2])
+
+
+def _overlap_along(a: Patch, b: Patch) -> float:
+    """Length (m) over which two parallel vertical patches overlap along their horizontal axis."""
+    axis = plane_basis(a.normal)[0]
+    sa, sb = a.sample @ axis, b.sample @ axis
+    return float(min(sa.max(), sb.max()) - max(sa.min(), sb.min()))
+
+
+def extract_hlf(patches: list[Patch], llf: LLF) -> HlfResult:
+    """Detect the six HLFs of every patch (see the module docstring)."""
+    n = len(patches)
+    Q = np.zeros((6, n, n), bool)
+    vectors: list[dict[int, np.ndarray]] = [{} for _ in range(n)]
+    door_centres: dict[int, np.ndarray] = {}
+    vertical = [p.O > VERTICAL_RAD for p in patches]
+    horizontal = [p.O < HORIZONTAL_RAD for p in patches]
+    D, L = llf.plane_distance, llf.parallel_distance
+    for i, a in enumerate(patches):
+        bf = a.bf
+        found: dict[int, tuple[float, ...]] = {}
+        if vertical[i]:
+            # HLF-1: coplanar, not adjacent
+            best = None
+            for j, b in enumerate(patches):
+                if j != i and vertical[j] and llf.is_coplanar[i, j] and not llf.is_adjacent[i, j]:
+                    if DOOR_GAP_M[0] <= D[i, j] <= DOOR_GAP_M[1]:
+                        Q[0, i, j] = True
+                        if best is None or D[i, j] < D[i, best]:
+                            best = j
+            if best is not None:
+                found[1] = (D[i, best],)
+                door_centres[i] = _closest_midpoint(a, patches[best])
+            else:
+                gap = _internal_gap(a)
+                if gap is not None:
+                    Q[0, i, i] = True
+                    found[1] = (gap[0],)
+                    door_centres[i] = gap[1]
+            # HLF-2: parallel face-to-face
+            best = None
+            for j, b in enumerate(patches):
+                if (j != i and vertical[j] and llf.is_parallel[i, j] and not llf.is_coplanar[i, j]
+                        and a.normal @ b.normal < -0.8 and HALL_WIDTH_M[0] <= L[i, j] <= HALL_WIDTH_M[1]
+                        and _overlap_along(a, b) > 0.2):
+                    Q[1, i, j] = True
+                    if best is None or L[i, j] < L[i, best]:
+                        best = j
+            if best is not None:
+                found[2] = (L[i, best],)
+            # HLF-5: side-above a horizontal patch
+            best = None
+            for j, b in enumerate(patches):
+                if j != i and horizontal[j] and llf.is_perpendicular[i, j]:
+                    d1 = a.min_height - b.centroid[2]
+                    if not (ABOVE_D1_M[0] <= d1 <= ABOVE_D1_M[1]):
+                        continue
+                    d2 = float(np.min(np.linalg.norm(a.sample[:, None, :2] - b.sample[None, :, :2], axis=-1)))
+                    if d2 <= ABOVE_D2_M:
+                        Q[4, i, j] = True
+                        if best is None or d1 < best[1]:
+                            best = (j, d1, d2)
+            if best is not None:
+                found[5] = (best[1], best[2])
+        # HLF-3: step-shape
+        best = None
+        for j, b in enumerate(patches):
+            if j == i or not llf.is_parallel[i, j] or D[i, j] > STEP_NEAR_M:
+                continue
+            if horizontal[i] and horizontal[j]:
+                d = abs(a.centroid[2] - b.centroid[2])
+                ok = STEP_RISE_M[0] <= d <= STEP_RISE_M[1]
+            elif vertical[i] and vertical[j]:
+                d = L[i, j]
+                rise = abs(a.centroid[2] - b.centroid[2])
+                ok = a.normal @ b.normal > 0.9 and STEP_RUN_M[0] <= d <= STEP_RUN_M[1] and STEP_RISE_M[0] <= rise <= 2 * STEP_RISE_M[1]
+            else:
+                ok = False
+            if ok:
+                Q[2, i, j] = True
+                if best is None or D[i, j] < best[1]:
+                    best = (d, D[i, j])
+        if best is not None:
+            found[3] = (best[0],)
+        # HLF-4: convex perpendicular edge
+        if 3 not in found:
+            for j, b in enumerate(patches):
+                if j != i and llf.is_adjacent[i, j] and llf.is_perpendicular[i, j]:
+                    if a.distance_to_plane(b.centroid) < -CONVEX_M and b.distance_to_plane(a.centroid) < -CONVEX_M:
+                        Q[3, i, j] = True
+            if Q[3, i].any():
+                found[4] = ()
+        # HLF-6: above a lower horizontal patch
+        if horizontal[i] and 3 not in found and 4 not in found:
+            best = None
+            for j, b in enumerate(patches):
+                if j == i or not horizontal[j]:
+                    continue
+                d = a.centroid[2] - b.centroid[2]
+                if TABLE_D_M[0] <= d <= TABLE_D_M[1] and llf.projection_overlap_rate[i, j] > 0:
+                    Q[5, i, j] = True
+                    if best is None or b.A > patches[best].A:
+                        best = j
+            if best is not None:
+                found[6] = (a.centroid[2] - patches[best].centroid[2],)
+        vectors[i] = {t: np.concatenate([bf, np.asarray(extra, float)]) for t, extra in found.items()}
+    return HlfResult(vectors, Q, door_centres)

@@ -1,0 +1,95 @@
+"""Planar patches P_1 … P_N in the level frame and their Basic Features (BF) [O, A, H].
+
+Ye et al. 2016 §V-B: the BFs are the patch's Orientation (angle between its normal and the Z
+axis, rad, 0 = horizontal patch, π/2 = vertical), Area (m²) and Height (the maximum Z coordinate
+of its points; here above the ground, m). The paper omits the details; here the area is the sum
+of the surfaces the patch's grid pixels see on its plane (:meth:`OrganisedCloud.area`), and the
+orientation uses |n·z| (a patch has no inside).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .cloud import OrganisedCloud
+from .ncc_ransac import PlaneSegment
+from .up import LevelFrame
+
+__all__ = ["Patch", "make_patches", "MAX_SAMPLE_POINTS"]
+
+#: points kept per patch for the pairwise distances (a regular subsample of its pixels).
+MAX_SAMPLE_POINTS = 160
+
+
+@dataclass
+class Patch:
+    """One planar patch P_i.
+
+    ``normal`` (3,) unit normal in the level frame (towards the camera; up for horizontal
+    patches), ``offset`` its plane's d (n·X + d = 0, level frame, m); ``points`` (M, 3) level-frame
+    points with z = height above the ground (m); ``sample`` (≤ MAX_SAMPLE_POINTS, 3) of them,
+    boundary pixels first; ``centroid`` (3,); ``pixels`` flat grid indices;
+    ``O`` orientation (rad), ``A`` area (m²), ``H`` maximum height (m).
+    """
+
+    index: int
+    normal: np.ndarray
+    offset: float
+    points: np.ndarray
+    sample: np.ndarray
+    centroid: np.ndarray
+    pixels: np.ndarray
+    O: float
+    A: float
+    H: float
+
+    @property
+    def bf(self) -> np.ndarray:
+        """The BF vector [O, A, H]."""
+        return np.array([self.O, self.A, self.H])
+
+    @property
+    def min_height(self) -> float:
+        return float(self.points[:, 2].min())
+
+    def distance_to_plane(self, x: np.ndarray) -> np.ndarray:
+        """Signed distances (m) of level-frame points (…, 3) to this patch's plane (positive on
+        the side its normal points to)."""
+        return x @ self.normal + self.offset
+
+
+def _boundary(pixels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """The subset of ``pixels`` (flat) on the boundary of their mask (4-neighbourhood)."""
+    mask = np.zeros(shape, np.uint8)
+    mask.reshape(-1)[pixels] = 1
+    inner = cv2.erode(mask, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return np.flatnonzero((mask & (1 - inner)).reshape(-1))
+
+
+def _sample(points_grid: np.ndarray, pixels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    edge = _boundary(pixels, shape)
+    if edge.size > MAX_SAMPLE_POINTS:
+        edge = edge[np.linspace(0, edge.size - 1, MAX_SAMPLE_POINTS).astype(int)]
+    return points_grid[edge]
+
+
+def make_patches(cloud: OrganisedCloud, segments: list[PlaneSegment], level: LevelFrame) -> list[Patch]:
+    """Level-frame patches with their BFs, in the order of ``segments``."""
+    R = level.R_level_camera
+    grid = cloud.points.reshape(-1, 3).astype(np.float64) @ R.T
+    grid[:, 2] += level.camera_height
+    out = []
+    for i, seg in enumerate(segments):
+        n = R @ seg.plane[:3]
+        pts = grid[seg.pixels]
+        if abs(n[2]) > 0.7 and n[2] < 0:  # horizontal: normal up
+            n = -n
+        c = pts.mean(axis=0)
+        offset = float(-n @ c)
+        O = float(np.arccos(np.clip(abs(n[2]), 0.0, 1.0)))
+        A = cloud.area(seg.pixels, seg.plane[:3])
+        out.append(Patch(i, n, offset, pts, _sample(grid, seg.pixels, cloud.shape), c, seg.pixels, O, A, float(pts[:, 2].max())))
+    return out

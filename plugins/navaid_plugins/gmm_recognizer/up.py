@@ -1,0 +1,117 @@
+"""The up direction, the level frame and the ground plane the features are measured in.
+
+The Basic Features need the Z axis (up) and heights above the ground. Sources, in order:
+
+1. ``world_from_camera`` (T_abs_camera, z up) when an upstream plugin provides it;
+2. the accelerometer: the mean specific force of the frame's IMU samples (camera frame; at rest
+   it points up, −gravity);
+3. the dominant large plane: the largest patch whose normal is within 45° of the camera's −y
+   (the camera is held upright, pitched 0–40° down), else camera −y itself.
+
+The *level frame* L has its origin at the camera, z up, x the camera's optical axis projected on
+the horizontal, y = z × x (left): bearings are atan2(y, x) (positive to the left).
+Heights are above the ground plane: ``floor`` when provided, else the near-horizontal patch at
+least ``min_drop_m`` below the camera and ``min_area_m2`` large that comes nearest to the camera's
+foot horizontally (the user stands on the ground: this picks the floor, not a lower landing of a
+stairway going down), else the camera is assumed ``default_height_m`` above the ground (a choice:
+the paper measures Z in its registered map).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from navaid import Floor, ImuSample
+
+__all__ = ["LevelFrame", "up_from_imu", "up_from_planes", "level_frame", "ground_height"]
+
+#: a patch is horizontal when its normal is within this of up (rad).
+HORIZONTAL_RAD = np.radians(15.0)
+
+
+@dataclass
+class LevelFrame:
+    """``R_level_camera`` (3×3) rotates camera-frame vectors into the level frame (z up);
+    ``camera_height`` (m) is the camera's height above the ground; ``source`` says where up came
+    from (``world``, ``imu``, ``plane``, ``default``)."""
+
+    R_level_camera: np.ndarray
+    camera_height: float
+    source: str
+
+    @property
+    def up_camera(self) -> np.ndarray:
+        """Unit up vector in the camera frame."""
+        return self.R_level_camera[2]
+
+    def heights(self, points_camera: np.ndarray) -> np.ndarray:
+        """Heights (m) above the ground of camera-frame points (…, 3)."""
+        return points_camera @ self.up_camera + self.camera_height
+
+
+def up_from_imu(samples: list[ImuSample]) -> np.ndarray | None:
+    """Unit up vector in the camera frame from the mean accelerometer reading, or None."""
+    acc = [s.accel for s in samples if s.accel is not None]
+    if not acc:
+        return None
+    a = np.mean(np.asarray(acc, float), axis=0)
+    norm = np.linalg.norm(a)
+    return a / norm if norm > 1e-6 else None
+
+
+def up_from_planes(normals: list[np.ndarray], areas: list[float]) -> np.ndarray | None:
+    """The normal of the largest patch within 45° of camera −y, oriented up, or None."""
+    best, best_area = None, 0.0
+    for n, a in zip(normals, areas):
+        n = np.asarray(n, float)
+        if abs(n[1]) >= np.cos(np.radians(45.0)) and a > best_area:
+            best, best_area = (n if n[1] < 0 else -n), a
+    return best
+
+
+def level_frame(up_camera: np.ndarray, camera_height: float, source: str) -> LevelFrame:
+    """The level frame for ``up_camera`` (unit, camera frame)."""
+    z = np.asarray(up_camera, float) / np.linalg.norm(up_camera)
+    fwd = np.array([0.0, 0.0, 1.0]) - z[2] * z
+    if np.linalg.norm(fwd) < 1e-6:  # looking straight down or up
+        fwd = np.array([0.0, -1.0, 0.0]) - z[1] * z
+    x = fwd / np.linalg.norm(fwd)
+    y = np.cross(z, x)
+    return LevelFrame(np.stack([x, y, z]), float(camera_height), source)
+
+
+def ground_height(
+    up_camera: np.ndarray,
+    planes: list[np.ndarray],
+    areas: list[float],
+    points: list[np.ndarray],
+    floor: Floor | None,
+    min_drop_m: float = 0.3,
+    min_area_m2: float = 0.25,
+    default_height_m: float = 0.8,
+) -> tuple[float, int | None]:
+    """(camera height above the ground (m), index of the ground patch or None).
+
+    ``planes`` [n, d], ``points`` (M, 3) of each patch, camera frame; with ``floor`` the camera
+    height is the floor plane's d (n·X + d = 0, n up, so the camera at X = 0 is d above it)."""
+    up = np.asarray(up_camera, float)
+    best, best_reach, height = None, np.inf, None
+    for i, (pl, a, pts) in enumerate(zip(planes, areas, points)):
+        n = np.asarray(pl[:3], float)
+        c = float(n @ up)
+        if abs(c) < np.cos(HORIZONTAL_RAD) or a < min_area_m2:
+            continue
+        h = pl[3] / c  # plane n·X + d = 0 ⇒ up·X = −d/c on it; the camera is h above it
+        if h < min_drop_m:
+            continue
+        horizontal = pts - np.outer(pts @ up, up)
+        reach = float(np.percentile(np.linalg.norm(horizontal, axis=1), 2))
+        if reach < best_reach:
+            best, best_reach, height = i, reach, h
+    if floor is not None:
+        return float(floor.plane_camera[3]), best
+    if best is None:
+        return default_height_m, None
+    return float(height), best
