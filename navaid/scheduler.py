@@ -1,12 +1,12 @@
 """Runs a :class:`~navaid.pipeline.Pipeline`: offline (every frame, in order) or realtime.
 
 Realtime: the sensor reads on its own thread into a keep-last-1 slot (a frame not taken before the
-next one arrives is dropped and counted); the estimators run on their own thread on the latest
-frame and hand each estimated state to the scene thread through a one-place queue (so the
-estimators work on frame k+1 while the scene plugins work on frame k, and no estimated frame is
-lost between the two); each output has its own thread and keep-last-1 slot, so a slow output
-(speech) never slows a fast one (phosphenes). The same plugin code runs in both modes, and every
-plugin is called from one thread only.
+next one arrives is dropped and counted); each estimator and scene plugin is a pipeline stage on
+its own thread: the first takes the latest frame, and each hands the state on to the next through
+a one-place queue (so odometry works on frame k+1 while the scene plugins work on frame k, and no
+frame is lost between stages); each output has its own thread and keep-last-1 slot, so a slow
+output (speech) never slows a fast one (phosphenes). The same plugin code runs in both modes, and
+every plugin is called from one thread only.
 
 Faults: an estimator, scene or output plugin that raises is logged and counted and the run goes on;
 a sensor that fails ends the run (exit status 1) after every output is flushed. A stop request
@@ -146,20 +146,14 @@ class Runner:
 
     # -- stages ----------------------------------------------------------------------------
     def _process(self, state: State) -> None:
-        """Estimators, then scene plugins, in profile order."""
-        self._estimate(state)
-        self._understand(state)
+        """The outputs' feedback fields, then estimators and scene plugins in profile order."""
+        self._apply_feedback(state)
+        self._call((*self.pipeline.estimators, *self.pipeline.scene), state)
 
-    def _estimate(self, state: State) -> None:
-        """The outputs' feedback fields, then the estimators, in profile order."""
+    def _apply_feedback(self, state: State) -> None:
         with self._feedback_lock:
             for name, value in self._feedback_fields.items():
                 state.set(name, value)
-        self._call(self.pipeline.estimators, state)
-
-    def _understand(self, state: State) -> None:
-        """The scene plugins, in profile order."""
-        self._call(self.pipeline.scene, state)
 
     def _call(self, plugins, state: State) -> None:
         for plugin in plugins:
@@ -291,51 +285,59 @@ class Runner:
             if state is not None:
                 self._emit(output, state, first)
 
-    def _estimator_loop(self, frames: LatestSlot, estimated: queue.Queue) -> None:
-        """Realtime estimator stage: the latest frame through the estimators, then on to the
-        scene stage (waiting while it is busy with the previous frame; the scene stage drains the
-        queue until this thread has ended, so the wait always ends)."""
+    def _stage_loop(self, plugins: tuple[Plugin, ...], take: Callable[[], Any], out: queue.Queue, first: bool) -> None:
+        """One realtime pipeline stage: each state from ``take`` through ``plugins``, then on to
+        ``out`` (waiting while the next stage is busy; the run drains every queue until all stages
+        have ended, so the wait always ends). The first stage applies the outputs' feedback."""
         try:
             while True:
-                state = frames.take(0.1)
+                state = take()
                 if state is _END:
                     return
-                if state is not None:
-                    self._estimate(state)
-                    estimated.put(state)
+                if state is None:
+                    continue
+                if first:
+                    self._apply_feedback(state)
+                self._call(plugins, state)
+                out.put(state)
         finally:
-            estimated.put(_END)
+            out.put(_END)
 
     def _run_realtime(self) -> dict[str, int]:
         frames = LatestSlot()
-        estimated: queue.Queue = queue.Queue(maxsize=1)
+        processing = (*self.pipeline.estimators, *self.pipeline.scene)
+        stage_plugins = [(p,) for p in processing] or [()]
+        queues: list[queue.Queue] = [queue.Queue(maxsize=1) for _ in stage_plugins]
+        takes: list[Callable[[], Any]] = [lambda: frames.take(0.1)] + [q.get for q in queues[:-1]]
         out_slots = [LatestSlot() for _ in self.pipeline.outputs]
-        threads = [
-            threading.Thread(target=self._sensor_loop, args=(frames,), name="navaid-sensor", daemon=True),
-            threading.Thread(target=self._estimator_loop, args=(frames, estimated), name="navaid-estimators", daemon=True),
-        ]
-        for i, (output, slot) in enumerate(zip(self.pipeline.outputs, out_slots)):
-            threads.append(
-                threading.Thread(
-                    target=self._output_loop,
-                    args=(output, slot, i == 0),
-                    name=f"navaid-output-{self.pipeline.label(output)}",
-                    daemon=True,
-                )
+        sensor_thread = threading.Thread(target=self._sensor_loop, args=(frames,), name="navaid-sensor", daemon=True)
+        stage_threads = [
+            threading.Thread(
+                target=self._stage_loop,
+                args=(plugins, take, out, i == 0),
+                name=f"navaid-stage-{self.pipeline.label(plugins[0]) if plugins else 'frames'}",
+                daemon=True,
             )
-        for t in threads:
+            for i, (plugins, take, out) in enumerate(zip(stage_plugins, takes, queues))
+        ]
+        output_threads = [
+            threading.Thread(
+                target=self._output_loop,
+                args=(output, slot, i == 0),
+                name=f"navaid-output-{self.pipeline.label(output)}",
+                daemon=True,
+            )
+            for i, (output, slot) in enumerate(zip(self.pipeline.outputs, out_slots))
+        ]
+        for t in (sensor_thread, *stage_threads, *output_threads):
             t.start()
         try:
             while True:
-                try:
-                    state = estimated.get(timeout=0.1)
-                except queue.Empty:
-                    continue
+                state = queues[-1].get()
                 if state is _END:
                     break
-                if self._enough():  # estimated after max_frames was reached: not processed
+                if self._enough():  # processed after a stop request: not counted
                     continue
-                self._understand(state)
                 for slot in out_slots:
                     slot.put(state)
                 self._finish_frame(state)
@@ -343,16 +345,18 @@ class Runner:
                     self.stop_event.set()
         finally:
             self.stop_event.set()
-            threads[0].join(timeout=5.0)
+            sensor_thread.join(timeout=5.0)
             frames.close()
-            while threads[1].is_alive():  # let the estimator stage end (it may be mid-frame)
-                try:
-                    estimated.get(timeout=0.1)
-                except queue.Empty:
-                    pass
+            while any(t.is_alive() for t in stage_threads):  # let every stage end (one may be mid-frame)
+                for q in queues:
+                    try:
+                        q.get_nowait()
+                    except queue.Empty:
+                        pass
+                time.sleep(0.005)
             for slot in out_slots:
                 slot.close()
-            for t in threads[2:]:
+            for t in output_threads:
                 t.join(timeout=30.0)
         self.dropped = frames.dropped
         return {self.pipeline.label(o): s.dropped for o, s in zip(self.pipeline.outputs, out_slots)}

@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -152,10 +151,10 @@ def test_signal_stops_cleanly_and_flushes(tmp_path, signum, code):
     assert "flushing outputs" in err
 
 
-def test_realtime_estimators_and_scene_work_on_consecutive_frames_at_once(memory_registry):
+def test_realtime_plugins_are_pipelined_stages_on_consecutive_frames(memory_registry):
     """A 40 ms estimator and a 40 ms scene plugin on a 50 Hz sensor: run one after the other they
-    would manage 12.5 frames/s; as two pipelined stages about 25. Every processed frame went
-    through both stages in order, the scene seeing that frame's own pose."""
+    would manage 12.5 frames/s; as two pipelined stages (a thread each) about 25. Every processed
+    frame went through both stages in order, the scene seeing that frame's own pose."""
     from tests.core.memory_plugins import SleepingScene
 
     SleepingScene.calls.clear()
@@ -172,4 +171,4 @@ def test_realtime_estimators_and_scene_work_on_consecutive_frames_at_once(memory
     indices = [i for _, i, _ in SleepingScene.calls]
     assert indices == sorted(set(indices))
     assert all(abs(x - 0.01 * i) < 1e-12 for _, i, x in SleepingScene.calls)
-    assert {t for t, _, _ in SleepingScene.calls} == {threading.main_thread().name}
+    assert {t for t, _, _ in SleepingScene.calls} == {"navaid-stage-sleeping-scene"}  # one thread per plugin
