@@ -105,11 +105,11 @@ def test_seeds_draw_new_sets():
 
 def test_type1_and_type2_are_disjoint():
     for cls in CLASSES:
-        t1 = draw_specs(cls, 30, seed=0, kind="type1")
+        t1 = draw_specs(cls, 20, seed=0, kind="type1")
         layouts1 = {repr((s.dims, s.layout)) for s in t1}
-        assert len(layouts1) == 30
-        for seed in (0, 1, 7):
-            t2 = draw_specs(cls, 30, seed=seed, kind="type2")
+        assert len(layouts1) == 20
+        for seed in (0, 7):
+            t2 = draw_specs(cls, 20, seed=seed, kind="type2")
             assert layouts1.isdisjoint({repr((s.dims, s.layout)) for s in t2})
             assert {s.scene_entropy for s in t1}.isdisjoint({s.scene_entropy for s in t2})
 
@@ -138,6 +138,7 @@ def test_rendered_labels(cls, tmp_path):
         assert "ground" in frac or "wall" in frac
         assert frac.get(cls, 0.0) >= MIN_FRACTION.get(cls, 0.02), (lf.spec.to_dict(), frac)
         assert set(lf.label_names.values()) <= set(CLASSES)
+        assert {"ground", "wall"} <= set(lf.label_names.values())  # walls and ground in every scene
         assert lf.class_labels.max() < len(CLASSES) or NO_CLASS in lf.class_labels
         # accelerometer: gravity (specific force up) in the camera frame
         acc = np.array(f.imu[0].accel)

@@ -17,8 +17,11 @@ Public interface (stable)
 ``render_spec(spec) -> LabelledFrame``
     The frame the sim renderer sees in ``spec.mode``: ``"tof"`` = the sim's SR4000-like ToF
     mode (176×144, 43.6°×34.6°, the crc-sim profile's mode) with its noise model (amplitude,
-    confidence, flying pixels, 5 m phase wrap), or ``"rgbd"`` = the sim's RGB-D default
-    (640×480, fx = fy = 525 px, Kinect-like depth noise, colour).
+    confidence, range noise ∝ 1/amplitude, flying pixels, and the 5 m phase wrap: surfaces
+    farther than 5 m, e.g. a corridor's end or the bottom of a deep stairwell, come back as
+    near, low-confidence points, as on the real camera; the rooms are drawn so that the camera
+    stands within 4.5 m of the far wall), or ``"rgbd"`` = the sim's RGB-D default (640×480,
+    fx = fy = 525 px, Kinect-like depth noise and holes, 0.5–4.5 m, colour).
 ``SceneSpec``
     Frozen, JSON-able (:meth:`SceneSpec.to_dict`) description of one scene: class, kind,
     index, the main object's drawn ``dims``, the room ``layout``, the camera (``mount``,
