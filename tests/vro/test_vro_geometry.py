@@ -82,3 +82,44 @@ def test_ransac_rejects_wrong_matches():
     assert len(set(wrong) - set(found)) <= 2  # ...and (nearly) every wrong one caught
     dt, dr = _errors(result.T, T)
     assert dt < 0.005 and dr < np.radians(0.3)
+
+
+def test_ransac_stops_early_on_clean_matches_and_still_finds_the_model():
+    """With 90 % inliers a clean 3-point sample comes within a few hypotheses: the adaptive stop
+    (Fischler & Bolles) draws one batch instead of the 200 allowed, and the fit is as good."""
+    from navaid_plugins.vro_ficp.vro import BATCH
+
+    rng = np.random.default_rng(6)
+    T = _random_pose(rng, max_angle=0.3, max_shift=0.3)
+    q = rng.uniform(-1.5, 1.5, (100, 3)) + [0, 0, 3]
+    p = transform_points(T, q) + rng.normal(0, 0.003, (100, 3))
+    p[:10] += rng.uniform(0.2, 1, (10, 3))
+    draws = []
+
+    class CountingRng:
+        def integers(self, low, high, size):
+            draws.append(size[0])
+            return rng.integers(low, high, size=size)
+
+    result = ransac_arun(p, q, CountingRng(), threshold_m=0.02, iterations=200, min_inliers=10)
+    assert sum(draws) == BATCH
+    assert not result.inliers[:10].any() and result.inliers[10:].sum() >= 88
+    dt, dr = _errors(result.T, T)
+    assert dt < 0.005 and dr < np.radians(0.3)
+
+
+def test_ratio_matches_agrees_with_a_brute_force_ratio_test():
+    from navaid_plugins.vro_ficp.features import ratio_matches
+
+    rng = np.random.default_rng(7)
+    b = rng.uniform(0, 100, (120, 128)).astype(np.float32)
+    a = np.concatenate([b[:80] + rng.normal(0, 3, (80, 128)).astype(np.float32), rng.uniform(0, 100, (40, 128)).astype(np.float32)])
+    pairs = ratio_matches(a, b, 0.8)
+    expected = {}
+    for i in range(len(a)):
+        d = np.linalg.norm(b.astype(np.float64) - a[i], axis=1)
+        j1, j2 = np.argsort(d)[:2]
+        if d[j1] < 0.8 * d[j2] and (j1 not in expected or d[j1] < expected[j1][1]):
+            expected[j1] = (i, d[j1])
+    assert sorted(map(tuple, pairs.tolist())) == sorted((i, j) for j, (i, _) in expected.items())
+    assert {(i, i) for i in range(80)} <= set(map(tuple, pairs.tolist()))

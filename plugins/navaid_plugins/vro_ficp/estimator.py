@@ -7,15 +7,19 @@ Per frame i:
 2. VRO-FICP against frame i−1 gives z_(i−1)i and its bootstrap Ω (:mod:`.motion`). When it fails,
    constant motion is assumed: the previous edge's z_(i−2)(i−1) and Ω_(i−2)(i−1) are used for
    E_(i−1)i (paper §IV.B). The chain of these edges is the dead-reckoning (DR) trajectory.
-3. Edges to recent non-consecutive keyframes (the newest one every frame, then the older ones in
-   turn, at most ``keyframe_edges_per_frame``) are added only when VRO-FICP succeeds on them
-   with feature correspondences, all bootstrap standard deviations are below
-   ``keyframe_max_sigma_rot_deg`` / ``keyframe_max_sigma_trans_m`` ("no edge is created if
-   VRO-FICP fails or the pose change uncertainties are large") and, a choice of ours, VRO and
-   FICP agree within that uncertainty (``keyframe_max_disagreement``). They carry a Huber kernel.
+3. Frame i becomes a keyframe when it has moved more than ``keyframe_translation_m`` or
+   ``keyframe_rotation_deg`` from the newest keyframe. A new keyframe gets edges from the
+   ``keyframe_edges`` most recent older keyframes (not i−1, already linked): spans of one and two
+   keyframe spacings. They are added only when VRO-FICP succeeds on them with feature
+   correspondences, all bootstrap standard deviations are below ``keyframe_max_sigma_rot_deg`` /
+   ``keyframe_max_sigma_trans_m`` ("no edge is created if VRO-FICP fails or the pose change
+   uncertainties are large") and, a choice of ours, VRO and FICP agree within that uncertainty
+   (``keyframe_max_disagreement``). They carry a Huber kernel. Choices of ours, measured on the
+   sim's ToF loops: edges only at keyframes bound the cost to 1 + ``keyframe_edges`` estimates on
+   a keyframe and 1 on the frames between; a direct estimate over 3–6 frames (10–20 cm) is more
+   accurate than the chain of consecutive ones, while over 12 frames (40 cm) its rotation error is
+   already twice the chain's, so edges reach back only a few keyframes.
 4. iSAM2 incorporates the new node and edges; ``pose`` is its estimate of x_i.
-5. Frame i becomes a keyframe when it has moved more than ``keyframe_translation_m`` or
-   ``keyframe_rotation_deg`` from the newest keyframe, or when that keyframe could not be matched.
 
 At the end of a run (``finish``) Levenberg–Marquardt optimises the whole graph; its poses replace
 trajectory.tum, and the DR trajectory is written to ``trajectory_dead_reckoning.tum``.
@@ -73,9 +77,11 @@ class VroFicpConfig(PluginConfig):
         description="OpenCV SIFT contrastThreshold (unitless, (0, 0.2]); default 0.02 on RGB-D, 0.005 on ToF "
         "(176×144 amplitude images have little contrast: at 0.02 the sim's office loop gives 10-30 features a frame)",
     )
+    max_features: int = Field(200, ge=0, le=5000, description="SIFT features kept per view, strongest response first (count, 0 = all, ≤ 5000)")
     ratio: float = Field(0.8, gt=0, le=1, description="Lowe's ratio test: nearest / second-nearest descriptor distance (unitless, (0, 1])")
     ransac_threshold_m: float = Field(0.03, gt=0, le=0.5, description="RANSAC inlier bound on the 3D residual ‖p − Rq − T‖ (m, ≤ 0.5)")
-    ransac_iterations: int = Field(200, ge=10, le=5000, description="RANSAC 3-point hypotheses per estimate (count, 10–5000)")
+    ransac_iterations: int = Field(200, ge=10, le=5000, description="most RANSAC 3-point hypotheses per estimate (count, 10–5000)")
+    ransac_confidence: float = Field(0.999, gt=0, lt=1, description="RANSAC stops once an all-inlier sample has been drawn with this probability (unitless, (0, 1))")
     min_inliers: int = Field(10, ge=4, description="fewest RANSAC inliers for VRO to succeed (count, ≥ 4)")
     min_inlier_ratio: float = Field(0.2, ge=0, le=1, description="fewest inliers as a fraction of the matches (unitless, [0, 1])")
     # -- FICP
@@ -85,7 +91,7 @@ class VroFicpConfig(PluginConfig):
         description="how FICP refines VRO: replace (the paper's refinement), fuse (information-weighted "
         "combination per direction), or auto: replace on ToF frames, fuse on RGB-D frames",
     )
-    icp_source_points: int = Field(1500, ge=50, description="most current-view points ICP aligns (count, ≥ 50; grid-subsampled)")
+    icp_source_points: int = Field(800, ge=50, description="most current-view points ICP aligns (count, ≥ 50; grid-subsampled)")
     icp_samples: int = Field(6000, ge=100, description="most points with normals sampled per view on a pixel grid, the ICP target (count, ≥ 100)")
     icp_max_distance_m: float = Field(0.05, gt=0, le=1, description="ICP correspondence gate (m, ≤ 1)")
     icp_huber_m: float = Field(0.01, gt=0, le=0.2, description="Huber threshold of the point-to-plane residual (m, ≤ 0.2)")
@@ -104,8 +110,7 @@ class VroFicpConfig(PluginConfig):
     min_sigma_trans_m: float = Field(1e-4, gt=0, description="floor on each translation standard deviation (m, > 0)")
     # -- pose graph
     pose_graph: bool = Field(True, description="build and optimise the pose graph (off: pose = dead reckoning)")
-    keyframe_window: int = Field(6, ge=1, le=50, description="recent keyframes kept for non-consecutive edges (count, 1–50)")
-    keyframe_edges_per_frame: int = Field(2, ge=0, le=10, description="most non-consecutive edges tried per frame, bounding the cost (count, 0–10)")
+    keyframe_edges: int = Field(2, ge=0, le=10, description="a new keyframe gets edges from this many most recent older keyframes, bounding the cost (count, 0–10)")
     keyframe_translation_m: float = Field(0.1, gt=0, description="a frame this far from the newest keyframe becomes one (m, > 0)")
     keyframe_rotation_deg: float = Field(8.0, gt=0, le=90, description="a frame rotated this much from the newest keyframe becomes one (deg, ≤ 90)")
     keyframe_max_sigma_rot_deg: float = Field(1.0, gt=0, description="non-consecutive edge only when every rotation σ is below (deg, > 0)")
@@ -140,6 +145,7 @@ class VroFicpEstimator(Estimator):
             ratio=c.ratio,
             ransac_threshold_m=c.ransac_threshold_m,
             ransac_iterations=c.ransac_iterations,
+            ransac_confidence=c.ransac_confidence,
             min_inliers=c.min_inliers,
             min_inlier_ratio=c.min_inlier_ratio,
             icp=c.icp,
@@ -164,13 +170,13 @@ class VroFicpEstimator(Estimator):
         fuse = {"auto": None, "replace": False, "fuse": True}[c.refinement]
         self._motion_rgbd = replace(self._motion, fuse_with_vro=True if fuse is None else fuse)
         self._motion_tof = replace(self._motion, fuse_with_vro=False if fuse is None else fuse)
-        self._detector_rgbd = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold or 0.02, c.edge_fraction)
-        self._detector_tof = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold or 0.005, c.edge_fraction)
+        self._detector_rgbd = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold or 0.02, c.edge_fraction, c.max_features)
+        self._detector_tof = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold or 0.005, c.edge_fraction, c.max_features)
         self._rng = np.random.default_rng(c.seed)
         self._graph = PoseGraph(c.isam2_relinearize_threshold, c.isam2_relinearize_skip) if c.pose_graph else None
         self._prev: View | None = None
         self._keyframes: list[_Keyframe] = []
-        self._round_robin = 0
+        self._keyframe_count = 1
         self._last_edge: tuple[np.ndarray, np.ndarray] | None = None
         self._dr_pose = np.eye(4)
         self._dead_reckoning: dict[int, tuple[float, np.ndarray]] = {}
@@ -205,16 +211,23 @@ class VroFicpEstimator(Estimator):
             self._methods["constant-motion"] += 1
         self._dr_pose = self._dr_pose @ T
         self._dead_reckoning[i] = (view.timestamp, self._dr_pose.copy())
-        keyframe_matched = True
         if self._graph is not None:
-            self._graph.add_node(i, self._graph.estimate(prev.index) @ T)
+            initial = self._graph.estimate(prev.index) @ T
+            self._graph.add_node(i, initial)
             self._graph.add_edge(prev.index, i, T, sigmas)
-            keyframe_matched = self._keyframe_edges(view, prev.index, i)
+            is_keyframe = self._is_new_keyframe(initial)
+            if is_keyframe:
+                self._keyframe_edges(view, prev.index)
             self._graph.update()
             pose = self._graph.estimate(i)
         else:
             pose = self._dr_pose.copy()
-        is_keyframe = self._maybe_keyframe(view, pose, keyframe_matched)
+            is_keyframe = self._is_new_keyframe(pose)
+        if is_keyframe:
+            self._keyframes.append(_Keyframe(view, i))
+            self._keyframe_count += 1
+            # frame i−1 may be a keyframe but gets no keyframe edge: keep one more
+            del self._keyframes[: -(self.config.keyframe_edges + 1)]
         self._prev = view
         tracking = Tracking(
             ok=m.ok,
@@ -241,49 +254,30 @@ class VroFicpEstimator(Estimator):
             return self._last_edge
         return np.eye(4), np.ones(6)
 
-    def _keyframe_edges(self, view: View, prev_node: int, node: int) -> bool:
-        """Try edges from recent keyframes to ``node``; False when the newest could not be matched."""
+    def _is_new_keyframe(self, pose: np.ndarray) -> bool:
+        """Whether a frame at ``pose`` (T_odom_camera) has moved far enough from the newest keyframe."""
         c = self.config
-        candidates = [k for k in reversed(self._keyframes) if k.node != prev_node]
-        if not candidates or c.keyframe_edges_per_frame == 0:
-            return True
-        chosen = [candidates[0]]
-        older = candidates[1:]
-        if older and c.keyframe_edges_per_frame > 1:
-            for n in range(min(len(older), c.keyframe_edges_per_frame - 1)):
-                chosen.append(older[(self._round_robin + n) % len(older)])
-            self._round_robin += 1
-        newest_ok = True
+        newest = self._keyframes[-1].node
+        newest_pose = self._graph.estimate(newest) if self._graph is not None else self._dead_reckoning[newest][1]
+        rel = np.linalg.inv(newest_pose) @ pose
+        return bool(np.linalg.norm(rel[:3, 3]) > c.keyframe_translation_m or rotation_angle(rel[:3, :3]) > np.radians(c.keyframe_rotation_deg))
+
+    def _keyframe_edges(self, view: View, prev_node: int) -> None:
+        """Edges from the most recent keyframes (other than frame i−1) to the new keyframe ``view``."""
+        c = self.config
         max_rot = np.radians(c.keyframe_max_sigma_rot_deg)
-        for k, kf in enumerate(chosen):
+        for kf in [k for k in reversed(self._keyframes) if k.node != prev_node][: c.keyframe_edges]:
             self._kf_attempts += 1
             m: Measurement = estimate_motion(kf.view, view, self._detector, self._motion, self._rng, allow_icp_only=False)
-            good = (
+            if (
                 m.ok
                 and m.method != "icp"
                 and m.sigmas[:3].max() <= max_rot
                 and m.sigmas[3:].max() <= c.keyframe_max_sigma_trans_m
                 and m.disagreement <= c.keyframe_max_disagreement
-            )
-            if good:
-                self._graph.add_edge(kf.node, node, m.T, m.sigmas, robust=True)
+            ):
+                self._graph.add_edge(kf.node, view.index, m.T, m.sigmas, robust=True)
                 self._kf_edges += 1
-            elif k == 0:
-                newest_ok = False
-        return newest_ok
-
-    def _maybe_keyframe(self, view: View, pose: np.ndarray, newest_matched: bool) -> bool:
-        c = self.config
-        newest = self._keyframes[-1].node
-        newest_pose = self._graph.estimate(newest) if self._graph is not None else self._dead_reckoning[newest][1]
-        rel = np.linalg.inv(newest_pose) @ pose
-        far = np.linalg.norm(rel[:3, 3]) > c.keyframe_translation_m or rotation_angle(rel[:3, :3]) > np.radians(c.keyframe_rotation_deg)
-        if not far and newest_matched:
-            return False
-        self._keyframes.append(_Keyframe(view, view.index))
-        if len(self._keyframes) > c.keyframe_window:
-            self._keyframes.pop(0)
-        return True
 
     # -- end of run ------------------------------------------------------------------------
     def finish(self) -> dict[str, Any]:
@@ -294,7 +288,7 @@ class VroFicpEstimator(Estimator):
         report: dict[str, Any] = {
             "frames": len(self._dead_reckoning),
             "measurements": dict(self._methods),
-            "keyframes_kept": len(self._keyframes),
+            "keyframes": self._keyframe_count,
             "keyframe_edge_attempts": self._kf_attempts,
             "keyframe_edges": self._kf_edges,
         }

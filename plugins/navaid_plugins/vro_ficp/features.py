@@ -5,8 +5,11 @@ wider than ``max_width`` pixels are first reduced by an integer factor (a speed 
 SIFT doubles its input for the first octave, so a 640×480 image reduced to 320×240 still has its
 finest octave at full resolution); keypoint coordinates are scaled back to full-resolution pixels.
 
-A feature is kept only when the 3D points of the 2×2 pixels around its sub-pixel location are all
-valid (confident ToF pixels, or valid depth) and agree within ``edge_fraction`` of their range;
+SIFT runs with the view's validity mask (eroded by one pixel), so that features on invalid
+pixels are dropped before their descriptors are computed, and keeps the ``max_features`` with the
+strongest response (a speed choice: descriptors cost ~20 µs each, and 150–300 well-spread features
+are plenty for a 3-point RANSAC). A feature is kept only when the 3D points of the 2×2 pixels
+around its sub-pixel location are all valid (confident ToF pixels, or valid depth) and agree within ``edge_fraction`` of their range;
 its 3D point is then the bilinear interpolation of those four. Features on depth edges or on
 low-confidence pixels are thus discarded, as the paper requires.
 """
@@ -21,6 +24,8 @@ import numpy as np
 from .view import View
 
 __all__ = ["Features", "FeatureDetector", "ratio_matches"]
+
+_CROSS = np.ones((3, 3), np.uint8)
 
 
 @dataclass
@@ -52,7 +57,10 @@ class FeatureDetector:
         gray = view.gray
         factor = max(1, int(np.ceil(gray.shape[1] / self.max_width)))
         small = cv2.resize(gray, (gray.shape[1] // factor, gray.shape[0] // factor), interpolation=cv2.INTER_AREA) if factor > 1 else gray
-        keypoints, descriptors = self._sift.detectAndCompute(small, None)
+        mask = cv2.erode(view.valid.astype(np.uint8), _CROSS)
+        if factor > 1:
+            mask = cv2.resize(mask, (small.shape[1], small.shape[0]), interpolation=cv2.INTER_NEAREST)
+        keypoints, descriptors = self._sift.detectAndCompute(small, mask)
         if not keypoints:
             features = Features(np.zeros((0, 2), np.float32), np.zeros((0, 3)), np.zeros((0, 128), np.float32))
         else:
@@ -92,14 +100,16 @@ def ratio_matches(desc_a: np.ndarray, desc_b: np.ndarray, ratio: float = 0.8) ->
     each j is used at most once (the closest match wins)."""
     if len(desc_a) < 1 or len(desc_b) < 2:
         return np.zeros((0, 2), dtype=int)
-    d2 = (desc_a * desc_a).sum(1)[:, None] + (desc_b * desc_b).sum(1)[None, :] - 2.0 * (desc_a @ desc_b.T)
-    np.maximum(d2, 0.0, out=d2)
-    two = np.argpartition(d2, 1, axis=1)[:, :2]
+    # ‖a‖² is the same for every j of a row: it is added only to the two distances kept
+    d2 = (desc_b * desc_b).sum(1)[None, :] - 2.0 * (desc_a @ desc_b.T)
     rows = np.arange(len(desc_a))
-    first, second = d2[rows, two[:, 0]], d2[rows, two[:, 1]]
-    swap = second < first
-    nearest = np.where(swap, two[:, 1], two[:, 0])
-    d1, dn2 = np.minimum(first, second), np.maximum(first, second)
+    nearest = d2.argmin(axis=1)
+    first = d2[rows, nearest]
+    d2[rows, nearest] = np.inf
+    second = d2.min(axis=1)
+    norm_a = (desc_a * desc_a).sum(1)
+    d1 = np.maximum(first + norm_a, 0.0)
+    dn2 = np.maximum(second + norm_a, 0.0)
     good = d1 < (ratio * ratio) * dn2
     i = rows[good]
     j = nearest[good]

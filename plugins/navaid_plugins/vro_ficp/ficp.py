@@ -79,6 +79,15 @@ class IcpResult:
         return A.T @ omega_left @ A
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a × b of (N, 3) arrays (np.cross's axis handling costs more than the product)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def _grid_step(count: int, max_points: int) -> int:
     return max(1, int(np.ceil(np.sqrt(count / max(1, max_points)))))
 
@@ -130,7 +139,7 @@ def conditioning(points: np.ndarray, normals: np.ndarray) -> float:
     part scaled by the median range so that both parts are in metres: near 0 when the surfaces
     leave a motion unconstrained (one plane leaves three)."""
     d = float(np.median(np.linalg.norm(points, axis=1)))
-    J = np.concatenate([np.cross(points, normals) / max(d, 1e-6), normals], axis=1)
+    J = np.concatenate([_cross(points, normals) / max(d, 1e-6), normals], axis=1)
     ev = np.linalg.eigvalsh(J.T @ J)
     return float(ev[0] / ev[-1]) if ev[-1] > 0 else 0.0
 
@@ -217,7 +226,7 @@ def point_to_plane_icp(
         n = target.normals[idx[ok]]
         r = np.einsum("ij,ij->i", q - target.points[idx[ok]], n)
         w = np.where(np.abs(r) <= huber_m, 1.0, huber_m / np.maximum(np.abs(r), 1e-12))
-        J = np.concatenate([np.cross(q, n), n], axis=1)
+        J = np.concatenate([_cross(q, n), n], axis=1)
         Jw = J * w[:, None]
         H = Jw.T @ J
         g = Jw.T @ r

@@ -46,12 +46,13 @@ class MotionSettings:
     ratio: float = 0.8
     ransac_threshold_m: float = 0.03
     ransac_iterations: int = 200
+    ransac_confidence: float = 0.999
     min_inliers: int = 10
     min_inlier_ratio: float = 0.2
     icp: bool = True
     fuse_with_vro: bool = True
     edge_fraction: float = 0.03
-    icp_source_points: int = 1500
+    icp_source_points: int = 800
     icp_samples: int = 6000
     icp_max_distance_m: float = 0.05
     icp_huber_m: float = 0.01
@@ -134,7 +135,7 @@ def estimate_motion(
     pairs = ratio_matches(fb.descriptors, fa.descriptors, s.ratio)
     p = fa.points[pairs[:, 1]]
     q = fb.points[pairs[:, 0]]
-    vro = ransac_arun(p, q, rng, s.ransac_threshold_m, s.ransac_iterations, s.min_inliers)
+    vro = ransac_arun(p, q, rng, s.ransac_threshold_m, s.ransac_iterations, s.min_inliers, s.ransac_confidence)
     matches = len(pairs)
     vro_ok = vro.T is not None and vro.count >= s.min_inlier_ratio * matches
     if vro_ok:
