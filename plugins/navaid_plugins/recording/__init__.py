@@ -97,7 +97,8 @@ class RecordingSensor(Sensor):
         super().__init__(config, context)
         self.path = Path(self.config.path).expanduser()
         if not self.path.exists():
-            raise SensorError(f"recording {self.path} does not exist")
+            where = "" if self.path.is_absolute() else f" (relative paths start in the working directory, {Path.cwd()})"
+            raise SensorError(f"recording {self.path} does not exist{where}")
         self.format = self.config.format if self.config.format != "auto" else detect_format(self.path)
         self._module = _format_module(self.format)
         self._source: FrameSource | None = None
