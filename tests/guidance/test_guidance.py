@@ -129,3 +129,84 @@ def test_plugin_in_a_pipeline_without_floorplan(navaid_registry):
     state.free_space = FreeSpace(polygon_abs=np.array([[0, -2], [5, -2], [5, 2], [0, 2]], float), polygon_camera=np.zeros((4, 3)))
     g = plugin.process(state)["guidance"]
     assert isinstance(g, Guidance) and g.source == "manhattan" and g.heading == 0.0
+
+
+THICK = """
+walls:
+  - [[0, 0], [10, 0]]
+  - [[10, 0], [10, 6]]
+  - [[10, 6], [0, 6]]
+  - [[0, 6], [0, 0]]
+  # a 0.12 m thick partition across x 3..7 at y 3.00..3.12: two faces and two end caps
+  - [[3, 3.0], [7, 3.0]]
+  - [[7, 3.0], [7, 3.12]]
+  - [[7, 3.12], [3, 3.12]]
+  - [[3, 3.12], [3, 3.0]]
+destinations: {east: [8, 1]}
+start: [5, 2, 0.0]
+"""
+
+
+@pytest.fixture
+def thick(tmp_path):
+    path = tmp_path / "thick.yaml"
+    path.write_text(THICK)
+    return load_floorplan(path)
+
+
+def test_wall_matching_uses_the_visible_face_of_a_thick_wall(thick):
+    nav = Navigator(thick, "east", gain=1.0)
+    nav.align(np.zeros(2), 0.0)  # abs origin = plan (5, 2)
+    # the estimate is 0.08 m north of the truth (plan y 2.0): the partition's near face (plan
+    # y 3.0, 1.0 m north of the truth) is seen at plan y 3.08; the far face (y 3.12) is nearer
+    # in offset (0.04 m) but hidden behind the near one. The plane faces the user: normal −y.
+    believed = np.array([0.0, 0.08])
+    seen = WallPlane(plane_abs=np.array([0.0, -1.0, 0.0, 0.08 + 1.0]), extent_m=3.0)
+    step = nav.step(believed, [seen])
+    assert step.correction[1] == pytest.approx(-0.08, abs=1e-6)
+    assert nav.to_plan(believed)[1] == pytest.approx(2.0, abs=1e-6)
+
+
+def test_wall_matching_ignores_short_and_distant_planes(room):
+    nav = Navigator(room, "east", gain=1.0)
+    nav.align(np.zeros(2), 0.0)
+    believed = np.array([1.0, 0.3])
+    furniture = WallPlane(plane_abs=np.array([0.0, 1.0, 0.0, 1.0 - 0.3]), extent_m=0.6)  # a box side
+    far_off = WallPlane(plane_abs=np.array([0.0, 1.0, 0.0, 0.2]), extent_m=3.0)  # 0.5 m from the wall
+    assert not np.any(nav.step(believed, [furniture]).correction)
+    assert not np.any(nav.step(believed, [far_off]).correction)
+
+
+def test_obstacle_memory_keeps_what_left_the_view_and_forgets_what_is_seen_gone():
+    from navaid_plugins.guidance.heading import View
+    from navaid_plugins.guidance.obstacle_memory import ObstacleMemory
+
+    box = np.array([[2.0, -0.5], [2.6, -0.5], [2.6, 0.5], [2.0, 0.5]])
+    memory = ObstacleMemory(memory_s=10.0)
+    ahead = View(np.zeros(2), 0.0, math.radians(30), math.radians(30))
+    assert len(memory.update(0.0, [box], ahead)) == 1
+    # walked on to x = 2, facing +x: the box is beside the user, out of the view: remembered
+    beside = View(np.array([2.3, 1.0]), 0.0, math.radians(30), math.radians(30))
+    assert len(memory.update(2.0, [], beside)) == 1
+    # a frame without obstacle measurements keeps the memory
+    assert len(memory.update(2.1, None, ahead)) == 1
+    # seen again where it was, and it is not there: forgotten
+    assert memory.update(2.2, [], ahead) == []
+
+
+def test_corridor_heading_avoids_a_remembered_obstacle_beside_the_user():
+    from navaid_plugins.guidance.heading import View
+
+    # the user at the origin facing +x turns left towards 60°; a box sits just left of the
+    # origin, out of the camera's ±30° view (the free-space polygon knows nothing of it)
+    view = View(np.zeros(2), 0.0, math.radians(30), math.radians(30), near_m=1.0, range_m=4.0)
+    polygon = np.array([[0, 0], [4 * math.cos(0.52), -4 * math.sin(0.52)], [4 * math.cos(0.52), 4 * math.sin(0.52)]])
+    box = np.array([[0.3, 0.5], [0.9, 0.5], [0.9, 1.2], [0.3, 1.2]])
+    free, _ = corridor_heading(polygon, np.zeros(2), math.radians(60), look_ahead_m=2.0, view=view)
+    assert free == pytest.approx(math.radians(60))  # unknown floor outside the view is not blocked
+    steered, clear = corridor_heading(polygon, np.zeros(2), math.radians(60), look_ahead_m=2.0, footprints=[box], view=view)
+    assert clear == 2.0 and abs(steered - math.radians(60)) > math.radians(10)
+    from navaid.geometry import points_in_polygon
+    from navaid_plugins.guidance.heading import _corridor_samples
+
+    assert not points_in_polygon(_corridor_samples(np.zeros(2), steered, 0.6, 2.0, 0.2, 0.05).reshape(-1, 2), box).any()

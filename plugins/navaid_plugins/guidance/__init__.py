@@ -10,9 +10,11 @@ Heading sources, tried in the configured ``priority`` order; the first that has 
    ``objects`` or ``waypoints``;
 3. ``manhattan``: the Manhattan axis the user walks along, with hysteresis (helmet paper §4, §5.2).
 
-Then, when ``free_space`` is present, the heading inside the free-space polygon nearest the
-preferred one that leaves a clear corridor of the user's width for the look-ahead distance
-(:func:`.heading.corridor_heading`) becomes the final heading (source ``free-space`` when it had
+Then, when ``free_space`` or ``obstacles`` are present, the heading nearest the preferred one that
+leaves a clear corridor of the user's width for the look-ahead distance, inside the free-space
+polygon where it observes the floor and clear of the obstacles seen now or in the last
+``obstacle_memory_s`` (:func:`.heading.corridor_heading`, :mod:`.obstacle_memory`), becomes the
+final heading (source ``free-space`` when it had
 to deviate). Headings are in the absolute frame (rad, 0 = +x, counter-clockwise) as
 :class:`.frame_guard.AbsoluteFrameGuard` keeps it: when the upstream orientation jumps by more
 than ``max_frame_jump_deg`` relative to the odometry, the last accepted frame is held and the
@@ -33,7 +35,8 @@ from navaid import Guidance, PluginConfig, PluginError, Scene, hookimpl
 
 from .floorplan import FloorplanError, load_floorplan
 from .frame_guard import AbsoluteFrameGuard
-from .heading import ManhattanHeading, corridor_heading, wrap
+from .heading import ManhattanHeading, View, corridor_heading, wrap
+from .obstacle_memory import ObstacleMemory
 from .wayfinding import Navigator, spoken_distance
 
 __all__ = ["GuidancePlugin"]
@@ -56,6 +59,9 @@ class GuidanceConfig(PluginConfig):
     target: Literal["doorway", "stairway"] | None = Field(None, description="guide to the nearest recognised object of this class (waypoint source)")
     user_width_m: float = Field(0.6, gt=0.1, le=2.0, description="width of the clear corridor the user needs (m, 0.1-2)")
     look_ahead_m: float = Field(2.0, gt=0.3, le=10.0, description="length of the clear corridor checked ahead (m, 0.3-10)")
+    view_near_m: float = Field(1.0, ge=0, le=5, description="the free-space polygon observes the floor from this far ahead (closer floor is below the image) (m, 0-5)")
+    view_range_m: float = Field(4.0, gt=0.5, le=20, description="... up to this far (the depth range) (m, 0.5-20)")
+    obstacle_memory_s: float = Field(10.0, ge=0, le=120, description="obstacles out of view are steered around for this long after they were last seen (s, 0-120)")
     max_deviation_deg: float = Field(60.0, ge=0, le=90, description="largest deviation from the preferred heading around obstacles (deg, 0-90)")
     hysteresis_deg: float = Field(20.0, ge=0, le=40, description="Manhattan heading: the walking direction must come within 45 - this of another axis (deg, 0-40)")
     confirm_s: float = Field(0.5, ge=0, le=5, description="Manhattan heading: ... for this long before the axis changes (s, 0-5)")
@@ -76,7 +82,7 @@ class GuidancePlugin(Scene):
     name = "guidance"
     Config = GuidanceConfig
     needs = ("world_from_camera",)
-    uses = ("pose", "free_space", "objects", "waypoints", "walls")
+    uses = ("pose", "free_space", "obstacles", "objects", "waypoints", "walls")
     provides = ("guidance",)
 
     def __init__(self, config=None, context=None):
@@ -97,6 +103,7 @@ class GuidancePlugin(Scene):
         c = self.config
         self.manhattan = ManhattanHeading(c.hysteresis_deg, c.confirm_s)
         self.guard = AbsoluteFrameGuard(c.max_frame_jump_deg)
+        self.memory = ObstacleMemory(c.obstacle_memory_s)
         self.navigator = None
         if self.plan is not None:
             start = None
@@ -146,6 +153,13 @@ class GuidancePlugin(Scene):
         position = T[:2, 3]
         forward = T[:2, 2]
         facing = math.atan2(forward[1], forward[0])
+        intr = state.frame.intrinsics
+        view = View(position, facing, math.atan((intr.width - 0.5 - intr.cx) / intr.fx), math.atan((intr.cx + 0.5) / intr.fx),
+                    c.view_near_m, c.view_range_m)
+        seen = None if state.obstacles is None else [
+            np.asarray(o.footprint_abs, float)[:, :2] @ C[:2, :2].T + C[:2, 3] for o in state.obstacles
+        ]
+        footprints = self.memory.update(state.timestamp, seen, view)
         axis = self.manhattan.update(state.timestamp, position, forward)
         heading = None
         source = ""
@@ -173,10 +187,10 @@ class GuidancePlugin(Scene):
                 break
         if heading is None:
             heading, source, confidence = facing, "none", 0.0
-        if c.free_space and free_space is not None and not arrived:
+        if c.free_space and (free_space is not None or footprints) and not arrived:
             limit = c.look_ahead_m if remaining is None else max(0.6, min(c.look_ahead_m, remaining))
             adjusted, clear = corridor_heading(
-                free_space, position, heading, c.user_width_m, limit, c.max_deviation_deg
+                free_space, position, heading, c.user_width_m, limit, c.max_deviation_deg, footprints=footprints, view=view
             )
             if abs(wrap(adjusted - heading)) > 1e-6:
                 side = "left" if wrap(adjusted - heading) > 0 else "right"

@@ -6,7 +6,10 @@
   axis changes only when the walking direction has stayed within ``45° − hysteresis`` of another
   axis for ``confirm_s``, so it changes once per real turn and never back and forth.
 * :func:`corridor_heading`: the direction inside the free-space polygon nearest a preferred
-  heading that leaves a clear corridor of the user's width for a look-ahead distance.
+  heading that leaves a clear corridor of the user's width for a look-ahead distance. The polygon
+  only knows the camera's field of view (and not the floor just ahead, below the image), so it
+  blocks a corridor only where it observes the floor; the obstacles seen in the last seconds
+  (:mod:`.obstacle_memory`) block it everywhere.
 
 Angles are headings in the absolute frame: rad, 0 = +x, counter-clockwise (left) positive.
 """
@@ -15,12 +18,13 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
 from navaid.geometry import points_in_polygon
 
-__all__ = ["wrap", "ManhattanHeading", "corridor_heading"]
+__all__ = ["wrap", "ManhattanHeading", "View", "corridor_heading"]
 
 AXES = np.array([0.0, math.pi / 2, math.pi, -math.pi / 2])
 
@@ -72,39 +76,83 @@ class ManhattanHeading:
         return self.axis
 
 
+@dataclass
+class View:
+    """The part of the floor the depth camera observes now: a wedge at ``origin`` (2,) m around
+    ``facing`` (rad), ``right``/``left`` half-angles (rad), from ``near_m`` (closer floor is below
+    the image) to ``range_m`` (the depth range), absolute frame."""
+
+    origin: np.ndarray
+    facing: float
+    right: float
+    left: float
+    near_m: float = 1.0
+    range_m: float = 4.0
+
+    def contains(self, points: np.ndarray, margin_rad: float = 0.0) -> np.ndarray:
+        """(N,) bool: the (N, 2) points inside the wedge shrunk by ``margin_rad`` on each side."""
+        d = np.asarray(points, float).reshape(-1, 2) - self.origin
+        r = np.hypot(d[:, 0], d[:, 1])
+        a = (np.arctan2(d[:, 1], d[:, 0]) - self.facing + math.pi) % (2 * math.pi) - math.pi
+        return (r >= self.near_m) & (r <= self.range_m) & (a <= self.left - margin_rad) & (a >= -self.right + margin_rad)
+
+
 def _corridor_samples(origin: np.ndarray, heading: float, width: float, length: float, start: float, step: float) -> np.ndarray:
+    """(along, across, 2) points of the corridor ``width`` wide from ``start`` to ``length`` m
+    ahead of ``origin`` along ``heading``; across every ≤ 0.1 m."""
     u = np.array([math.cos(heading), math.sin(heading)])
     n = np.array([-u[1], u[0]])
     along = np.arange(start, length + 1e-9, step)
-    across = np.linspace(-width / 2, width / 2, 5)
+    across = np.linspace(-width / 2, width / 2, max(3, int(math.ceil(width / 0.1)) + 1))
     return origin + along[:, None, None] * u + across[None, :, None] * n
 
 
 def corridor_heading(
-    polygon: np.ndarray,
+    polygon: np.ndarray | None,
     origin: np.ndarray,
     preferred: float,
     width_m: float = 0.6,
     look_ahead_m: float = 2.0,
     max_deviation_deg: float = 60.0,
     step_deg: float = 3.0,
-    start_m: float = 0.5,
+    start_m: float = 0.2,
+    footprints: list[np.ndarray] | None = None,
+    view: View | None = None,
 ) -> tuple[float, float]:
     """(heading, clear length m): the heading nearest ``preferred`` whose corridor (``width_m``
-    wide, from ``start_m`` to ``look_ahead_m`` ahead of ``origin``) lies inside the free-space
-    polygon; when none is clear for the whole look-ahead, the one clear the farthest."""
-    polygon = np.asarray(polygon, float)
-    if len(polygon) < 3:
+    wide, from ``start_m`` to ``look_ahead_m`` ahead of ``origin``) is clear; when none is clear
+    for the whole look-ahead, the one clear the farthest.
+
+    A corridor point is blocked when it lies inside an obstacle ``footprints`` polygon (the
+    obstacles seen now and remembered), or when it is outside the free-space ``polygon``: only
+    where the polygon observes the floor (inside ``view``, 1° in from its edges) when a view is
+    given; from 0.5 m ahead otherwise (the polygon's apex, the user's floor point, is narrower
+    than the user). Outside the view the free space is unknown and only the footprints count.
+    """
+    polygon = None if polygon is None or len(polygon) < 3 else np.asarray(polygon, float)
+    footprints = [np.asarray(f, float) for f in footprints or [] if len(f) >= 3]
+    if polygon is None and not footprints:
         return preferred, 0.0
     best, best_len = preferred, -1.0
     n = int(max_deviation_deg // step_deg)
+    step = 0.1
     for k in [0] + [s * i for i in range(1, n + 1) for s in (1, -1)]:
         heading = wrap(preferred + math.radians(k * step_deg))
-        samples = _corridor_samples(origin, heading, width_m, look_ahead_m, start_m, 0.1)
-        inside = points_in_polygon(samples.reshape(-1, 2), polygon).reshape(samples.shape[:2]).all(axis=1)
-        clear = start_m + 0.1 * (int(np.argmin(inside)) if not inside.all() else len(inside))
-        if inside.all():
+        samples = _corridor_samples(origin, heading, width_m, look_ahead_m, start_m, step)
+        flat = samples.reshape(-1, 2)
+        blocked = np.zeros(len(flat), bool)
+        if polygon is not None:
+            if view is None:  # the polygon's apex is the user's floor point: narrower than the user
+                observed = np.repeat(np.arange(start_m, look_ahead_m + 1e-9, step)[: samples.shape[0]] >= 0.5, samples.shape[1])
+            else:
+                observed = view.contains(flat, math.radians(1.0))
+            blocked |= observed & ~points_in_polygon(flat, polygon)
+        for fp in footprints:
+            blocked |= points_in_polygon(flat, fp)
+        row_clear = ~blocked.reshape(samples.shape[:2]).any(axis=1)
+        if row_clear.all():
             return heading, look_ahead_m
+        clear = start_m + step * int(np.argmin(row_clear))
         if clear > best_len + 1e-9:
             best, best_len = heading, clear
     return best, best_len

@@ -1,0 +1,45 @@
+"""Obstacles seen in the last seconds, for steering around them once they have left the view.
+
+A head-mounted camera sees neither the floor just ahead (below the image) nor the sides, so a
+table passed at arm's length is out of the current free-space polygon exactly when it matters.
+:class:`ObstacleMemory` keeps the floor footprints (absolute frame) of the obstacles of the last
+``memory_s`` seconds within ``radius_m`` of the user; what the camera observes now replaces what
+was remembered there: a remembered footprint whose centre lies where the current view observes
+the floor (:class:`.heading.View`) is dropped, and the current frame's obstacles are added.
+
+Interpretation choice (the papers steer from the current view only): the memory, its span and the
+replacement rule. Frames without an ``obstacles`` list (the free-space plugin skipped the frame)
+keep the memory as it is.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .heading import View
+
+__all__ = ["ObstacleMemory"]
+
+
+class ObstacleMemory:
+    """Footprints (M, 2) m, absolute frame, with the time (s) they were last seen."""
+
+    def __init__(self, memory_s: float = 10.0, radius_m: float = 6.0):
+        self.memory_s = memory_s
+        self.radius_m = radius_m
+        self.items: list[tuple[float, np.ndarray]] = []
+
+    def update(self, t: float, footprints: list[np.ndarray] | None, view: View) -> list[np.ndarray]:
+        """Forget what is old, far or observed again, add ``footprints`` (None: not measured this
+        frame); the footprints to steer around."""
+        if footprints is not None:
+            kept = []
+            for seen, fp in self.items:
+                centre = fp.mean(axis=0)
+                if t - seen > self.memory_s or np.linalg.norm(centre - view.origin) > self.radius_m:
+                    continue
+                if view.contains(centre[None])[0]:
+                    continue
+                kept.append((seen, fp))
+            self.items = kept + [(t, np.asarray(fp, float)) for fp in footprints if len(fp) >= 3]
+        return [fp for _, fp in self.items]
