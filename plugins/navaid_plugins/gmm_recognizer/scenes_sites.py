@@ -21,6 +21,7 @@ Ranges the issue leaves open are chosen here: rooms 3–8 m wide, walls 2.5–3.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Callable
@@ -48,6 +49,12 @@ WALL_MATERIALS = ("plaster", "plain", "poster", "brick", "plaster-blue")
 FLOOR_MATERIALS = ("tiles", "carpet", "concrete")
 #: angle (deg) of an ajar door leaf from closed.
 AJAR_DEG = (20.0, 70.0)
+#: material of monitor screens. The sim builder's ``dark`` (IR reflectivity 0.04, meant for the
+#: Kinect's dropouts on black surfaces) leaves the SR4000 model a screen amplitude so low that its
+#: range noise is 5–25 cm (median absolute error at 1.2–2.8 m): no plane at all, whereas the
+#: paper's SR4000 recognised monitors (Table II, 0.80–0.90). ``fabric`` (dark blue, IR 0.35) is the
+#: darkest sim material the ToF model still measures to a few cm.
+SCREEN_MATERIAL = "fabric"
 
 
 @dataclass
@@ -253,7 +260,9 @@ def build_monitor(dims: dict, layout: dict, rng) -> Site:
     desk_item = len(items) - 1
     # sim monitor: screen faces (sin yaw, −cos yaw); yaw = −90° faces −x, towards the room
     yaw = -math.pi / 2 + math.radians(mon["yaw_deg"])
-    items.append(b.monitor((mon["x"], mon["y"]), dims["inches"], h, yaw, rng=rng))
+    monitor = b.monitor((mon["x"], mon["y"]), dims["inches"], h, yaw, rng=rng)
+    monitor.boxes = [dataclasses.replace(bx, material=SCREEN_MATERIAL) if bx.material == "dark" else bx for bx in monitor.boxes]
+    items.append(monitor)
     diag = dims["inches"] * 0.0254
     w, hh = diag * 16 / math.hypot(16, 9), diag * 9 / math.hypot(16, 9)
     z_screen = h + 0.12 + hh / 2
@@ -284,14 +293,15 @@ def draw_parallelepiped(rng: np.random.Generator) -> tuple[dict, dict]:
         size = [_u(rng, 0.2, 1.0) for _ in range(3)]
         if k and z + size[2] > 2.0:
             break
-        if k:
+        if k:  # resting on the box below, its centre within the middle half of that box's top
             lo = boxes[-1]
             dx = lo["dx"] + _u(rng, -0.25, 0.25) * lo["size"][0]
             dy = lo["dy"] + _u(rng, -0.25, 0.25) * lo["size"][1]
             yaw = lo["yaw_deg"] + _u(rng, -20.0, 20.0)
         boxes.append({"size": size, "z0": z, "dx": dx, "dy": dy, "yaw_deg": yaw})
         z += size[2]
-    reach = 0.75 * max(boxes[0]["size"][:2]) + 0.3
+    # radius (m) of the stack's footprint about the bottom box's centre, plus 5 cm
+    reach = max(math.hypot(bx["dx"], bx["dy"]) + 0.5 * math.hypot(*bx["size"][:2]) for bx in boxes) + 0.05
     room = _draw_room(rng, _u(rng, 2.5, 4.0), min_half_width=reach + 0.6)
     cx = room["x1"] - _u(rng, 0.05, 1.2) - reach
     cy = _u(rng, room["y0"] + reach + 0.1, room["y1"] - reach - 0.1)
@@ -309,13 +319,13 @@ def build_parallelepiped(dims: dict, layout: dict, rng) -> Site:
         items.append(b.cuboid((x, y), tuple(bx["size"]), yaw, bx["z0"], rng=rng))
         parts.append(ObjectPart("parallelepiped", _pose(x, y, bx["z0"] + bx["size"][2] / 2, yaw), np.array(bx["size"]),
                                 {"size": list(bx["size"]), "z0": bx["z0"]}, [len(items) - 1]))
-    bottom = items[len(items) - len(parts)].boxes[0]
+    footprints = [bx.footprint() for bx in _boxes(items, [k for p in parts for k in p.items])]
 
     def aim(g):
         bx = layout["boxes"][int(g.integers(len(layout["boxes"])))]
         return np.array([cx + bx["dx"], cy + bx["dy"], bx["z0"] + _u(g, 0.2, 0.8) * bx["size"][2]])
 
-    return Site(items, [*parts, _wall_part(room, _index(items, "room-E"))], aim, _region(room), (0.8, 3.5), 30.0, [bottom.footprint()],
+    return Site(items, [*parts, _wall_part(room, _index(items, "room-E"))], aim, _region(room), (0.8, 3.5), 30.0, footprints,
                 cover=[(_boxes(items, [k for p in parts for k in p.items]), MIN_COVER)])
 
 
