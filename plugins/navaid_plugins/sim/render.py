@@ -26,6 +26,7 @@ from navaid import Intrinsics
 
 from .bands import INLINE, RowBands
 from .scene import Scene
+from .stages import NO_CLOCK, StageClock
 from .textures import TEXTURE_SIZE, atlas
 
 __all__ = ["SceneGeometry", "Rendered", "render", "camera_rays", "LIGHT_DIRECTION"]
@@ -34,6 +35,12 @@ __all__ = ["SceneGeometry", "Rendered", "render", "camera_rays", "LIGHT_DIRECTIO
 #: orientation its own brightness, the same from every viewpoint (photometric consistency).
 LIGHT_DIRECTION = np.array([0.35, 0.55, 0.76]) / np.linalg.norm([0.35, 0.55, 0.76])
 AMBIENT = 0.5
+#: coarse-to-fine casting: Open3D casts every 16th pixel in both directions, then at each finer
+#: stride the samples that the coarser grid cannot fill, down to every pixel
+COARSE_STRIDES = (16, 8, 4, 2, 1)
+#: a block of four samples fills the samples inside it only when no face edge passes within this
+#: many pixels of it (far more than the float32 rounding of the rays and of the mesh's vertices)
+EDGE_MARGIN_PX = 0.1
 
 
 class SceneGeometry:
@@ -42,7 +49,8 @@ class SceneGeometry:
     Per face (6 per box): unit ``normal`` (F, 3) and ``offset`` (plane n·X + offset = 0, world),
     texture axes ``tu``/``tv`` (F, 3) and ``uv0`` (F, 2) m, ``material`` index, ``label`` id
     (uint8), ``shade`` factor, ``ir`` reflectivity; ``obj`` the item index. The Open3D scene holds
-    two triangles per face, triangle k belonging to face k // 2.
+    two triangles per face, triangle k belonging to face k // 2. ``edges`` (E, 2, 3): every face
+    edge once (world, m), for the stride-2 casting's edge test.
     """
 
     def __init__(self, scene: Scene, texture_seed: int):
@@ -69,7 +77,10 @@ class SceneGeometry:
         self.materials = materials
         textures, self.texel_m, ir = atlas(materials, texture_seed)
         self.mip, self.mip_offset, self.mip_levels = _mip_pyramid(textures)
+        #: 1 / (texel size of mip level l of material m) (texels per metre), (M, L)
+        self.inv_texel = 1.0 / (self.texel_m[:, None] * (1 << np.arange(self.mip_levels))[None, :])
         self.ir = ir[self.material].astype(np.float32)
+        self.edges = _unique_edges(corners)
         lam = np.abs(self.normal @ LIGHT_DIRECTION)
         self.shade = (AMBIENT + (1 - AMBIENT) * lam).astype(np.float32)
         vertices = corners.reshape(-1, 3).astype(np.float32)
@@ -82,9 +93,20 @@ class SceneGeometry:
         """Face index hit by each ray (−1 for none); ``rays`` (N, 6) float32 world origin and
         direction, as Open3D takes them."""
         hit = self.raycaster.cast_rays(o3c.Tensor.from_numpy(rays))
-        prim = hit["primitive_ids"].numpy().astype(np.int64)
-        faces = np.where(prim == o3d.t.geometry.RaycastingScene.INVALID_ID, -1, prim // 2)
-        return faces.astype(np.int32)
+        # primitive ids are uint32 with INVALID_ID = 2^32 − 1: as int32 that is −1, and the
+        # arithmetic shift keeps it −1 while it halves the valid ids (triangle k → face k // 2)
+        return hit["primitive_ids"].numpy().view(np.int32) >> 1
+
+
+def _unique_edges(corners: np.ndarray) -> np.ndarray:
+    """(E, 2, 3) the edges of the faces ``corners`` (F, 4, 3), each once (the faces of a box
+    share their edges; ends equal to 1e-9 m are the same point)."""
+    seen: dict[tuple, np.ndarray] = {}
+    for quad in corners:
+        for a, b in zip(quad, np.roll(quad, -1, axis=0)):
+            key = tuple(sorted((tuple(np.round(a, 9) + 0.0), tuple(np.round(b, 9) + 0.0))))
+            seen.setdefault(key, np.stack([a, b]))
+    return np.ascontiguousarray(np.array(list(seen.values()), np.float64).reshape(-1, 2, 3))
 
 
 def _mip_pyramid(textures: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
@@ -120,7 +142,7 @@ class Rendered:
     m along the optical axis (0 = nothing), ``color`` (H, W, 3) uint8 with sensor noise of
     ``color_sigma``, ``labels`` (H, W) uint8 object ids, ``cos_incidence`` (H, W) float32,
     ``ir`` (H, W) float32 effective IR reflectivity (0 on glass and where nothing was hit),
-    ``recast_fraction`` the fraction of pixels Open3D cast again at full resolution."""
+    ``recast_fraction`` the number of rays Open3D cast over the number of pixels."""
 
     face: np.ndarray
     depth: np.ndarray
@@ -132,14 +154,12 @@ class Rendered:
 
 
 @numba.njit(cache=True)
-def _world_rays(rays, rot, origin, pixels):
-    """(N, 6) float32 Open3D rays (origin, world direction) of the flat pixel indices
-    ``pixels`` of the camera rays ``rays`` (H, W, 3)."""
-    width = rays.shape[1]
-    out = np.empty((pixels.size, 6), np.float32)
-    for k in range(pixels.size):
-        v, u = divmod(pixels[k], width)
-        x, y = rays[v, u, 0], rays[v, u, 1]
+def _world_rays(dirs, rot, origin):
+    """(N, 6) float32 Open3D rays (origin, world direction) of the camera-frame directions
+    ``dirs`` (N, 2): (x, y) of rays with z = 1."""
+    out = np.empty((dirs.shape[0], 6), np.float32)
+    for k in range(dirs.shape[0]):
+        x, y = dirs[k, 0], dirs[k, 1]
         out[k, 0], out[k, 1], out[k, 2] = origin[0], origin[1], origin[2]
         for r in range(3):
             out[k, 3 + r] = rot[r, 0] * x + rot[r, 1] * y + rot[r, 2]
@@ -147,36 +167,110 @@ def _world_rays(rays, rot, origin, pixels):
 
 
 @lru_cache(maxsize=16)
-def _sample_pixels(height: int, width: int, stride: int) -> np.ndarray:
-    """Flat indices of the pixels with both coordinates multiples of ``stride``."""
-    v, u = np.mgrid[0:height:stride, 0:width:stride]
-    return (v * width + u).reshape(-1).astype(np.int64)
+def _ray_table(intr: Intrinsics, stride: int) -> np.ndarray:
+    """(N, 2) float64 (x, y) camera-frame directions (z = 1) of the pixels with both coordinates
+    multiples of ``stride``, row by row (stride 1: every pixel, flat index v·W + u)."""
+    d = camera_rays(intr)[::stride, ::stride, :2]
+    table = np.ascontiguousarray(d.reshape(-1, 2))
+    table.setflags(write=False)
+    return table
 
 
 @numba.njit(cache=True)
-def _upsample_faces(low: np.ndarray, height: int, width: int) -> np.ndarray:
-    """Full-resolution faces from the stride-2 samples (even pixels); −2 where the enclosing
-    samples disagree (to be cast again)."""
-    h2, w2 = low.shape
-    out = np.empty((height, width), np.int32)
-    for v in range(height):
-        j0 = v // 2
-        j1 = min(j0 + (v & 1), h2 - 1)
-        for u in range(width):
-            i0 = u // 2
-            i1 = min(i0 + (u & 1), w2 - 1)
-            f = low[j0, i0]
-            if low[j0, i1] == f and low[j1, i0] == f and low[j1, i1] == f:
-                out[v, u] = f
-            else:
-                out[v, u] = -2
+def _edge_blocks(edges, rot, origin, fx, fy, cx, cy, block, n_rows, n_cols, margin):
+    """(n_rows, n_cols) bool: the image blocks (block (J, I) spans the pixels [J·block,
+    (J+1)·block] × [I·block, (I+1)·block]) that some of the ``edges`` (E, 2, 3) world, seen by
+    the camera at (``rot``, ``origin``) = T_world_camera and clipped at 1 mm in front of it,
+    passes within ``margin`` px of."""
+    mask = np.zeros((n_rows, n_cols), np.bool_)
+    z_near = 1e-3
+    for e in range(edges.shape[0]):
+        pa = np.empty(3)
+        pb = np.empty(3)
+        for r in range(3):  # camera frame: Rᵀ (X − t)
+            pa[r] = rot[0, r] * (edges[e, 0, 0] - origin[0]) + rot[1, r] * (edges[e, 0, 1] - origin[1]) + rot[2, r] * (edges[e, 0, 2] - origin[2])
+            pb[r] = rot[0, r] * (edges[e, 1, 0] - origin[0]) + rot[1, r] * (edges[e, 1, 1] - origin[1]) + rot[2, r] * (edges[e, 1, 2] - origin[2])
+        if pa[2] < z_near and pb[2] < z_near:
+            continue
+        if pa[2] < z_near:
+            pa = pb + (pa - pb) * ((pb[2] - z_near) / (pb[2] - pa[2]))
+        elif pb[2] < z_near:
+            pb = pa + (pb - pa) * ((pa[2] - z_near) / (pa[2] - pb[2]))
+        ua, va = fx * pa[0] / pa[2] + cx, fy * pa[1] / pa[2] + cy
+        ub, vb = fx * pb[0] / pb[2] + cx, fy * pb[1] / pb[2] + cy
+        j0 = max(0, int(np.floor((min(va, vb) - margin) / block)))
+        j1 = min(n_rows - 1, int(np.floor((max(va, vb) + margin) / block)))
+        for j in range(j0, j1 + 1):
+            # the part of the segment within the block row's slab of v (widened by the margin)
+            t0, t1 = 0.0, 1.0
+            if vb != va:
+                ta = (j * block - margin - va) / (vb - va)
+                tb = ((j + 1) * block + margin - va) / (vb - va)
+                t0, t1 = max(0.0, min(ta, tb)), min(1.0, max(ta, tb))
+                if t0 > t1:
+                    continue
+            u0, u1 = ua + t0 * (ub - ua), ua + t1 * (ub - ua)
+            i0 = max(0, int(np.floor((min(u0, u1) - margin) / block)))
+            i1 = min(n_cols - 1, int(np.floor((max(u0, u1) + margin) / block)))
+            for i in range(i0, i1 + 1):
+                mask[j, i] = True
+    return mask
+
+
+@numba.njit(cache=True)
+def _refine_grid(coarse, crossed, height, width, stride, image_width):
+    """The faces (``height``, ``width``) int32 of the sample grid of ``stride`` px from the grid
+    of twice its stride, ``coarse`` (its every second sample in both directions): those samples
+    and the samples inside every block of four coarse samples that see the same face and that
+    no edge crosses (``crossed``); −3 for the others, which are to be cast: returned as their
+    flat indices in the grid and as flat pixel indices (v·``image_width`` + u)."""
+    out = np.full((height, width), -3, np.int32)
+    hc, wc = coarse.shape
+    for j in range(hc):
+        for i in range(wc):
+            out[2 * j, 2 * i] = coarse[j, i]
+    for j in range(hc - 1):
+        for i in range(wc - 1):
+            f = coarse[j, i]
+            if crossed[j, i] or coarse[j, i + 1] != f or coarse[j + 1, i] != f or coarse[j + 1, i + 1] != f:
+                continue
+            out[2 * j, 2 * i + 1] = f
+            out[2 * j + 1, 2 * i] = f
+            out[2 * j + 1, 2 * i + 1] = f
+            out[2 * j + 1, 2 * i + 2] = f
+            out[2 * j + 2, 2 * i + 1] = f
+    n = 0
+    for j in range(height):
+        for i in range(width):
+            n += out[j, i] == -3
+    todo = np.empty(n, np.int64)
+    pixels = np.empty(n, np.int64)
+    n = 0
+    for j in range(height):
+        for i in range(width):
+            if out[j, i] == -3:
+                todo[n] = j * width + i
+                pixels[n] = stride * j * image_width + stride * i
+                n += 1
+    return out, todo, pixels
+
+
+@numba.njit(cache=True)
+def _pixel_rays(dirs, pixels, rot, origin):
+    """:func:`_world_rays` of the rows ``pixels`` of ``dirs``."""
+    out = np.empty((pixels.size, 6), np.float32)
+    for k in range(pixels.size):
+        x, y = dirs[pixels[k], 0], dirs[pixels[k], 1]
+        out[k, 0], out[k, 1], out[k, 2] = origin[0], origin[1], origin[2]
+        for r in range(3):
+            out[k, 3 + r] = rot[r, 0] * x + rot[r, 1] * y + rot[r, 2]
     return out
 
 
 @numba.njit(cache=True, fastmath=True, nogil=True)
 def _shade(
     face, fx, fy, cx, cy, rot, origin, normal, offset, tu, tv, uv0, material, label, shade, ir,
-    mip, mip_offset, mip_levels, tex_size, texel_m, bank, bank_offset, color_sigma,
+    mip, mip_offset, mip_levels, tex_size, texel_m, inv_texel, bank, bank_offset, color_sigma,
     depth, color, labels, cosi, ir_out, v0, v1,
 ):
     """Rows [v0, v1) of the per-pixel depth, colour (mipmapped bilinear texture × face shade +
@@ -189,25 +283,24 @@ def _shade(
         ry = (v - cy) * inv_fy
         for u in range(width):
             f = face[v, u]
-            depth[v, u] = 0.0
-            labels[v, u] = 0
-            cosi[v, u] = 0.0
-            ir_out[v, u] = 0.0
-            color[v, u, 0] = 0
-            color[v, u, 1] = 0
-            color[v, u, 2] = 0
-            if f < 0:
-                continue
             rx = (u - cx) * inv_fx
             dx = rot[0, 0] * rx + rot[0, 1] * ry + rot[0, 2]
             dy = rot[1, 0] * rx + rot[1, 1] * ry + rot[1, 2]
             dz = rot[2, 0] * rx + rot[2, 1] * ry + rot[2, 2]
-            nx, ny, nz = normal[f, 0], normal[f, 1], normal[f, 2]
-            den = nx * dx + ny * dy + nz * dz
-            if abs(den) < 1e-12:
-                continue
-            t = -(nx * origin[0] + ny * origin[1] + nz * origin[2] + offset[f]) / den
-            if t <= 0.0:
+            den = 0.0
+            t = 0.0
+            if f >= 0:
+                den = normal[f, 0] * dx + normal[f, 1] * dy + normal[f, 2] * dz
+                if abs(den) >= 1e-12:
+                    t = -(normal[f, 0] * origin[0] + normal[f, 1] * origin[1] + normal[f, 2] * origin[2] + offset[f]) / den
+            if t <= 0.0:  # nothing hit (or a degenerate hit): zeros everywhere
+                depth[v, u] = 0.0
+                labels[v, u] = 0
+                cosi[v, u] = 0.0
+                ir_out[v, u] = 0.0
+                color[v, u, 0] = 0
+                color[v, u, 1] = 0
+                color[v, u, 2] = 0
                 continue
             px = origin[0] + t * dx
             py = origin[1] + t * dy
@@ -221,7 +314,7 @@ def _shade(
             while foot >= 2.0 and level < mip_levels - 1:
                 foot *= 0.5
                 level += 1
-            scale = 1.0 / (texel_m[m] * (1 << level))
+            scale = inv_texel[m, level]
             size = tex_size >> level
             mask = size - 1
             base = mip_offset[m, level]
@@ -266,29 +359,36 @@ def render(
     bank_offset: int = 0,
     color_sigma: float = 0.0,
     bands: RowBands = INLINE,
+    clock: StageClock = NO_CLOCK,
 ) -> Rendered:
     """Render the view of the camera at ``world_from_camera`` (T_world_camera 4×4).
 
     ``bank`` is a power-of-two-long array of standard normal numbers; ``color_sigma`` (grey
     levels) scales the colour noise drawn from it at ``bank_offset``. ``bands`` runs the shading
-    in row bands on several threads.
+    in row bands on several threads; ``clock`` times the stages ("rays": the world rays,
+    "ray casting": Open3D and the stride-2 upsampling, "shading").
     """
-    rays = camera_rays(intr)
     rot = np.ascontiguousarray(world_from_camera[:3, :3], np.float64)
     origin = np.ascontiguousarray(world_from_camera[:3, 3], np.float64)
     h, w = intr.height, intr.width
-    if stride == 1:
-        face = geom.cast(_world_rays(rays, rot, origin, _sample_pixels(h, w, 1))).reshape(h, w)
-        recast = 0.0
-    elif stride == 2:
-        low = geom.cast(_world_rays(rays, rot, origin, _sample_pixels(h, w, 2)))
-        face = _upsample_faces(low.reshape((h + 1) // 2, (w + 1) // 2), h, w)
-        todo = np.flatnonzero(face.reshape(-1) == -2)
-        if todo.size:
-            face.reshape(-1)[todo] = geom.cast(_world_rays(rays, rot, origin, todo))
-        recast = todo.size / face.size
-    else:
+    if stride not in (1, 2):
         raise ValueError(f"stride must be 1 or 2, not {stride}")
+    top = 1 if stride == 1 else COARSE_STRIDES[0]
+    rays = _world_rays(_ray_table(intr, top), rot, origin)
+    clock.lap("rays")
+    face = geom.cast(rays).reshape(-(-h // top), -(-w // top))
+    n_rays = len(rays)
+    for fine in COARSE_STRIDES[1:] if stride == 2 else ():
+        crossed = _edge_blocks(geom.edges, rot, origin, float(intr.fx), float(intr.fy), float(intr.cx), float(intr.cy),
+                               2.0 * fine, face.shape[0] - 1, face.shape[1] - 1, EDGE_MARGIN_PX)
+        face, todo, pixels = _refine_grid(face, crossed, -(-h // fine), -(-w // fine), fine, w)
+        clock.lap("ray casting")
+        if todo.size:
+            rays = _pixel_rays(_ray_table(intr, 1), pixels, rot, origin)
+            clock.lap("rays")
+            face.reshape(-1)[todo] = geom.cast(rays)
+            n_rays += len(rays)
+    clock.lap("ray casting")
     if bank is None:
         bank = np.zeros(1, np.float32)
         color_sigma = 0.0
@@ -300,8 +400,9 @@ def render(
     args = (
         face, float(intr.fx), float(intr.fy), float(intr.cx), float(intr.cy), rot, origin, geom.normal, geom.offset,
         geom.tu, geom.tv, geom.uv0, geom.material, geom.label, geom.shade, geom.ir, geom.mip, geom.mip_offset,
-        geom.mip_levels, TEXTURE_SIZE, geom.texel_m, bank, int(bank_offset), float(color_sigma),
+        geom.mip_levels, TEXTURE_SIZE, geom.texel_m, geom.inv_texel, bank, int(bank_offset), float(color_sigma),
         depth, color, labels, cosi, ir,
     )
     bands.run(lambda v0, v1: _shade(*args, v0, v1), h)
-    return Rendered(face, depth, color, labels, cosi, ir, recast)
+    clock.lap("shading")
+    return Rendered(face, depth, color, labels, cosi, ir, n_rays / face.size)

@@ -31,6 +31,7 @@ from .noise import KinectModel, NoiseBank, ToFModel, kinect_depth, tof_measure
 from .render import SceneGeometry, camera_rays, render
 from .scene import Path2D, Scene
 from .scene_yaml import load_scene
+from .stages import StageClock
 from .trajectory import Head, LookAround, PathWalk, imu_samples
 from .truth import SceneTruth
 from .walker import GuidedWalker
@@ -93,7 +94,7 @@ class SimConfig(PluginConfig):
         2, ge=1, le=8, description="threads shading an rgbd frame in row bands (count, 1–8; Open3D's ray casting uses every core anyway)"
     )
     raycast_stride: Literal[1, 2] = Field(
-        2, description="rgbd: 1 = Open3D casts every pixel; 2 = every second pixel plus every pixel near an edge (same image, about 3× faster)"
+        2, description="1 = Open3D casts every pixel; 2 = coarse to fine: every 16th pixel, then only the pixels that face edges or disagreeing samples leave open (the same image up to coplanar faces, 5-10× fewer rays)"
     )
 
     @model_validator(mode="after")
@@ -165,6 +166,9 @@ class SimSensor(Sensor):
         self._geom: SceneGeometry | None = None
         self._truth: SceneTruth | None = None
         self._render_ms: list[float] = []
+        #: wall and CPU ms per stage of the latest frame (see :mod:`.stages`)
+        self.clock = StageClock()
+        self._stage_ms: list[dict[str, float]] = []
         self._recast: list[float] = []
         self._min_clearance = math.inf
         self._collision_frames = 0
@@ -260,6 +264,7 @@ class SimSensor(Sensor):
         if self._geom is None:
             self.open()
         T = np.asarray(world_from_camera, np.float64)
+        self.clock.start()
         return self._render(index, t, T, np.random.default_rng([self.config.seed, index, 0xF4A3]))
 
     def frame_at(self, index: int) -> Frame:
@@ -282,15 +287,19 @@ class SimSensor(Sensor):
             self.walker.begin_interval((i - 1) * self.dt)
         t = i * self.dt
         t0 = time.perf_counter()
+        self.clock.start()
         T = self.pose_at(t)
         rng = np.random.default_rng([c.seed, i, 0xF4A3])
+        self.clock.lap("pose")
         frame = self._render(i, t, T, rng)
         if c.imu_rate > 0:
             sigma = (0.003, 0.03) if c.noise else (0.0, 0.0)
             # the samples since the previous frame; frame 0 gets the one at t = 0
             frame.imu = imu_samples(self.pose_at, t - self.dt if i else t - 1e-6, t, c.imu_rate,
                                     rng if c.noise else None, *sigma)
+            self.clock.lap("imu")
         self._render_ms.append((time.perf_counter() - t0) * 1e3)
+        self._stage_ms.append(self.clock.wall_ms)
         clearance = frame.truth["clearance"]
         self._min_clearance = min(self._min_clearance, clearance)
         self._collision_frames += clearance < 0.2
@@ -302,8 +311,8 @@ class SimSensor(Sensor):
         intr = self.intrinsics
         tof = c.mode == "tof"
         r = render(
-            self._geom, T, intr, 1 if tof else c.raycast_stride, None if tof else self._bank.normal,
-            self._bank.offset(rng), c.color_noise if (c.noise and not tof) else 0.0, self._bands,
+            self._geom, T, intr, c.raycast_stride, None if tof else self._bank.normal,
+            self._bank.offset(rng), c.color_noise if (c.noise and not tof) else 0.0, self._bands, self.clock,
         )
         self._recast.append(r.recast_fraction)
         truth = self._truth.view(T, intr, sensed_range_m=TOF_RANGE_M if tof else c.depth_max)
@@ -317,6 +326,7 @@ class SimSensor(Sensor):
             scene=self.scene.name,
             time=t,
         )
+        self.clock.lap("truth")
         frame = Frame(index=i, timestamp=t, intrinsics=intr, receive_time=time.time(), ground_truth_pose=T, truth=truth)
         if tof:
             rng_m, amp, conf = tof_measure(r.depth, r.cos_incidence, r.ir, self._ray_norm, self._tof, self._bank, rng, c.noise)
@@ -330,6 +340,7 @@ class SimSensor(Sensor):
                 frame.depth = kinect_depth(r.depth, r.cos_incidence, r.ir, intr.fx, self._kinect, self._bank, rng, self._bands)
             else:
                 frame.depth = np.where((r.depth >= c.depth_min) & (r.depth <= c.depth_max), r.depth, 0.0).astype(np.float32)
+        self.clock.lap("noise")
         return frame
 
     def _close(self) -> None:
@@ -346,6 +357,7 @@ class SimSensor(Sensor):
             "render_ms_p50": float(np.median(ms)),
             "render_ms_p95": float(np.percentile(ms, 95)),
             "recast_fraction": float(np.mean(self._recast)) if self._recast else 0.0,
+            "stage_ms_p50": {k: float(np.median([s.get(k, 0.0) for s in self._stage_ms])) for k in self._stage_ms[-1]} if self._stage_ms else {},
             "min_clearance_m": None if math.isinf(self._min_clearance) else self._min_clearance,
             "collision_frames": int(self._collision_frames),
         }

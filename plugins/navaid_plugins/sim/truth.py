@@ -12,13 +12,19 @@ the camera's horizontal field of view (the wedge at o between the floor directio
 left and right edges, ignoring pitch) and 10 m of o, blocked by the walls and the obstacle
 footprints, minus those footprints. It is exact up to 1e-6 rad at the blockers' corners; the
 10 m arc is sampled every 0.25°.
+
+The polygons are the expensive part of a view's truth (about 1 ms each), so :meth:`SceneTruth.view`
+returns a :class:`ViewTruth`: a dict that computes them on first access (both together: the
+sensed polygon's rays are a subset of the 10 m one's), so frames nobody scores cost nothing.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+import threading
+from typing import Any, Callable
 
+import numba
 import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
@@ -28,7 +34,7 @@ from navaid import Intrinsics
 
 from .scene import Scene
 
-__all__ = ["SceneTruth", "MAX_RANGE_M"]
+__all__ = ["SceneTruth", "ViewTruth", "MAX_RANGE_M"]
 
 MAX_RANGE_M = 10.0
 _ARC_STEP = math.radians(0.25)
@@ -37,6 +43,136 @@ _EPS_ANGLE = 1e-6
 
 def _edges(fp: np.ndarray) -> np.ndarray:
     return np.stack([fp, np.roll(fp, -1, axis=0)], axis=1)
+
+
+@numba.njit(cache=True)
+def _ray_distances(origin, directions, segments):
+    """(K,) distance (m) along each unit ``directions`` (K, 2) row from ``origin`` (2,) to the
+    nearest of the ``segments`` (S, 2, 2) it crosses (∞ for none): the ray hits segment
+    a + u·e at s with cross(r, e) ≠ 0, s > 1e-9 and u in [0, 1] (1e-9 slack)."""
+    out = np.full(directions.shape[0], np.inf)
+    for k in range(directions.shape[0]):
+        r0, r1 = directions[k, 0], directions[k, 1]
+        best = np.inf
+        for j in range(segments.shape[0]):
+            a0, a1 = segments[j, 0, 0] - origin[0], segments[j, 0, 1] - origin[1]
+            e0, e1 = segments[j, 1, 0] - segments[j, 0, 0], segments[j, 1, 1] - segments[j, 0, 1]
+            den = r0 * e1 - r1 * e0
+            if abs(den) <= 1e-12:
+                continue
+            s = (a0 * e1 - a1 * e0) / den
+            u = (a0 * r1 - a1 * r0) / den
+            if s > 1e-9 and u >= -1e-9 and u <= 1 + 1e-9 and s < best:
+                best = s
+        out[k] = best
+    return out
+
+
+class ViewTruth(dict):
+    """The truth dict of one view whose ``deferred`` entries are computed by ``compute()`` (a
+    dict holding them all) on the first read of any of them.
+
+    To every reader it is a plain dict: indexing, ``get``, ``in``, ``len``, iteration, ``keys``/
+    ``values``/``items``, ``==``, ``|``, ``copy``, pickling and ``json.dumps`` see every entry
+    (iterating or comparing computes the deferred ones; copies and pickles are plain dicts).
+    Setting a deferred key before it is computed replaces it. Thread-safe: concurrent readers
+    compute once.
+    """
+
+    def __init__(self, values: dict[str, Any], deferred: tuple[str, ...], compute: Callable[[], dict[str, Any]]):
+        super().__init__(values)
+        self._pending = [k for k in deferred if k not in values]
+        self._compute = compute
+        self._lock = threading.Lock()
+
+    def _resolve(self) -> None:
+        if not self._pending:
+            return
+        with self._lock:
+            if not self._pending:
+                return
+            values = self._compute()
+            for k in self._pending:
+                super().__setitem__(k, values[k])
+            self._pending, self._compute = [], None
+
+    def __getitem__(self, key):
+        if key in self._pending:
+            self._resolve()
+        return super().__getitem__(key)
+
+    def get(self, key, default=None):
+        if key in self._pending:
+            self._resolve()
+        return super().get(key, default)
+
+    def __contains__(self, key) -> bool:
+        return key in self._pending or super().__contains__(key)
+
+    def __len__(self) -> int:
+        return super().__len__() + len(self._pending)
+
+    def __setitem__(self, key, value) -> None:
+        if key in self._pending:
+            self._pending.remove(key)
+        super().__setitem__(key, value)
+
+    def __delitem__(self, key) -> None:
+        if key in self._pending:
+            self._pending.remove(key)
+            if not super().__contains__(key):
+                return
+        super().__delitem__(key)
+
+    def update(self, *args, **kwargs) -> None:
+        for k, v in dict(*args, **kwargs).items():
+            self[k] = v
+
+    def __ior__(self, other):
+        self.update(other)
+        return self
+
+    def __or__(self, other):
+        if not isinstance(other, dict):
+            return NotImplemented
+        out = self.copy()
+        out.update(other)
+        return out
+
+    def copy(self) -> dict[str, Any]:
+        self._resolve()
+        return dict(super().items())
+
+    def __reduce__(self):
+        return dict, (self.copy(),)
+
+    def __eq__(self, other) -> bool:
+        self._resolve()
+        if isinstance(other, ViewTruth):
+            other._resolve()
+        return super().__eq__(other)
+
+    def __ne__(self, other) -> bool:
+        eq = self.__eq__(other)
+        return eq if eq is NotImplemented else not eq
+
+    __hash__ = None
+
+
+def _resolving(name: str):
+    method = getattr(dict, name)
+
+    def call(self, *args, **kwargs):
+        self._resolve()
+        return method(self, *args, **kwargs)
+
+    call.__name__ = name
+    call.__doc__ = method.__doc__
+    return call
+
+
+for _name in ("__iter__", "__reversed__", "__repr__", "keys", "values", "items", "pop", "popitem", "setdefault", "clear"):
+    setattr(ViewTruth, _name, _resolving(_name))
 
 
 class SceneTruth:
@@ -91,9 +227,27 @@ class SceneTruth:
         """(N, 2) free-space polygon from ``origin`` (x, y) for the wedge [yaw − right,
         yaw + left] (rad) out to ``max_range_m``, counter-clockwise; (0, 2) when the origin is
         inside a blocker."""
+        return self.visibility_polygons(origin, yaw, right, left, (max_range_m,))[0]
+
+    def visibility_polygons(self, origin, yaw: float, right: float, left: float, ranges_m) -> list[np.ndarray]:
+        """:meth:`visibility_polygon` for each range of ``ranges_m`` (m), casting the rays once:
+        each range's ray angles are a subset of the largest range's."""
         o = np.asarray(origin, np.float64)
+        ranges = [float(r) for r in ranges_m]
+        angles = self._ray_angles(o, yaw, right, left, max(ranges))
+        r = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (K, 2)
+        dist = _ray_distances(o, r, self.blockers)
+        out = []
+        for max_range_m in ranges:
+            own = self._ray_angles(o, yaw, right, left, max_range_m)
+            k = np.searchsorted(angles, own)
+            out.append(self._polygon(o, r[k], dist[k], max_range_m))
+        return out
+
+    def _ray_angles(self, o: np.ndarray, yaw: float, right: float, left: float, max_range_m: float) -> np.ndarray:
+        """Sorted absolute ray angles (rad) of the polygon out to ``max_range_m``: the arc every
+        0.25° and ±1e-6 rad about every blocker end point in the wedge within the range + 1 m."""
         seg = self.blockers
-        a, e = seg[:, 0] - o, seg[:, 1] - seg[:, 0]
         ends = np.concatenate([seg[:, 0], seg[:, 1]]) - o
         ang = np.arctan2(ends[:, 1], ends[:, 0]) - yaw
         ang = (ang + np.pi) % (2 * np.pi) - np.pi
@@ -101,16 +255,12 @@ class SceneTruth:
         crit = ang[(ang > -right) & (ang < left) & near]
         n_arc = max(2, int(math.ceil((left + right) / _ARC_STEP)) + 1)
         angles = np.unique(np.concatenate([np.linspace(-right, left, n_arc), crit - _EPS_ANGLE, crit + _EPS_ANGLE]))
-        angles = angles[(angles >= -right) & (angles <= left)] + yaw
-        r = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (K, 2)
-        den = r[:, None, 0] * e[None, :, 1] - r[:, None, 1] * e[None, :, 0]  # cross(r, e)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = (a[None, :, 0] * e[None, :, 1] - a[None, :, 1] * e[None, :, 0]) / den
-            u = (a[None, :, 0] * r[:, None, 1] - a[None, :, 1] * r[:, None, 0]) / den
-        ok = (np.abs(den) > 1e-12) & (s > 1e-9) & (u >= -1e-9) & (u <= 1 + 1e-9)
-        dist = np.where(ok, s, np.inf).min(axis=1) if len(seg) else np.full(len(angles), np.inf)
-        dist = np.minimum(dist, max_range_m)
-        pts = o + r * dist[:, None]
+        return angles[(angles >= -right) & (angles <= left)] + yaw
+
+    def _polygon(self, o: np.ndarray, r: np.ndarray, dist: np.ndarray, max_range_m: float) -> np.ndarray:
+        """The polygon of the rays ``r`` (K, 2) from ``o`` ending at ``dist`` (K,) (cut at
+        ``max_range_m``), minus the obstacle footprints."""
+        pts = o + r * np.minimum(dist, max_range_m)[:, None]
         poly = Polygon(np.vstack([o, pts])).buffer(0)
         if not self._footprints.is_empty:
             poly = poly.difference(self._footprints)
@@ -123,11 +273,13 @@ class SceneTruth:
         poly = orient(poly.simplify(1e-6), 1.0)
         return np.asarray(poly.exterior.coords, np.float64)[:-1]
 
-    def view(self, world_from_camera: np.ndarray, intr: Intrinsics, sensed_range_m: float | None = None) -> dict[str, Any]:
+    def view(self, world_from_camera: np.ndarray, intr: Intrinsics, sensed_range_m: float | None = None) -> ViewTruth:
         """The per-view truth fields for the camera at ``world_from_camera`` (T_world_camera).
 
         With ``sensed_range_m`` (the depth sensor's range), ``free_space_sensed_abs`` is the same
-        visibility region cut at that range: the free space a depth-based method can observe."""
+        visibility region cut at that range: the free space a depth-based method can observe.
+        The free-space polygons are computed on first access (see :class:`ViewTruth`)."""
+        world_from_camera = np.array(world_from_camera, np.float64)  # a copy: the polygons come later
         rot, t = world_from_camera[:3, :3], world_from_camera[:3, 3]
         normal = rot.T @ np.array([0.0, 0.0, 1.0])
         floor = np.array([*normal, t[2]])
@@ -135,17 +287,23 @@ class SceneTruth:
         yaw = math.atan2(forward[1], forward[0])
         right = math.atan((intr.width - 0.5 - intr.cx) / intr.fx)
         left = math.atan((intr.cx + 0.5) / intr.fx)
-        return {
-            "world_from_camera": world_from_camera.copy(),
+        origin = t[:2].copy()
+        values = {
+            "world_from_camera": world_from_camera,
             "floor_plane_camera": floor,
-            "free_space_abs": self.visibility_polygon(t[:2], yaw, right, left),
-            "camera_floor_xy": t[:2].copy(),
+            "camera_floor_xy": origin,
             "camera_yaw": yaw,
             "fov_half_angles": (right, left),
-            "clearance": self.clearance(t[:2]),
-            **(
-                {"free_space_sensed_abs": self.visibility_polygon(t[:2], yaw, right, left, sensed_range_m), "sensed_range_m": sensed_range_m}
-                if sensed_range_m is not None
-                else {}
-            ),
+            "clearance": self.clearance(origin),
         }
+        deferred = ("free_space_abs",)
+        ranges = (MAX_RANGE_M,)
+        if sensed_range_m is not None:
+            values["sensed_range_m"] = sensed_range_m
+            deferred += ("free_space_sensed_abs",)
+            ranges += (sensed_range_m,)
+
+        def polygons() -> dict[str, np.ndarray]:
+            return dict(zip(deferred, self.visibility_polygons(origin, yaw, right, left, ranges)))
+
+        return ViewTruth(values, deferred, polygons)
