@@ -11,9 +11,11 @@ towards the larger mode.
 
 Frames: ``depth`` float32 metres (0 = invalid) from ``DEPTH_1_MM`` or ``DEPTH_100_UM``; ``color``
 RGB uint8; ``timestamp`` the depth frame's device timestamp (µs → s); colour is paired with the
-depth frame whose device timestamp is nearest (within half a frame period). Intrinsics from the
-stream's field of view (OpenNI's own model, ``fx = W / (2·tan(hfov/2))``, ``cx = W/2``) or, when
-the device does not report it, the Xtion Pro Live's (58.6° × 45.6°, PS1080's reported FOV).
+depth frame whose device timestamp is nearest (within half a frame period), or, in a recording
+(whose streams are each timed from their own first frame), the colour frame of the same index.
+Intrinsics from the stream's field of view (OpenNI's own model, ``fx = W / (2·tan(hfov/2))``,
+``cx = W/2``) or, when the device does not report it, the Xtion Pro Live's (58.6° × 45.6°,
+PS1080's reported FOV).
 OpenNI2 keeps only the newest frame of a stream, so a frame not read before the next one arrives
 is lost: ``stats()["missed_frames"]`` counts them (gaps in the device's depth frame index).
 
@@ -194,7 +196,8 @@ class OpenNI2Sensor(Sensor):
         self._file_frames: int | None = None
         self._last_index: int | None = None  # the device's index of the last depth frame read
         self._missed = 0  # depth frames the device delivered that were not read (index gaps)
-        self._last_color: tuple[int, np.ndarray] | None = None
+        self._last_color: tuple[int, int, np.ndarray] | None = None
+        self._color_frames: int | None = None  # a recording's colour frames
         self.intrinsics: Intrinsics | None = None
         self.device_name = ""
         self.modes: dict[str, str] = {}
@@ -220,6 +223,8 @@ class OpenNI2Sensor(Sensor):
             # manual stepping (every frame, in order) offline; the recorded pace in realtime
             playback.set_speed(-1.0 if self.context.mode == "offline" else 1.0)
             self._file_frames = playback.get_number_of_frames(self._depth)
+            if self._color is not None:
+                self._color_frames = playback.get_number_of_frames(self._color)
         for stream in (self._depth, self._color):
             if stream is not None:
                 stream.start()
@@ -352,27 +357,35 @@ class OpenNI2Sensor(Sensor):
         finally:
             frame.close()
 
-    def _read_color(self) -> tuple[int, np.ndarray]:
+    def _read_color(self) -> tuple[int, int, np.ndarray]:
+        """(device µs, the stream's frame index, RGB image)."""
         self._wait(self._color, "color")
         frame = self._color.read_frame()
         try:
             raw = np.frombuffer(frame.get_buffer_as_uint8(), dtype=np.uint8)
             rows = raw.reshape(frame.height, frame.stride)[:, : frame.width * 3]
-            return int(frame.timestamp), rows.reshape(frame.height, frame.width, 3).copy()
+            return int(frame.timestamp), frame.frameIndex, rows.reshape(frame.height, frame.width, 3).copy()
         finally:
             frame.close()
 
     def _paired_color(self, t_depth: int) -> np.ndarray:
-        """The colour frame nearest ``t_depth`` (µs): read until one is within half a period or
-        newer than the depth frame."""
-        half = self._period_us / 2.0
+        """Live: the colour frame nearest ``t_depth`` (µs), reading until one is within half a
+        period or newer than the depth frame. Recording: OpenNI2's Recorder times each stream
+        from its own first frame, so times do not pair streams; the colour frame of the depth
+        frame's index is the one recorded at the same point (the last one when the colour stream
+        is shorter)."""
         color = self._last_color
-        for _ in range(4):
-            if color is not None and color[0] >= t_depth - half:
-                break
-            color = self._read_color()
+        if self._color_frames is not None:
+            while color is None or color[1] < min(self._last_index, self._color_frames):
+                color = self._read_color()
+        else:
+            half = self._period_us / 2.0
+            for _ in range(4):
+                if color is not None and color[0] >= t_depth - half:
+                    break
+                color = self._read_color()
         self._last_color = color
-        return color[1]
+        return color[2]
 
     def read(self) -> Frame | None:
         if self._file_frames is not None and self._frames >= self._file_frames:
@@ -408,13 +421,16 @@ class OpenNI2Sensor(Sensor):
             "intrinsics": self.intrinsics.to_json() if self.intrinsics else None,
         }
 
-    def _close(self) -> None:
+    def _stop_streams(self) -> None:
+        """Stop the streams so that no driver thread delivers frames any more (idempotent).
+
+        The Dummy device's stream threads (Debian 2.2.0.33) miss a stop that comes before their
+        first frame, and only notice one at their next frame tick; a stream destroyed while its
+        thread runs is written to after it was freed (a segfault, often at exit). So: let each
+        stream deliver a frame, stop them, wait two frame periods."""
         streams = [s for s in (self._depth, self._color) if s is not None]
-        # The Dummy device's stream threads (Debian 2.2.0.33) miss a stop that comes before their
-        # first frame, and only notice one at their next frame tick; a stream destroyed while its
-        # thread runs is written to after it was freed (a segfault, often at exit). So: let each
-        # stream deliver a frame, stop them, wait two frame periods, then destroy them.
-        for stream in streams if self._started else ():
+        started, self._started = self._started, False
+        for stream in streams if started else ():
             try:
                 openni2.wait_for_any_stream([stream], timeout=min(1.0, self.config.timeout_s))
             except Exception:  # noqa: BLE001 - a lost device delivers nothing
@@ -424,9 +440,14 @@ class OpenNI2Sensor(Sensor):
                 stream.stop()
             except Exception:  # noqa: BLE001 - a lost device cannot be stopped
                 pass
-        if streams:
+        if started:
             time.sleep(max(0.1, 2e-6 * self._period_us))
-        for stream in streams:
+
+    def _close(self) -> None:
+        self._stop_streams()
+        for stream in (self._depth, self._color):
+            if stream is None:
+                continue
             try:
                 stream.close()
             except Exception:  # noqa: BLE001
@@ -628,6 +649,10 @@ def record_oni(uri: str, path: str | Path, frames: int, width: int = 640, height
     The Recorder records every frame the device delivers between its start and stop (the frames
     read are among them) and stores timestamps relative to the first frame it recorded (whose
     timestamp is 0), not the device's clock (``FileRecorder`` message pump, MESSAGE_RECORD)."""
+    try:  # OpenNI2 2.2.0.33 aborts the process at exit after failing to create a recorder's file
+        Path(path).open("wb").close()
+    except OSError as exc:
+        raise SensorError(f"cannot write the recording {path}: {exc.strerror}") from None
     sensor = OpenNI2Sensor(OpenNI2Config(uri=uri, width=width, height=height, fps=fps, color=color))
     recorder = None
     try:
@@ -647,7 +672,13 @@ def record_oni(uri: str, path: str | Path, frames: int, width: int = 640, height
     finally:
         if recorder is not None:
             recorder.stop()
-            recorder.close()  # detaches the streams: writes the seek tables and the END record
+            # Destroying a recorder (it detaches its streams) while a stream delivers a frame
+            # deadlocks OpenNI2 2.2.0.33: the destroyer holds the recorder's stream list and waits
+            # for the stream's recorder list, which the driver thread holds while it waits for
+            # the recorder's stream list (Recorder::detachStream vs VideoStream::stream_NewFrame →
+            # Recorder::record). So the streams stop first.
+            sensor._stop_streams()
+            recorder.close()  # writes the seek tables and the END record
         sensor.close()
     return add_cropping_records(path) if add_cropping else 0
 

@@ -8,7 +8,8 @@ test_openni2.py (with a timeout: OpenNI2's runtime has hung a test process in ra
 
 JSON: ``recorded`` (frames read while recording), ``added`` (xnCropping records added),
 ``bytes`` (file size), ``file_frames`` (depth frames the file holds, as its player reports),
-``played`` (frames played back), ``offset_us`` (device timestamp of the
+``played`` (frames played back), ``missed`` (depth frames the player delivered that
+the sensor did not read), ``offset_us`` (device timestamp of the
 live frame equal to the first played frame, minus that frame's timestamp: OpenNI2's Recorder
 stores timestamps relative to its first frame), ``matched`` (played frames whose timestamp +
 offset is a live frame's), ``bit_exact`` (every matched depth equal to the live one),
@@ -54,6 +55,7 @@ def play(path: Path, live: dict[int, np.ndarray], timeout_s: float) -> dict:
         error = str(exc)
     finally:
         player.close()
+    missed = player.stats()["missed_frames"]
     stamps = [round(f.timestamp * 1e6) for f in frames]
     offset = None
     if frames:
@@ -69,6 +71,7 @@ def play(path: Path, live: dict[int, np.ndarray], timeout_s: float) -> dict:
     return {
         "file_frames": file_frames,
         "played": len(frames),
+        "missed": missed,
         "offset_us": offset,
         "matched": matched,
         "bit_exact": matched > 0 and exact == matched,

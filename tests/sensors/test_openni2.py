@@ -16,7 +16,7 @@ from openni import openni2
 from navaid import RunContext, SensorError
 from navaid.testing import run_profile
 from navaid_plugins.openni2 import (
-    OpenNI2Config, OpenNI2Sensor, _oni_records, add_cropping_records, choose_mode, oni_streams_without_cropping,
+    OpenNI2Config, OpenNI2Sensor, _oni_records, add_cropping_records, choose_mode, oni_streams_without_cropping, record_oni,
 )
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -133,7 +133,7 @@ def test_oni_round_trip_is_bit_exact(tmp_path):
     result = oni_round_trip(tmp_path / "dummy.oni", 30, 2.0)
     assert result["recorded"] == 30 and result["added"] == 2 and result["error"] == ""
     # the Recorder records from its start to its stop: the frames read live, give or take one at each end
-    assert result["played"] == result["file_frames"] and 28 <= result["played"] <= 32
+    assert result["played"] == result["file_frames"] and 28 <= result["played"] <= 32 and result["missed"] == 0
     assert result["steps_us"] == [33000]  # in order, none missing (the Dummy stamps frames 33 ms apart)
     # the Recorder stores time from its first frame, a live frame of the device
     assert result["offset_us"] is not None and result["offset_us"] % 33000 == 0
@@ -217,6 +217,11 @@ def test_a_device_that_stops_delivering_is_a_sensor_error():
     finally:
         sensor.close()
     assert str(err.value) == "OpenNI2 device 'Dummy': no depth frame for 0.5 s (unplugged, or a recording that delivers no frames)"
+
+
+def test_record_oni_to_an_unwritable_path_is_a_sensor_error(tmp_path):
+    with pytest.raises(SensorError, match=r"cannot write the recording .*/missing/take.oni: No such file or directory"):
+        record_oni("Dummy", tmp_path / "missing" / "take.oni", 3)
 
 
 def test_navaid_openni2_record(tmp_path):
