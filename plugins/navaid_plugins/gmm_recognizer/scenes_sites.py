@@ -229,7 +229,7 @@ def build_table(dims: dict, layout: dict, rng) -> Site:
     part = ObjectPart("table", _pose(cx, cy, h), np.array([sx, sy, h]), dict(dims), [len(items) - 1])
     fp = _rect(cx - sx / 2, cy - sy / 2, cx + sx / 2, cy + sy / 2)
     return Site(items, [part, _wall_part(room, _index(items, "room-E"))], aim, _region(room), (1.0, 3.5), 30.0, [fp],
-                cover=[(items[-1].boxes, MIN_COVER)])
+                cover=[(items[-1].boxes[:1], MIN_COVER)])  # the top (the sim table's first box)
 
 
 # -- monitor on a desk ------------------------------------------------------------------------------
@@ -279,7 +279,7 @@ def build_monitor(dims: dict, layout: dict, rng) -> Site:
                        {"height": h, "top_length": desk["width"], "top_depth": desk["depth"]}, [desk_item])
     fp = _rect(cx - desk["depth"] / 2, cy - desk["width"] / 2, cx + desk["depth"] / 2, cy + desk["width"] / 2)
     return Site(items, [screen, table, _wall_part(room, _index(items, "room-E"))], aim, _region(room), (1.0, 3.0), 25.0, [fp],
-                cover=[(items[-1].boxes, MIN_COVER / 2), (items[desk_item].boxes, MIN_COVER)])
+                cover=[(items[-1].boxes, MIN_COVER / 2), (items[desk_item].boxes[:1], MIN_COVER)])
 
 
 # -- boxes ------------------------------------------------------------------------------------------
@@ -491,8 +491,9 @@ def build_stairway(dims: dict, layout: dict, rng) -> Site:
     rise = n * r
     part = ObjectPart("stairway", _pose(xs, 0.0, 0.0), np.array([length, ws, rise if up else -rise]), dict(dims), stair_ids)
     region = (x0 + 0.4, y0 + 0.4, x1 - 0.3, y1 - 0.4)
-    dist = (0.8, 4.0) if up else (0.4, 3.0)
-    return Site(items, [part], aim, region, dist, 25.0, [], visible, [(_boxes(items, stair_ids), MIN_COVER)])
+    # stairs down: closer, since the floor edge hides the lower steps (the cover test ignores that)
+    dist = (0.8, 4.0) if up else (0.4, 2.2)
+    return Site(items, [part], aim, region, dist, 25.0, [], visible, [(_boxes(items, stair_ids), 4 / 3 * MIN_COVER)])
 
 
 DRAW: dict[str, Callable[[np.random.Generator], tuple[dict, dict]]] = {
