@@ -60,10 +60,10 @@ def time_frames(config: SimConfig, frames: int, warmup: int = 3) -> dict[str, di
 
 def print_breakdown(runs: dict[str, dict[str, dict[str, float]]]) -> None:
     names = list(runs)
-    print(f"{'stage (median ms/frame)':<26}" + "".join(f"{n + ' wall':>16}{n + ' CPU':>15}" for n in names))
+    print(f"{'stage (median ms/frame)':<26}" + "".join(f"  {n + ' wall':>18}  {n + ' CPU':>18}" for n in names))
     for stage in (*STAGES, "other", "read", FREE_SPACE, "frame"):
         label = {"read": "= read()", FREE_SPACE: "+ free-space truth", "frame": "= complete frame"}.get(stage, "  " + stage)
-        print(f"{label:<26}" + "".join(f"{runs[n]['wall'][stage]:16.2f}{runs[n]['cpu'][stage]:15.2f}" for n in names))
+        print(f"{label:<26}" + "".join(f"  {runs[n]['wall'][stage]:18.2f}  {runs[n]['cpu'][stage]:18.2f}" for n in names))
 
 
 def main() -> None:

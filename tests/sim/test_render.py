@@ -51,6 +51,9 @@ def test_depth_is_plausible(straight_frames, name):
 
 @pytest.mark.parametrize("name", ["office", "stairs-up", "cluttered"])
 def test_stride_two_matches_full_ray_casting(straight_frames, name):
+    """Coarse-to-fine casting sees what casting every pixel sees: where the faces differ they
+    are coplanar (overlapping boxes, where Open3D's choice is arbitrary), so the depth is the
+    same; and it casts far fewer rays."""
     sensor, frames = straight_frames[name]
     T = frames[1].ground_truth_pose
     full = render(sensor._geom, T, sensor.intrinsics, stride=1)
@@ -58,8 +61,33 @@ def test_stride_two_matches_full_ray_casting(straight_frames, name):
     mismatch = (full.face != fast.face).mean()
     assert mismatch < 1e-3, f"{mismatch:.4%} of the pixels see another face"
     assert (full.labels != fast.labels).mean() < 1e-3
+    assert np.abs(full.depth - fast.depth).max() < 1e-5
     same = full.face == fast.face
-    assert np.abs(full.depth[same] - fast.depth[same]).max() < 1e-5
+    assert np.array_equal(full.color[same], fast.color[same])
+    assert full.recast_fraction == 1.0 and fast.recast_fraction < 0.2
+
+
+def test_coarse_to_fine_casting_keeps_thin_features():
+    """A 1.5 cm pole 4 m away is 2 px wide: narrower than the coarse sample steps (16, 8, 4 px),
+    it is still in the image (the face-edge test, not the samples, decides where to look), in
+    RGB-D and in ToF mode."""
+    from navaid_plugins.sim.render import SceneGeometry
+    from navaid_plugins.sim.scene import Box, Item, Scene
+
+    room = [Item("wall", "wall", [Box.from_bounds((6, -5, 0), (6.2, 5, 3))]),
+            Item("ground", "ground", [Box.from_bounds((-1, -5, -0.1), (6, 5, 0))])]
+    pole = Item("pillar", "obstacle", [Box((4.0, 0.0131, 1.0), (0.015, 0.015, 2.0))])
+    geom = SceneGeometry(Scene("pole", [*room, pole]), 0)
+    T = np.eye(4)
+    T[:3, :3] = np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]], float)  # camera looking along +x
+    T[:3, 3] = (0, 0, 1.2)
+    for mode in ("rgbd", "tof"):
+        intr = SimSensor(SimConfig(mode=mode))._intrinsics()
+        full = render(geom, T, intr, stride=1)
+        fast = render(geom, T, intr, stride=2)
+        pole_id = 3
+        assert (full.labels == pole_id).sum() > 10
+        assert np.array_equal(full.labels, fast.labels) and np.array_equal(full.depth, fast.depth)
 
 
 @pytest.mark.parametrize("name", SCENES)

@@ -14,7 +14,7 @@ from shapely.geometry import LineString, Point, Polygon
 from navaid_plugins.sim import make_scene
 from navaid_plugins.sim.scene import CLASS_NAMES
 from navaid_plugins.sim.trajectory import PathWalk
-from navaid_plugins.sim.truth import MAX_RANGE_M, SceneTruth
+from navaid_plugins.sim.truth import MAX_RANGE_M, SceneTruth, ViewTruth
 
 from .conftest import SCENES
 from .test_render import backproject
@@ -138,3 +138,63 @@ def test_paths_and_destinations_are_clear(name, seed):
         assert clear > 0.34, f"{name}/{kind} (seed {seed}) passes {clear:.2f} m from an obstacle"
     for dest, xy in scene.destinations.items():
         assert truth.clearance(xy) > 0.4, f"{name}: destination {dest} is {truth.clearance(xy):.2f} m from an obstacle"
+
+
+def test_view_truth_computes_deferred_entries_once_on_first_read():
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"poly": np.arange(4.0), "other": 2}
+
+    t = ViewTruth({"a": 1}, ("poly", "other"), compute)
+    assert len(t) == 3 and "poly" in t and "zzz" not in t and t["a"] == 1 and t.get("a") == 1
+    t["b"] = 5
+    t.update(c=6)
+    assert not calls
+    assert t.get("poly")[2] == 2.0
+    assert len(calls) == 1
+    assert list(t) == ["a", "b", "c", "poly", "other"] and t["other"] == 2
+    assert len(calls) == 1
+    # a deferred key set before it is computed keeps the value set
+    u = ViewTruth({}, ("x", "y"), lambda: {"x": 1, "y": 2})
+    u["x"] = 10
+    assert dict(u) == {"x": 10, "y": 2} and len(u) == 2
+
+
+def test_view_truth_is_a_plain_dict_to_readers():
+    import copy
+    import json
+    import pickle
+
+    from navaid.recording import _tagged, _untagged
+
+    def make():
+        return ViewTruth({"a": np.eye(2)}, ("poly",), lambda: {"poly": np.ones((3, 2))})
+
+    t = make()
+    assert {**make()}.keys() == {"a", "poly"}
+    assert dict(make().items()).keys() == {"a", "poly"}
+    assert set(make().keys()) == {"a", "poly"} and len(list(make().values())) == 2
+    assert type(pickle.loads(pickle.dumps(make()))) is dict
+    assert copy.deepcopy(make())["poly"].shape == (3, 2) and type(make().copy()) is dict
+    assert (make() | {"b": 1}).keys() == {"a", "poly", "b"}
+    assert ({"b": 1} | make()).keys() == {"a", "poly", "b"}
+    back = _untagged(json.loads(json.dumps(_tagged(t))))
+    assert np.array_equal(back["poly"], np.ones((3, 2)))
+    plain = {"a": 1, "poly": 2}
+    assert ViewTruth({"a": 1}, ("poly",), lambda: {"poly": 2}) == plain
+    assert not (ViewTruth({"a": 1}, ("poly",), lambda: {"poly": 3}) == plain)
+
+
+def test_sensed_free_space_equals_its_own_visibility_polygon(straight_frames):
+    """The two polygons of a view share their rays; each equals the polygon computed alone."""
+    sensor, frames = straight_frames["office"]
+    truth = SceneTruth(sensor.scene)
+    for f in frames:
+        t = f.truth
+        right, left = t["fov_half_angles"]
+        alone = truth.visibility_polygon(t["camera_floor_xy"], t["camera_yaw"], right, left, t["sensed_range_m"])
+        assert np.array_equal(alone, t["free_space_sensed_abs"])
+        full = truth.visibility_polygon(t["camera_floor_xy"], t["camera_yaw"], right, left)
+        assert np.array_equal(full, t["free_space_abs"])

@@ -1,12 +1,16 @@
 """Ray casting of a sim scene with Open3D's ``RaycastingScene`` and shading of the hits.
 
 Visibility is always decided by Open3D (Embree): every pixel's surface is the face that
-``RaycastingScene.cast_rays`` returns for it. With ``stride`` 2, Open3D casts the rays of every
-second pixel in both directions; a pixel between four samples that all hit the same face takes
-that face (faces are planar and convex, so only a feature thinner than the 2-pixel sample step
-can hide between them), every other pixel (near an edge) is cast again by Open3D at full
-resolution. Depth, hit point, texture coordinates and labels then come in closed form from the
-pixel's face plane (faces are planar), fused in one numba kernel.
+``RaycastingScene.cast_rays`` returns for it, or one that provably is. With ``stride`` 2 (coarse
+to fine), Open3D casts every 16th pixel in both directions; then at strides 8, 4, 2 and 1 a
+block of four samples that see the same face fills the samples inside it when no face edge of
+the scene, projected into the image, passes within :data:`EDGE_MARGIN_PX` of the block, and
+Open3D casts the others. This is exact: faces are planar and convex, so over a block that no
+projected edge crosses each face covers all of it or none of it, and where one face is in front
+of another is a half-plane of the block, which would contain a corner sample. (Where two boxes
+have coplanar overlapping faces Open3D's choice between them is arbitrary, cast or filled.)
+Depth, hit point, texture coordinates and labels then come in closed form from the pixel's face
+plane (faces are planar), fused in one numba kernel.
 
 Frames: camera OpenCV (x right, y down, z forward); world = absolute (z up). Depth is along the
 optical axis (m); the rays' camera directions have z = 1 so the ray parameter is the depth.
@@ -366,7 +370,8 @@ def render(
     ``bank`` is a power-of-two-long array of standard normal numbers; ``color_sigma`` (grey
     levels) scales the colour noise drawn from it at ``bank_offset``. ``bands`` runs the shading
     in row bands on several threads; ``clock`` times the stages ("rays": the world rays,
-    "ray casting": Open3D and the stride-2 upsampling, "shading").
+    "ray casting": Open3D and the coarse-to-fine filling, "shading"). ``stride`` 1 casts every
+    pixel, 2 casts coarse to fine (see the module docstring).
     """
     rot = np.ascontiguousarray(world_from_camera[:3, :3], np.float64)
     origin = np.ascontiguousarray(world_from_camera[:3, 3], np.float64)
