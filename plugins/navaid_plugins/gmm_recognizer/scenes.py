@@ -20,7 +20,7 @@ Public interface (stable)
     confidence, range noise ∝ 1/amplitude, flying pixels, and the 5 m phase wrap: surfaces
     farther than 5 m, e.g. a corridor's end or the bottom of a deep stairwell, come back as
     near, low-confidence points, as on the real camera; the rooms are drawn so that the camera
-    stands within 4.5 m of the far wall), or ``"rgbd"`` = the sim's RGB-D default (640×480,
+    stands within 4 m of the far wall), or ``"rgbd"`` = the sim's RGB-D default (640×480,
     fx = fy = 525 px, Kinect-like depth noise and holes, 0.5–4.5 m, colour).
 ``SceneSpec``
     Frozen, JSON-able (:meth:`SceneSpec.to_dict`) description of one scene: class, kind,

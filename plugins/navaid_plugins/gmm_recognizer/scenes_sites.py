@@ -11,7 +11,8 @@ Dimension ranges are issue 7's (all metres): stairways with risers 0.15–0.20, 
 3–12 steps, 0.9–2.0 wide, up or down; doorways 0.76–1.00 wide and 2.0–2.1 high, the leaf open
 (90°) or ajar (20–70°), in a wall; hallways 1.2–2.5 wide; tables 0.68–0.78 high with top sides of
 0.6–1.8; boxes with sides of 0.2–1.0, alone or stacked (2–3); monitors of 19–32 inch on desks.
-Ranges the issue leaves open are chosen here: rooms 3–8 m wide, walls 2.5–3.0 m high and
+Ranges the issue leaves open are chosen here: rooms 3–7 m wide (the camera within 4 m of the far
+wall, see :data:`FAR_WALL_M`), walls 2.5–3.0 m high and
 0.10–0.15 m thick, the corridor's end wall 5–9 m ahead of its start, desks 1.0–1.8 × 0.6–0.9 m.
 
 ``dims`` holds the main object's drawn dimensions (what a test checks against the ranges),
@@ -107,13 +108,13 @@ def _u(rng: np.random.Generator, lo: float, hi: float) -> float:
 
 # -- the room common to every site ------------------------------------------------------------------
 def _draw_room(rng: np.random.Generator, far_x: float, min_half_width: float = 1.5) -> dict:
-    """A room whose far wall's inner face is at ``far_x``, 5.0–6.5 m deep, 3–8 m wide (at least
+    """A room whose far wall's inner face is at ``far_x``, 5.0–6.5 m deep, 3–7 m wide (at least
     2·``min_half_width``)."""
     return {
         "x0": far_x - _u(rng, 5.0, 6.5),
         "x1": far_x,
-        "y0": -max(min_half_width, _u(rng, 1.5, 4.0)),
-        "y1": max(min_half_width, _u(rng, 1.5, 4.0)),
+        "y0": -max(min_half_width, _u(rng, 1.5, 3.5)),
+        "y1": max(min_half_width, _u(rng, 1.5, 3.5)),
         "height": _u(rng, 2.5, 3.0),
         "thickness": _u(rng, 0.10, 0.15),
         "wall_material": str(rng.choice(WALL_MATERIALS)),
@@ -134,7 +135,7 @@ def _room_items(room: dict, rng, doors=None, labels=None, name="room") -> list[I
 
 #: farthest the camera stands from the room's far wall (m), so that most of the view lies within
 #: the SR4000's 5 m unambiguous range (farther surfaces wrap around, as on the real camera).
-FAR_WALL_M = 4.5
+FAR_WALL_M = 4.0
 
 
 def _region(room: dict, margin: float = 0.4, far: float = FAR_WALL_M) -> tuple[float, float, float, float]:
