@@ -210,3 +210,17 @@ def test_corridor_heading_avoids_a_remembered_obstacle_beside_the_user():
     from navaid_plugins.guidance.heading import _corridor_samples
 
     assert not points_in_polygon(_corridor_samples(np.zeros(2), steered, 0.6, 2.0, 0.2, 0.05).reshape(-1, 2), box).any()
+
+
+def test_navigator_plans_round_an_obstacle_it_meets(room):
+    nav = Navigator(room, "north")
+    nav.align(np.zeros(2), 0.0)  # plan (2, 1); "north" is at plan (2, 5): straight up x = 2
+    assert np.allclose(nav.path[:, 0], 2.0)
+    table = np.array([[1.2, 2.5], [2.8, 2.5], [2.8, 3.2], [1.2, 3.2]])  # across the way, plan frame
+    step = nav.step(np.zeros(2), None, [table - np.array([2.0, 1.0])])  # abs = plan − (2, 1)
+    assert nav.replans == 1
+    dense = np.concatenate([np.linspace(a, b, 50) for a, b in zip(nav.path[:-1], nav.path[1:])])
+    from navaid_plugins.guidance.floorplan import near_polygons
+
+    assert not near_polygons(dense, [table], 0.4).any()
+    assert abs(step.heading - math.pi / 2) > math.radians(5)  # it no longer heads straight at the table

@@ -62,7 +62,7 @@ class GuidanceConfig(PluginConfig):
     view_near_m: float = Field(1.0, ge=0, le=5, description="the free-space polygon observes the floor from this far ahead (closer floor is below the image) (m, 0-5)")
     view_range_m: float = Field(4.0, gt=0.5, le=20, description="... up to this far (the depth range) (m, 0.5-20)")
     obstacle_memory_s: float = Field(10.0, ge=0, le=120, description="obstacles out of view are steered around for this long after they were last seen (s, 0-120)")
-    max_deviation_deg: float = Field(60.0, ge=0, le=90, description="largest deviation from the preferred heading around obstacles (deg, 0-90)")
+    max_deviation_deg: float = Field(60.0, ge=0, le=90, description="deviation from the preferred heading searched first around obstacles; beyond it only when nothing within it is clear (deg, 0-90)")
     hysteresis_deg: float = Field(20.0, ge=0, le=40, description="Manhattan heading: the walking direction must come within 45 - this of another axis (deg, 0-40)")
     confirm_s: float = Field(0.5, ge=0, le=5, description="Manhattan heading: ... for this long before the axis changes (s, 0-5)")
     clearance_m: float = Field(0.45, ge=0.1, le=2.0, description="floorplan paths keep this distance from walls (m, 0.1-2)")
@@ -172,7 +172,7 @@ class GuidancePlugin(Scene):
             if name == "floorplan" and self.navigator is not None:
                 if self.navigator.phi is None:
                     self.navigator.align(position, facing)
-                step = self.navigator.step(position, walls)
+                step = self.navigator.step(position, walls, footprints)
                 heading, waypoint, remaining = step.heading, step.destination_abs, step.remaining_m
                 instruction, arrived = step.instruction, step.arrived
             elif name == "waypoint":
@@ -214,6 +214,7 @@ class GuidancePlugin(Scene):
         out = {"sources": self.sources, "manhattan_changes": self.manhattan.changes, "frame_held_frames": self.guard.held_frames}
         if self.navigator is not None:
             out["wall_corrections"] = self.navigator.corrections
+            out["replans"] = self.navigator.replans
             out["arrived"] = self.navigator.arrived
             if self.navigator.position_plan is not None:
                 out["position_plan"] = [float(v) for v in self.navigator.position_plan]

@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from navaid.geometry import point_segment_distance
+from navaid.geometry import point_segment_distance, points_in_polygon
 
-__all__ = ["Floorplan", "FloorplanError", "load_floorplan", "plan_path", "OccupancyGrid", "segments_cross"]
+__all__ = ["Floorplan", "FloorplanError", "load_floorplan", "plan_path", "OccupancyGrid", "segments_cross", "near_polygons"]
 
 
 class FloorplanError(ValueError):
@@ -118,6 +118,21 @@ class OccupancyGrid:
             dist = np.minimum(dist, point_segment_distance(centres, a, b))
         self.clearance = dist.reshape(self.shape)
         self.blocked = self.clearance < clearance_m
+
+    def with_obstacles(self, footprints: list[np.ndarray], clearance_m: float) -> "OccupancyGrid":
+        """A copy whose cells within ``clearance_m`` of any obstacle footprint (M, 2) are blocked
+        too (the obstacles seen on the way, which the floorplan does not have)."""
+        grid = object.__new__(OccupancyGrid)
+        grid.__dict__.update(self.__dict__)
+        grid.blocked = self.blocked.copy()
+        for fp in footprints:
+            i0, j0 = self.cell(fp.min(axis=0) - clearance_m)
+            i1, j1 = self.cell(fp.max(axis=0) + clearance_m)
+            ys, xs = np.mgrid[i0 : i1 + 1, j0 : j1 + 1]
+            centres = np.stack([self.origin[0] + xs * self.res, self.origin[1] + ys * self.res], -1).reshape(-1, 2)
+            near = near_polygons(centres, [fp], clearance_m)
+            grid.blocked[i0 : i1 + 1, j0 : j1 + 1] |= near.reshape(ys.shape)
+        return grid
 
     def cell(self, p: np.ndarray) -> tuple[int, int]:
         j = int(round((p[0] - self.origin[0]) / self.res))
@@ -208,3 +223,16 @@ def segments_cross(p: np.ndarray, ends: np.ndarray, walls: np.ndarray) -> np.nda
         u = (a[None, :, 0] * r[:, None, 1] - a[None, :, 1] * r[:, None, 0]) / den  # along the wall
     hit = (np.abs(den) > 1e-12) & (s >= 0.0) & (s <= 1.0) & (u >= 0.0) & (u <= 1.0)
     return hit.any(axis=1)
+
+
+def near_polygons(points: np.ndarray, polygons: list[np.ndarray], distance_m: float) -> np.ndarray:
+    """(N,) bool: whether each of the (N, 2) points is inside, or within ``distance_m`` of, any of
+    the ``polygons`` (each (M, 2), same frame, m)."""
+    points = np.asarray(points, float).reshape(-1, 2)
+    near = np.zeros(len(points), bool)
+    for poly in polygons:
+        poly = np.asarray(poly, float)
+        near |= points_in_polygon(points, poly)
+        for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+            near |= point_segment_distance(points, a, b) < distance_m
+    return near

@@ -120,8 +120,9 @@ def corridor_heading(
     view: View | None = None,
 ) -> tuple[float, float]:
     """(heading, clear length m): the heading nearest ``preferred`` whose corridor (``width_m``
-    wide, from ``start_m`` to ``look_ahead_m`` ahead of ``origin``) is clear; when none is clear
-    for the whole look-ahead, the one clear the farthest.
+    wide, from ``start_m`` to ``look_ahead_m`` ahead of ``origin``) is clear, searched within
+    ``max_deviation_deg`` first and then round the whole circle (a person can turn on the spot);
+    when none is clear for the whole look-ahead, the one clear the farthest.
 
     A corridor point is blocked when it lies inside an obstacle ``footprints`` polygon (the
     obstacles seen now and remembered), or when it is outside the free-space ``polygon``: only
@@ -135,8 +136,10 @@ def corridor_heading(
         return preferred, 0.0
     best, best_len = preferred, -1.0
     n = int(max_deviation_deg // step_deg)
+    n_all = int(180.0 // step_deg)
     step = 0.1
-    for k in [0] + [s * i for i in range(1, n + 1) for s in (1, -1)]:
+    # within ±max_deviation first; only when nothing there is clear, the rest of the circle
+    for k in [0] + [s * i for i in range(1, n + 1) for s in (1, -1)] + [s * i for i in range(n + 1, n_all + 1) for s in (1, -1)]:
         heading = wrap(preferred + math.radians(k * step_deg))
         samples = _corridor_samples(origin, heading, width_m, look_ahead_m, start_m, step)
         flat = samples.reshape(-1, 2)

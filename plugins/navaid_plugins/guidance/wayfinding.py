@@ -8,6 +8,12 @@ translation t) fixed at the first frame from the start pose: φ = start yaw − 
 the absolute frame, snapped to a multiple of 90° when within ``snap_deg`` (both frames are
 Manhattan-aligned), and t = start − R(φ)·(first position).
 
+Obstacles: the floorplan has walls only. When the path's next 3 m pass within the user's half
+width + 0.1 m of an obstacle footprint seen on the way (the guidance's obstacle memory), the path
+is planned again from the user's position on the grid with those footprints blocked too (with the
+same clearance as the walls); when that grid has no way through (a phantom obstacle), the path is
+kept and the free-space corridor does the steering.
+
 Wall matching (the paper's §VII resets the drift of the dead-reckoned position with the walls it
 detects): a detected vertical wall n·x + d = 0 (absolute frame, n pointing to the side it was seen
 from) becomes a line n·x + c = 0 in the plan frame. Data association, per detected wall:
@@ -39,7 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .floorplan import Floorplan, FloorplanError, plan_path, segments_cross
+from .floorplan import Floorplan, FloorplanError, near_polygons, plan_path, segments_cross
 from .heading import wrap
 
 __all__ = ["Navigator", "NavigationStep", "spoken_distance"]
@@ -95,6 +101,10 @@ class Navigator:
         gain: float = 0.3,
         wall_matching: bool = True,
         start: np.ndarray | None = None,
+        half_width_m: float = 0.3,
+        obstacle_margin_m: float = 0.1,
+        obstacle_check_m: float = 3.0,
+        replan_every: int = 5,
     ):
         if destination not in plan.destinations:
             raise ValueError(f"destination {destination!r} is not in {plan.source} (it has: {', '.join(sorted(plan.destinations)) or 'none'})")
@@ -105,6 +115,13 @@ class Navigator:
         self.goal = np.asarray(plan.destinations[destination], float)
         self.start = np.asarray(start, float)
         self.grid = plan.grid(clearance_m)
+        self.clearance_m = clearance_m
+        self.half_width_m = half_width_m
+        self.obstacle_margin_m = obstacle_margin_m
+        self.obstacle_check_m = obstacle_check_m
+        self.replan_every = replan_every
+        self._since_replan = replan_every  # frames since the last replan
+        self.replans = 0
         self.look_ahead_m = look_ahead_m
         self.arrive_radius_m = arrive_radius_m
         self.replan_distance_m = replan_distance_m
@@ -145,6 +162,9 @@ class Navigator:
 
     def to_plan(self, p_abs: np.ndarray) -> np.ndarray:
         return _rot(self.phi) @ np.asarray(p_abs, float) + self.t
+
+    def to_plan_polygon(self, polygon_abs: np.ndarray) -> np.ndarray:
+        return np.asarray(polygon_abs, float)[:, :2] @ _rot(self.phi).T + self.t
 
     def to_abs(self, p_plan: np.ndarray) -> np.ndarray:
         return _rot(-self.phi) @ (np.asarray(p_plan, float) - self.t)
@@ -208,8 +228,30 @@ class Navigator:
         return delta
 
     # -- per frame -------------------------------------------------------------------------
-    def step(self, position_abs: np.ndarray, walls=None) -> NavigationStep:
-        """Guidance for the user at ``position_abs`` (m, absolute frame)."""
+    def _blocked_ahead(self, path: np.ndarray, cum: np.ndarray, s_here: float, footprints: list[np.ndarray]) -> bool:
+        """Whether the path's next ``obstacle_check_m`` pass within the user's half width plus
+        ``obstacle_margin_m`` of an obstacle footprint (plan frame)."""
+        s = np.arange(s_here, min(s_here + self.obstacle_check_m, cum[-1]), 0.1)
+        if len(s) == 0 or not footprints:
+            return False
+        points = np.array([self._point_at(path, cum, v) for v in s])
+        return bool(near_polygons(points, footprints, self.half_width_m + self.obstacle_margin_m).any())
+
+    def _replan(self, p: np.ndarray, footprints: list[np.ndarray]) -> bool:
+        """A new path from ``p`` round the walls and the ``footprints`` (plan frame); False (the
+        path unchanged) when none exists, e.g. a phantom obstacle closes the way."""
+        grid = self.grid.with_obstacles(footprints, self.clearance_m) if footprints else self.grid
+        try:
+            self.path = plan_path(grid, p, self.goal)
+        except FloorplanError:
+            return False
+        self.replans += 1
+        return True
+
+    def step(self, position_abs: np.ndarray, walls=None, obstacles_abs: list[np.ndarray] | None = None) -> NavigationStep:
+        """Guidance for the user at ``position_abs`` (m, absolute frame); ``walls`` (WallPlane
+        list, absolute frame) for wall matching, ``obstacles_abs`` (footprints (M, 2), absolute
+        frame) to plan round."""
         p = self.to_plan(position_abs)
         delta = self.match_walls(walls, p)
         if np.any(delta):
@@ -225,14 +267,17 @@ class Navigator:
         closest = seg_a + s_local[:, None] * d
         dist = np.linalg.norm(closest - p, axis=1)
         k = int(np.argmin(dist))
-        if dist[k] > self.replan_distance_m and not self.arrived:
-            try:
-                self.path = plan_path(self.grid, p, self.goal)
-                return self.step(position_abs, None)
-            except FloorplanError:
-                pass  # the estimate is off the map (drift): keep following the old path
+        footprints = [self.to_plan_polygon(fp) for fp in obstacles_abs or []]
+        self._since_replan += 1
+        if dist[k] > self.replan_distance_m and not self.arrived and self._replan(p, footprints):
+            self._since_replan = 0
+            return self.step(position_abs, None, None)  # (the estimate off the map: keep the old path)
         cum = np.concatenate([[0.0], np.cumsum(L)])
         s_here = cum[k] + s_local[k] * L[k]
+        if (not self.arrived and self._since_replan >= self.replan_every and self._blocked_ahead(path, cum, s_here, footprints)):
+            self._since_replan = 0
+            if self._replan(p, footprints):
+                return self.step(position_abs, None, None)
         remaining = float(cum[-1] - s_here)
         to_goal = float(np.linalg.norm(self.goal - p))
         if to_goal <= self.arrive_radius_m:
