@@ -48,6 +48,7 @@ import struct
 import tempfile
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO, Callable, Iterator
@@ -198,6 +199,10 @@ class OpenNI2Sensor(Sensor):
         self._missed = 0  # depth frames the device delivered that were not read (index gaps)
         self._last_color: tuple[int, int, np.ndarray] | None = None
         self._color_frames: int | None = None  # a recording's colour frames
+        self._pending: deque[tuple[int, int, np.ndarray]] = deque()  # a recording's depth frames read ahead
+        self._colors: dict[int, np.ndarray] = {}  # a recording's colour frames read, by index
+        self._depths_read = 0
+        self._colors_read = 0
         self.intrinsics: Intrinsics | None = None
         self.device_name = ""
         self.modes: dict[str, str] = {}
@@ -334,16 +339,18 @@ class OpenNI2Sensor(Sensor):
         return Intrinsics(width, height, fx, fy, width / 2.0, height / 2.0)
 
     # -- reading -----------------------------------------------------------------------------
-    def _wait(self, stream, label: str) -> None:
-        ready = openni2.wait_for_any_stream([stream], timeout=self.config.timeout_s)
+    def _wait(self, streams: list, label: str):
+        """The first of ``streams`` with a frame; SensorError after ``timeout_s`` without one."""
+        ready = openni2.wait_for_any_stream(streams, timeout=self.config.timeout_s)
         if ready is None:
             raise SensorError(
                 f"OpenNI2 device {self.uri!r}: no {label} frame for {self.config.timeout_s:g} s "
                 "(unplugged, or a recording that delivers no frames)"
             )
+        return ready
 
-    def _read_depth(self) -> tuple[int, np.ndarray]:
-        self._wait(self._depth, "depth")
+    def _take_depth(self) -> tuple[int, int, np.ndarray]:
+        """(device µs, the stream's frame index, depth in metres) of the depth frame waiting."""
         frame = self._depth.read_frame()
         try:
             index = frame.frameIndex
@@ -353,13 +360,12 @@ class OpenNI2Sensor(Sensor):
             raw = np.frombuffer(frame.get_buffer_as_uint8(), dtype=np.uint8)
             units = raw.reshape(frame.height, frame.stride)[:, : frame.width * 2].view(np.uint16)
             # one allocation: the uint16 depth units → float32 metres, straight from OpenNI's buffer
-            return int(frame.timestamp), np.divide(units, self._units_per_m, dtype=np.float32)
+            return int(frame.timestamp), index, np.divide(units, self._units_per_m, dtype=np.float32)
         finally:
             frame.close()
 
-    def _read_color(self) -> tuple[int, int, np.ndarray]:
-        """(device µs, the stream's frame index, RGB image)."""
-        self._wait(self._color, "color")
+    def _take_color(self) -> tuple[int, int, np.ndarray]:
+        """(device µs, the stream's frame index, RGB image) of the colour frame waiting."""
         frame = self._color.read_frame()
         try:
             raw = np.frombuffer(frame.get_buffer_as_uint8(), dtype=np.uint8)
@@ -368,31 +374,65 @@ class OpenNI2Sensor(Sensor):
         finally:
             frame.close()
 
-    def _paired_color(self, t_depth: int) -> np.ndarray:
-        """Live: the colour frame nearest ``t_depth`` (µs), reading until one is within half a
-        period or newer than the depth frame. Recording: OpenNI2's Recorder times each stream
-        from its own first frame, so times do not pair streams; the colour frame of the depth
-        frame's index is the one recorded at the same point (the last one when the colour stream
-        is shorter)."""
+    def _read_live(self) -> tuple[int, np.ndarray, np.ndarray | None]:
+        """The next depth frame and the colour frame nearest it in device time (reading colour
+        until one is within half a period or newer than the depth frame)."""
+        self._wait([self._depth], "depth")
+        t_depth, _, depth = self._take_depth()
+        if self._color is None:
+            return t_depth, depth, None
+        half = self._period_us / 2.0
         color = self._last_color
-        if self._color_frames is not None:
-            while color is None or color[1] < min(self._last_index, self._color_frames):
-                color = self._read_color()
-        else:
-            half = self._period_us / 2.0
-            for _ in range(4):
-                if color is not None and color[0] >= t_depth - half:
-                    break
-                color = self._read_color()
+        for _ in range(4):
+            if color is not None and color[0] >= t_depth - half:
+                break
+            self._wait([self._color], "color")
+            color = self._take_color()
         self._last_color = color
-        return color[2]
+        return t_depth, depth, color[2]
+
+    def _read_recording(self) -> tuple[int, np.ndarray, np.ndarray | None]:
+        """A recording's next depth frame and the colour frame of the same index (the last one
+        when the colour stream is shorter): OpenNI2's Recorder times each stream from its own
+        first frame, so times do not pair a file's streams.
+
+        The streams are read in the file's order, each frame as soon as the player delivers it
+        (stepping, the player delivers one record per wait), so that none is overwritten in
+        OpenNI2's one-frame holder; depth frames wait in ``_pending`` for their colour frame."""
+        while True:
+            if self._pending:
+                t_depth, index, depth = self._pending[0]
+                newest = self._last_color[1] if self._last_color is not None else 0
+                if self._color is None or newest >= index or self._colors_read >= self._color_frames:
+                    self._pending.popleft()
+                    return t_depth, depth, self._recorded_color(index)
+            streams = [self._depth] if self._depths_read < self._file_frames else []
+            if self._color is not None and self._colors_read < self._color_frames:
+                streams.append(self._color)
+            if self._wait(streams, "depth" if self._depth in streams else "color") is self._depth:
+                self._pending.append(self._take_depth())
+                self._depths_read += 1
+            else:
+                self._last_color = self._take_color()
+                self._colors[self._last_color[1]] = self._last_color[2]
+                self._colors_read += 1
+
+    def _recorded_color(self, index: int) -> np.ndarray | None:
+        """The colour frame of ``index`` (else the newest before it, else the first), forgetting
+        older ones."""
+        if not self._colors:
+            return None
+        earlier = [i for i in self._colors if i <= index]
+        chosen = index if index in self._colors else max(earlier) if earlier else min(self._colors)
+        for i in [i for i in self._colors if i < chosen]:
+            del self._colors[i]
+        return self._colors[chosen]
 
     def read(self) -> Frame | None:
         if self._file_frames is not None and self._frames >= self._file_frames:
             return None
         try:
-            t_depth, depth = self._read_depth()
-            color = self._paired_color(t_depth) if self._color is not None else None
+            t_depth, depth, color = self._read_recording() if self.is_file else self._read_live()
         except SensorError:
             raise
         except Exception as exc:  # noqa: BLE001 - OpenNIError: the device went away

@@ -12,7 +12,8 @@ JSON: ``recorded`` (frames read while recording), ``added`` (xnCropping records 
 the sensor did not read), ``offset_us`` (device timestamp of the
 live frame equal to the first played frame, minus that frame's timestamp: OpenNI2's Recorder
 stores timestamps relative to its first frame), ``matched`` (played frames whose timestamp +
-offset is a live frame's), ``bit_exact`` (every matched depth equal to the live one),
+offset is a live frame's), ``live_in_span`` (live frames within the played span: the Recorder
+records every frame the device delivers, also those the live reader skipped), ``bit_exact`` (every matched depth equal to the live one),
 ``steps_us`` (the distinct differences between consecutive played timestamps), ``color_frames``
 (played frames with a non-black colour image), ``error`` (the SensorError text, or "")."""
 
@@ -68,8 +69,10 @@ def play(path: Path, live: dict[int, np.ndarray], timeout_s: float) -> dict:
         if mm is not None:
             matched += 1
             exact += bool(np.array_equal(millimetres(frame), mm))
+    span = [t for t in live if offset is not None and offset <= t <= offset + stamps[-1]]
     return {
         "file_frames": file_frames,
+        "live_in_span": len(span),
         "played": len(frames),
         "missed": missed,
         "offset_us": offset,

@@ -132,12 +132,13 @@ def test_oni_round_trip_is_bit_exact(tmp_path):
     every frame in order, depth bit-exact."""
     result = oni_round_trip(tmp_path / "dummy.oni", 30, 2.0)
     assert result["recorded"] == 30 and result["added"] == 2 and result["error"] == ""
-    # the Recorder records from its start to its stop: the frames read live, give or take one at each end
-    assert result["played"] == result["file_frames"] and 28 <= result["played"] <= 32 and result["missed"] == 0
-    assert result["steps_us"] == [33000]  # in order, none missing (the Dummy stamps frames 33 ms apart)
+    # every frame of the file played, none skipped, in order (the Dummy stamps frames 33 ms apart)
+    assert result["played"] == result["file_frames"] >= 25 and result["missed"] == 0
+    assert result["steps_us"] == [33000]
     # the Recorder stores time from its first frame, a live frame of the device
     assert result["offset_us"] is not None and result["offset_us"] % 33000 == 0
-    assert result["matched"] >= result["played"] - 2 and result["bit_exact"]
+    # every frame read live within the recording is in it, bit-exact
+    assert result["matched"] == result["live_in_span"] >= 25 and result["bit_exact"]
     assert result["color_frames"] == result["played"]
 
 
