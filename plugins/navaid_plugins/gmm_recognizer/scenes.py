@@ -124,6 +124,8 @@ _KIND_CODE = {"type1": 1, "type2": 2}
 #: the sim sensor's noise settings: IMU white noise (gyro rad/s, accel m/s²), colour noise (grey levels).
 IMU_SIGMA = (0.003, 0.03)
 COLOR_SIGMA = 2.0
+#: the sim sensor's default ``raycast_stride`` (coarse-to-fine casting, both modes).
+RAYCAST_STRIDE = 2
 
 
 @dataclass(frozen=True)
@@ -301,7 +303,7 @@ def render_spec(spec: SceneSpec) -> LabelledFrame:
     intr = TOF_INTRINSICS if tof else RGBD_INTRINSICS
     rng = np.random.default_rng([*spec.view_entropy, 0xF4A3])
     bank = _bank(spec.texture_seed)
-    r = render(geom, T, intr, 1 if tof else 2, None if tof else bank.normal, bank.offset(rng), 0.0 if tof else COLOR_SIGMA)
+    r = render(geom, T, intr, RAYCAST_STRIDE, None if tof else bank.normal, bank.offset(rng), 0.0 if tof else COLOR_SIGMA)
     kinect = KinectModel()
     truth = truth_model.view(T, intr, sensed_range_m=TOF_RANGE_M if tof else kinect.max_depth_m)
     label_names = scene.label_names()
