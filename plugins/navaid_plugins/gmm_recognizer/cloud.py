@@ -159,11 +159,11 @@ def organised_cloud(
     ``smooth_radius`` (grid px) the half-size of the averaging window; ``jump`` (fraction of the
     inverse depth) the largest second difference of the inverse depth that is not a depth edge;
     ``median`` (px, 1, 3 or 5) the window of the median depth the points are moved to;
-    ``agree`` the smallest length of the window's mean unit normal (its normals agree). Pixels
-    without a normal at that scale (noisy, dark surfaces) get one at twice ``k`` and
-    ``smooth_radius`` when it exists there. ToF pixels with a confidence below
-    ``noisy_confidence`` (0–1) and a reflectivity (amplitude × range²) below ``DARK_REFLECTIVITY``
-    of the frame's median are marked ``noisy``.
+    ``agree`` the smallest length of the window's mean unit normal (its normals agree). ToF
+    pixels with a confidence below ``noisy_confidence`` (0–1) and a reflectivity (amplitude ×
+    range²) below ``DARK_REFLECTIVITY`` of the frame's median are marked ``noisy`` (dark surfaces);
+    those without a normal at the first scale get one at twice ``k`` and ``smooth_radius`` when it
+    exists there (a coarser scale elsewhere would blur the treads of a far stairway into a slope).
     """
     full = _frame_points(frame)
     step = grid_step(full.shape[1], max_width)
@@ -173,11 +173,6 @@ def organised_cloud(
     p = _median_along_rays(np.where(valid[..., None], p, 0.0).astype(np.float32), valid, median)
     valid &= p[..., 2] > 0
     n, has = _window_normals(p, valid, k, smooth_radius, jump, agree)
-    coarse, has_coarse = _window_normals(p, valid, 2 * k, 2 * smooth_radius, jump, agree)
-    fill = has_coarse & ~has
-    n[fill] = coarse[fill]
-    has |= fill
-    n = np.where(has[..., None], n, 0.0).astype(np.float32)
     noisy = np.zeros_like(valid)
     if frame.confidence is not None and frame.amplitude is not None and valid.any():
         # a dark surface, not a far one: low confidence and a low reflectivity A·r²
@@ -185,5 +180,11 @@ def organised_cloud(
         reflectivity = amp * np.einsum("hwc,hwc->hw", p, p)
         dark = reflectivity < DARK_REFLECTIVITY * np.median(reflectivity[valid])
         noisy = valid & dark & (np.asarray(frame.confidence)[::step, ::step] < noisy_confidence)
+    if noisy.any():
+        coarse, has_coarse = _window_normals(p, valid, 2 * k, 2 * smooth_radius, jump, agree)
+        fill = has_coarse & noisy & ~has
+        n[fill] = coarse[fill]
+        has |= fill
+    n = np.where(has[..., None], n, 0.0).astype(np.float32)
     intr = frame.intrinsics
     return OrganisedCloud(p, valid, n, has, noisy, step, intr.fx / step, intr.fy / step)

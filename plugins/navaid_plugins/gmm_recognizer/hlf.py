@@ -17,7 +17,8 @@ HLF-3, step-shape with distance d (stairway): A and C parallel, of the same orie
     them) and offset by one step: horizontal A, C differ in height by d (the riser); vertical
     A, C face the same way and are d apart (the tread).
 HLF-4, parallelepiped-shape (box): A adjacent and perpendicular to B, meeting at a convex edge
-    (each lies behind the other's plane). Vector [O, A, H].
+    (each lies behind the other's plane), both at least ``FACE_M`` across (a table top's 3 cm
+    edge is no box face). Vector [O, A, H].
 HLF-5, side-above with distances d1, d2 (monitor): vertical A entirely above horizontal B;
     d1 = A's projection-distance to B (m), d2 = the minimum horizontal distance between A's points
     projected onto B and B's points (m).
@@ -37,8 +38,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .llf import LLF, plane_basis
-from .patches import Patch
+from .llf import LLF
+from .patches import Patch, plane_basis
 
 __all__ = ["HLF_NAMES", "HLF_DIMS", "HlfResult", "extract_hlf"]
 
@@ -62,6 +63,7 @@ STEP_NEAR_M = 0.45
 STEP_RISE_M = (0.08, 0.30)
 STEP_RUN_M = (0.15, 0.50)
 CONVEX_M = 0.02
+FACE_M = 0.1
 ABOVE_D1_M = (0.04, 0.6)
 ABOVE_D2_M = 0.6
 TABLE_D_M = (0.25, 1.6)
@@ -195,7 +197,8 @@ def extract_hlf(patches: list[Patch], llf: LLF) -> HlfResult:
         # HLF-4: convex perpendicular edge
         if 3 not in found:
             for j, b in enumerate(patches):
-                if j != i and llf.is_adjacent[i, j] and llf.is_perpendicular[i, j]:
+                if (j != i and llf.is_adjacent[i, j] and llf.is_perpendicular[i, j]
+                        and a.size.min() >= FACE_M and b.size.min() >= FACE_M):
                     if a.distance_to_plane(b.centroid) < -CONVEX_M and b.distance_to_plane(a.centroid) < -CONVEX_M:
                         Q[3, i, j] = True
             if Q[3, i].any():

@@ -27,7 +27,7 @@ import cv2
 import numba
 import numpy as np
 
-from .patches import Patch
+from .patches import Patch, plane_basis
 
 __all__ = ["LLF", "compute_llf", "PARALLEL_RAD", "COPLANAR_M", "ADJACENT_M", "EXACT_DISTANCE_M"]
 
@@ -83,16 +83,6 @@ def _min_distances(samples, starts, lo, hi, exact):
     return out
 
 
-def plane_basis(normal: np.ndarray) -> np.ndarray:
-    """2×3 orthonormal in-plane axes of a plane with unit ``normal`` (the first one horizontal
-    unless the plane is horizontal)."""
-    a = np.cross([0.0, 0.0, 1.0], normal)
-    if np.linalg.norm(a) < 1e-3:
-        a = np.array([1.0, 0.0, 0.0]) - normal[0] * normal
-    a /= np.linalg.norm(a)
-    return np.stack([a, np.cross(normal, a)])
-
-
 def _hull(points2d: np.ndarray) -> np.ndarray:
     return cv2.convexHull(points2d.astype(np.float32))
 
@@ -125,9 +115,9 @@ def compute_llf(patches: list[Patch]) -> LLF:
     plane_angle = np.arccos(np.clip(np.abs(normals @ normals.T), 0.0, 1.0))
     to_plane = np.abs(centroids @ normals.T + offsets[None, :])  # [i, j]: centroid i to plane j
     parallel_distance = 0.5 * (to_plane + to_plane.T)
-    projection_distance = np.array(
-        [[float(np.min(np.abs(pi.sample @ pj.normal + pj.offset))) for pj in patches] for pi in patches]
-    )
+    # [i, j]: min over P_i's samples of |n_j·x + d_j| (the minimum of a linear function over a
+    # planar region lies on its boundary, which the samples are)
+    projection_distance = np.minimum.reduceat(np.abs(samples @ normals.T + offsets[None, :]), starts[:-1], axis=0)
     is_parallel = plane_angle < PARALLEL_RAD
     is_perpendicular = plane_angle > np.pi / 2 - PARALLEL_RAD
     is_coplanar = is_parallel & (parallel_distance < COPLANAR_M)

@@ -106,7 +106,7 @@ def _fit_plane(points: np.ndarray, towards: np.ndarray | None = None) -> np.ndar
     """Least-squares plane [n, d] of (M, 3) points; n oriented like ``towards`` (or to the camera)."""
     c = points.mean(axis=0)
     q = points - c
-    _, vecs = np.linalg.eigh(q.T @ q)
+    _, vecs = np.linalg.eigh(q.T @ q)  # 3×3: cheap
     n = vecs[:, 0]
     if towards is not None:
         if n @ towards < 0:
@@ -131,8 +131,8 @@ def segment_planes(cloud: OrganisedCloud, params: NccRansacParams = NccRansacPar
         idx = np.flatnonzero(free)
         if idx.size < params.min_points:
             break
-        sub = idx if idx.size <= params.score_points else rng.choice(idx, params.score_points, replace=False)
-        seeds = rng.choice(idx, min(params.hypotheses, idx.size), replace=False)
+        sub = idx if idx.size <= params.score_points else idx[rng.integers(0, idx.size, params.score_points)]
+        seeds = idx[rng.integers(0, idx.size, params.hypotheses)]
         best, _ = _score(pts, nrm, sub, seeds, t0, t1, cos_t)
         n = nrm[best].astype(np.float64)
         plane = np.array([*n, -n @ pts[best]])

@@ -18,7 +18,19 @@ from .cloud import OrganisedCloud
 from .ncc_ransac import PlaneSegment
 from .up import LevelFrame
 
-__all__ = ["Patch", "make_patches", "MAX_SAMPLE_POINTS"]
+
+def plane_basis(normal: np.ndarray) -> np.ndarray:
+    """2×3 orthonormal in-plane axes of a plane with unit ``normal`` (level frame; the first one
+    horizontal unless the plane is horizontal)."""
+    nx, ny, nz = normal
+    a = np.array([-ny, nx, 0.0])  # z × n
+    if a @ a < 1e-6:
+        a = np.array([1.0, 0.0, 0.0]) - nx * normal
+    a /= np.sqrt(a @ a)
+    b = np.array([ny * a[2] - nz * a[1], nz * a[0] - nx * a[2], nx * a[1] - ny * a[0]])  # n × a
+    return np.stack([a, b])
+
+__all__ = ["Patch", "make_patches", "plane_basis", "MAX_SAMPLE_POINTS"]
 
 #: points kept per patch for the pairwise distances (a regular subsample of its pixels).
 MAX_SAMPLE_POINTS = 160
@@ -32,7 +44,8 @@ class Patch:
     patches), ``offset`` its plane's d (n·X + d = 0, level frame, m); ``points`` (M, 3) level-frame
     points with z = height above the ground (m); ``sample`` (≤ MAX_SAMPLE_POINTS, 3) of them,
     boundary pixels first; ``centroid`` (3,); ``pixels`` flat grid indices;
-    ``O`` orientation (rad), ``A`` area (m²), ``H`` maximum height (m).
+    ``O`` orientation (rad), ``A`` area (m²), ``H`` maximum height (m); ``size`` (2,) its 2–98 %
+    spread (m) along its in-plane axes (horizontal first, see :func:`.llf.plane_basis`).
     """
 
     index: int
@@ -45,6 +58,7 @@ class Patch:
     O: float
     A: float
     H: float
+    size: np.ndarray
 
     @property
     def bf(self) -> np.ndarray:
@@ -91,5 +105,6 @@ def make_patches(cloud: OrganisedCloud, segments: list[PlaneSegment], level: Lev
         offset = float(-n @ c)
         O = float(np.arccos(np.clip(abs(n[2]), 0.0, 1.0)))
         A = cloud.area(seg.pixels, seg.plane[:3])
-        out.append(Patch(i, n, offset, pts, _sample(grid, seg.pixels, cloud.shape), c, seg.pixels, O, A, float(pts[:, 2].max())))
+        lo, hi = np.percentile(pts @ plane_basis(n).T, [2, 98], axis=0)
+        out.append(Patch(i, n, offset, pts, _sample(grid, seg.pixels, cloud.shape), c, seg.pixels, O, A, float(pts[:, 2].max()), hi - lo))
     return out

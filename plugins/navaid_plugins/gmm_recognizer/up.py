@@ -10,10 +10,11 @@ The Basic Features need the Z axis (up) and heights above the ground. Sources, i
 
 The *level frame* L has its origin at the camera, z up, x the camera's optical axis projected on
 the horizontal, y = z × x (left): bearings are atan2(y, x) (positive to the left).
-Heights are above the ground plane: ``floor`` when provided, else the near-horizontal patch at
-least ``min_drop_m`` below the camera and ``min_area_m2`` large that comes nearest to the camera's
-foot horizontally (the user stands on the ground: this picks the floor, not a lower landing of a
-stairway going down), else the camera is assumed ``default_height_m`` above the ground (a choice:
+Heights are above the ground plane: ``floor`` when provided, else one of the near-horizontal
+patches at least ``min_drop_m`` below the camera and ``min_area_m2`` large: the lowest of them
+(a table top seen before the floor is above it), unless horizontal patches step down from the
+nearest one (horizontally, from the camera's foot: where the user stands) to the lowest in
+steps of at most ``STEP_M`` (treads of a stairway going down: the user stands at its top), else the camera is assumed ``default_height_m`` above the ground (a choice:
 the paper measures Z in its registered map).
 """
 
@@ -29,6 +30,8 @@ __all__ = ["LevelFrame", "up_from_imu", "up_from_planes", "level_frame", "ground
 
 #: a patch is horizontal when its normal is within this of up (rad).
 HORIZONTAL_RAD = np.radians(15.0)
+#: largest height step (m) between horizontal patches that chain into a stairway going down.
+STEP_M = 0.3
 
 
 @dataclass
@@ -89,7 +92,7 @@ def ground_height(
     points: list[np.ndarray],
     floor: Floor | None,
     min_drop_m: float = 0.3,
-    min_area_m2: float = 0.25,
+    min_area_m2: float = 0.1,
     default_height_m: float = 0.8,
 ) -> tuple[float, int | None]:
     """(camera height above the ground (m), index of the ground patch or None).
@@ -97,21 +100,28 @@ def ground_height(
     ``planes`` [n, d], ``points`` (M, 3) of each patch, camera frame; with ``floor`` the camera
     height is the floor plane's d (n·X + d = 0, n up, so the camera at X = 0 is d above it)."""
     up = np.asarray(up_camera, float)
-    best, best_reach, height = None, np.inf, None
+    candidates = []  # (reach, depth below the camera, index)
+    levels = []  # depths below the camera of every horizontal patch
     for i, (pl, a, pts) in enumerate(zip(planes, areas, points)):
         n = np.asarray(pl[:3], float)
         c = float(n @ up)
-        if abs(c) < np.cos(HORIZONTAL_RAD) or a < min_area_m2:
+        if abs(c) < np.cos(HORIZONTAL_RAD):
             continue
         h = pl[3] / c  # plane n·X + d = 0 ⇒ up·X = −d/c on it; the camera is h above it
-        if h < min_drop_m:
+        levels.append(h)
+        if h < min_drop_m or a < min_area_m2:
             continue
         horizontal = pts - np.outer(pts @ up, up)
-        reach = float(np.percentile(np.linalg.norm(horizontal, axis=1), 2))
-        if reach < best_reach:
-            best, best_reach, height = i, reach, h
+        candidates.append((float(np.percentile(np.linalg.norm(horizontal, axis=1), 2)), float(h), i))
+    best = None
+    if candidates:
+        nearest = min(candidates)
+        best = max(candidates, key=lambda c: c[1])
+        between = np.sort([h for h in levels if nearest[1] - 1e-6 <= h <= best[1] + 1e-6])
+        if best is not nearest and between.size >= 3 and np.all(np.diff(between) <= STEP_M):
+            best = nearest
     if floor is not None:
-        return float(floor.plane_camera[3]), best
+        return float(floor.plane_camera[3]), None if best is None else best[2]
     if best is None:
         return default_height_m, None
-    return float(height), best
+    return best[1], best[2]

@@ -1,0 +1,88 @@
+"""Features on known geometry: Basic Features of the ground and walls, the LLF matrices'
+properties, the step-shape HLF of a rendered staircase and the box's parallelepiped-shape."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from navaid_plugins.gmm_recognizer.dataset import patch_truth
+from navaid_plugins.gmm_recognizer.hlf import HLF_DIMS
+from navaid_plugins.gmm_recognizer.recognizer import analyse
+
+from .conftest import labelled
+
+
+def _stairway_up(n: int = 6):
+    """The first Type I stairway scenes going up (with their analyses)."""
+    out = []
+    for i in range(n):
+        lf = labelled("stairway", i, kind="type1", seed=0)
+        if lf.spec.dims["up"]:
+            out.append((lf, analyse(lf.frame)))
+    return out
+
+
+def test_basic_features_of_ground_and_wall():
+    lf = labelled("ground", 0)
+    a = analyse(lf.frame)
+    truth = patch_truth(a, lf.class_labels)
+    # the up direction comes from the accelerometer; the camera height from the ground plane
+    assert a.level.source == "imu"
+    assert abs(a.level.camera_height - lf.spec.camera_height) < 0.05
+    for p, t in zip(a.patches, truth):
+        if p.pixels.size < 1000:
+            continue
+        if t == "ground":
+            assert p.O < np.radians(3) and abs(p.H) < 0.06
+        elif t == "wall":
+            assert p.O > np.radians(87) and p.H > 0.3 and p.A > 0.3
+
+
+def test_llf_matrices_are_consistent():
+    lf, a = _stairway_up(2)[0]
+    llf = a.llf
+    n = len(a.patches)
+    for m in (llf.plane_distance, llf.plane_angle, llf.parallel_distance):
+        assert m.shape == (n, n) and np.allclose(m, m.T)
+    assert np.all(llf.plane_angle >= 0) and np.all(llf.plane_angle <= np.pi / 2 + 1e-9)
+    assert np.all(llf.is_coplanar <= llf.is_parallel)
+    assert not np.any(llf.is_parallel & llf.is_perpendicular)
+    # a patch's projection distance to its own plane is ~0
+    assert np.all(np.abs(np.diag(llf.projection_distance)) < 0.05)
+    assert np.all((llf.projection_overlap_rate >= 0) & (llf.projection_overlap_rate <= 1 + 1e-6))
+
+
+def test_rendered_staircase_gives_step_shape_hlfs():
+    rises, runs = [], []
+    for lf, a in _stairway_up(6):
+        truth = patch_truth(a, lf.class_labels)
+        riser, tread = lf.spec.dims["riser"], lf.spec.dims["tread"]
+        for p, t, v in zip(a.patches, truth, a.hlf.vectors):
+            if t != "stairway" or 3 not in v:
+                continue
+            assert len(v[3]) == HLF_DIMS[3]
+            d = v[3][3]
+            if p.O < np.radians(20):
+                rises.append(d / riser)  # treads: d = the riser height
+            else:
+                runs.append(d / tread)  # risers: d = the tread depth
+    assert len(rises) >= 5 and len(runs) >= 3
+    assert abs(np.median(rises) - 1.0) < 0.15
+    assert abs(np.median(runs) - 1.0) < 0.25
+
+
+def test_box_faces_are_parallelepiped_shaped():
+    found = 0
+    for i in range(4):
+        lf = labelled("parallelepiped", i, kind="type1", seed=0)
+        a = analyse(lf.frame)
+        truth = patch_truth(a, lf.class_labels)
+        boxes = [i for i, t in enumerate(truth) if t == "parallelepiped"]
+        with_hlf4 = [i for i in boxes if 4 in a.hlf.vectors[i]]
+        for i in with_hlf4:
+            partners = np.flatnonzero(a.hlf.Q[3, i])
+            assert all(truth[j] == "parallelepiped" for j in partners)
+        found += bool(with_hlf4)
+        # no ground or wall patch is box-shaped
+        assert not any(4 in a.hlf.vectors[i] for i, t in enumerate(truth) if t == "ground")
+    assert found >= 3
