@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from navaid_plugins.gmm_recognizer.scenes import CLASSES, NO_CLASS, draw_specs, render_spec, save_preview
+from navaid_plugins.gmm_recognizer.scenes import CLASSES, NO_CLASS, build_scene, draw_specs, render_spec, save_preview
 from navaid_plugins.gmm_recognizer.scenes_camera import MOUNTS, coverage
 from navaid_plugins.gmm_recognizer.scenes_sites import RANGES
 
@@ -195,8 +195,6 @@ def test_rgbd_mode_and_coverage():
     frac = lf.class_fractions()
     assert frac["table"] > 0.02
     tof = render_spec(dataclasses.replace(spec, mode="tof"))
-    from navaid_plugins.gmm_recognizer.scenes import build_scene
-
     scene, objects = build_scene(spec)
     table_boxes = [b for k in objects[0].items for b in scene.items[k].boxes]
     est = coverage(table_boxes, spec.world_from_camera)
