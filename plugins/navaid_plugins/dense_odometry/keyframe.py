@@ -20,33 +20,31 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-
-
 import numba
 import numpy as np
 
 from .pyramid import Level
+from .residuals import _FAST
 from .solver import Alignment, KeyLevel
 
 __all__ = ["select_points", "make_keyframe", "KeyframePolicy"]
 
 
-@numba.njit(cache=True, nogil=True)
-def _select_pixels(gray, rho, border, max_points, gradient_share, edge_ratio):
-    """(rows, cols) of the selected pixels, in raster order. A pixel is a candidate when its inverse
-    depth is valid and, when ``edge_ratio`` > 0, the valid inverse depths of its 3×3 neighbourhood
-    are within ``edge_ratio`` of one another (no discontinuity between two measured surfaces;
-    pixels beside holes stay candidates). Every candidate is kept when they are at most
-    ``max_points``; else the ``gradient_share`` × max_points of highest score (threshold from a
-    1024-bin score histogram, ties of the threshold bin in raster order) and, for the rest of the
-    budget, every k-th of the remaining valid pixels."""
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _select_pixels(gray, rho, border, max_points, gradient_share, edge_ratio, fx, fy, cx, cy):
+    """(points N×3 float64 back-projected in the keyframe camera frame (m), their intensities N)
+    of the selected pixels, in raster order. A pixel is a candidate when its inverse depth is
+    valid and, when ``edge_ratio`` > 0, the valid inverse depths of its 3×3 neighbourhood are
+    within ``edge_ratio`` of one another (no discontinuity between two measured surfaces; pixels
+    beside holes stay candidates). Every candidate is kept when they are at most ``max_points``;
+    else the ``gradient_share`` × max_points of highest score (threshold from a 4096-bin
+    histogram of the score over [0, an upper bound of its maximum], ties of the threshold bin in
+    raster order) and, for the rest of the budget, every k-th of the remaining candidates.
+    Three passes: candidates and gradients; score histogram; selection and back-projection."""
     h, w = rho.shape
-    score = np.zeros((h, w), np.float32)
+    grad_i = np.zeros((h, w), np.float32)
     grad_d = np.zeros((h, w), np.float32)
     valid = np.zeros((h, w), np.bool_)
-    sum_i = 0.0
-    sum_d = 0.0
-    count = 0
     for y in range(border, h - border):
         for x in range(border, w - border):
             if rho[y, x] <= 0.0:
@@ -63,79 +61,82 @@ def _select_pixels(gray, rho, border, max_points, gradient_share, edge_ratio):
                 if hi - lo > edge_ratio * lo:
                     continue
             valid[y, x] = True
-            count += 1
             gx = 0.5 * (gray[y, x + 1] - gray[y, x - 1])
             gy = 0.5 * (gray[y + 1, x] - gray[y - 1, x])
-            score[y, x] = math.sqrt(gx * gx + gy * gy)
+            gi = math.sqrt(gx * gx + gy * gy)
             dx = 0.0
             dy = 0.0
             if rho[y, x - 1] > 0.0 and rho[y, x + 1] > 0.0:
                 dx = 0.5 * (rho[y, x + 1] - rho[y, x - 1])
             if rho[y - 1, x] > 0.0 and rho[y + 1, x] > 0.0:
                 dy = 0.5 * (rho[y + 1, x] - rho[y - 1, x])
-            grad_d[y, x] = math.sqrt(dx * dx + dy * dy)
-            sum_i += score[y, x]
-            sum_d += grad_d[y, x]
-    chosen = valid.copy()
-    if count > max_points:
-        chosen[:, :] = False
-        n_grad = int(gradient_share * max_points)
-        if n_grad > 0:
-            inv_i = count / max(sum_i, 1e-12)
-            inv_d = count / max(sum_d, 1e-12)
-            top = 0.0
-            for y in range(h):
-                for x in range(w):
-                    if valid[y, x]:
-                        score[y, x] = score[y, x] * inv_i + grad_d[y, x] * inv_d
-                        top = max(top, score[y, x])
-            bins = 1024
-            scale = (bins - 1) / max(top, 1e-12)
-            histogram = np.zeros(bins, np.int64)
-            for y in range(h):
-                for x in range(w):
-                    if valid[y, x]:
-                        histogram[int(score[y, x] * scale)] += 1
-            threshold = bins - 1
-            above = histogram[threshold]
-            while threshold > 0 and above + histogram[threshold - 1] <= n_grad:
-                threshold -= 1
-                above += histogram[threshold]
-            ties = n_grad - above  # taken from the bin below the threshold
-            for y in range(h):
-                for x in range(w):
-                    if valid[y, x]:
-                        b = int(score[y, x] * scale)
-                        if b >= threshold or (b == threshold - 1 and ties > 0):
-                            if b < threshold:
-                                ties -= 1
-                            chosen[y, x] = True
-                            n_grad -= 1
-        n_rest = max_points - int(gradient_share * max_points)
-        remaining = count - (int(gradient_share * max_points) - n_grad)
-        if n_rest > 0 and remaining > 0:
-            stride = max((remaining + n_rest - 1) // n_rest, 1)
-            seen = 0
-            for y in range(h):
-                for x in range(w):
-                    if valid[y, x] and not chosen[y, x]:
-                        if seen % stride == 0 and n_rest > 0:
-                            chosen[y, x] = True
-                            n_rest -= 1
-                        seen += 1
-    return np.nonzero(chosen)
+            gd = math.sqrt(dx * dx + dy * dy)
+            grad_i[y, x] = gi
+            grad_d[y, x] = gd
+    # reductions apart from the loop above, so that they vectorise (invalid pixels hold 0)
+    count = int(np.sum(valid))
+    sum_i = float(np.sum(grad_i))
+    sum_d = float(np.sum(grad_d))
+    top_i = float(np.max(grad_i))
+    top_d = float(np.max(grad_d))
+    n_out = min(count, max_points)
+    n_grad = int(gradient_share * max_points) if count > max_points else 0
+    bins = 4096
+    inv_i = count / max(sum_i, 1e-12)
+    inv_d = count / max(sum_d, 1e-12)
+    scale = (bins - 1) / max(top_i * inv_i + top_d * inv_d, 1e-12)
+    threshold = bins
+    ties = 0
+    if n_grad > 0:
+        histogram = np.zeros(bins, np.int64)
+        for y in range(border, h - border):
+            for x in range(border, w - border):
+                if valid[y, x]:
+                    histogram[int((grad_i[y, x] * inv_i + grad_d[y, x] * inv_d) * scale)] += 1
+        threshold = bins - 1
+        above = histogram[threshold]
+        while threshold > 0 and above + histogram[threshold - 1] <= n_grad:
+            threshold -= 1
+            above += histogram[threshold]
+        ties = n_grad - above  # taken from the bin below the threshold, in raster order
+    n_rest = n_out - n_grad
+    stride = max((count - n_grad + n_rest - 1) // max(n_rest, 1), 1)
+    points = np.empty((n_out, 3))
+    values = np.empty(n_out)
+    k = 0
+    seen = 0
+    for y in range(border, h - border):
+        for x in range(border, w - border):
+            if not valid[y, x] or k >= n_out:
+                continue
+            take = count <= max_points
+            if not take and n_grad > 0:
+                b = int((grad_i[y, x] * inv_i + grad_d[y, x] * inv_d) * scale)
+                if b >= threshold:
+                    take = True
+                elif b == threshold - 1 and ties > 0:
+                    ties -= 1
+                    take = True
+            if not take and count > max_points:
+                if seen % stride == 0 and n_rest > 0:
+                    take = True
+                    n_rest -= 1
+                seen += 1
+            if take:
+                z = 1.0 / rho[y, x]
+                points[k, 0] = (x - cx) / fx * z
+                points[k, 1] = (y - cy) / fy * z
+                points[k, 2] = z
+                values[k] = gray[y, x]
+                k += 1
+    return points[:k], values[:k]
 
 
 def select_points(level: Level, max_points: int, gradient_share: float = 0.5, edge_ratio: float = 0.1, border: int = 2) -> KeyLevel:
     """The keyframe's points at one level, back-projected (see the module docstring)."""
-    ys, xs = _select_pixels(level.gray, level.inv_depth, border, max_points, gradient_share, edge_ratio)
     K = level.intrinsics
-    z = 1.0 / level.inv_depth[ys, xs].astype(np.float64)
-    points = np.empty((ys.size, 3))
-    points[:, 0] = (xs - K.cx) / K.fx * z
-    points[:, 1] = (ys - K.cy) / K.fy * z
-    points[:, 2] = z
-    return KeyLevel(points=points, gray=level.gray[ys, xs].astype(np.float64))
+    points, gray = _select_pixels(level.gray, level.inv_depth, border, max_points, gradient_share, edge_ratio, K.fx, K.fy, K.cx, K.cy)
+    return KeyLevel(points=points, gray=gray)
 
 
 def make_keyframe(pyramid: list[Level], max_points: tuple[int, ...], gradient_share: float = 0.5, edge_ratio: float = 0.1) -> list[KeyLevel]:

@@ -49,7 +49,9 @@ class DenseOdometryConfig(PluginConfig):
     )
     finest_level: int = Field(0, ge=0, description="finest pyramid level optimised (0 = full resolution, ≥ 0)")
     iterations: tuple[int, ...] = Field(
-        (4, 6, 8, 10, 12), min_length=1, description="LM iterations per level, finest first (count ≥ 1; the last repeats)"
+        (8, 6, 4),
+        min_length=1,
+        description="LM iterations per level, coarsest first (count ≥ 1; the last repeats for the finer levels)",
     )
     max_points: tuple[int, ...] = Field(
         (6000, 6000, 6000, 3000, 1200),
@@ -65,7 +67,12 @@ class DenseOdometryConfig(PluginConfig):
         description="never select keyframe pixels at depth discontinuities (3×3 spread beyond edge_ratio); "
         "off by default: on TUM fr1 the silhouettes carry much of the information",
     )
-    student_t_nu: float = Field(5.0, gt=0, description="degrees of freedom of the Student-t robust weights (> 0)")
+    student_t_nu: float = Field(
+        2.0,
+        gt=0,
+        description="degrees of freedom of the Student-t robust weights (> 0); 2: the residuals of "
+        "TUM fr1 are heavy-tailed (maximum-likelihood fits give ν ≈ 1–1.7), see docs/dense-odometry.md",
+    )
     edge_ratio: float = Field(
         0.1, gt=0, description="relative spread of inverse depth (fraction) above which 2×2 pixels straddle a depth edge"
     )

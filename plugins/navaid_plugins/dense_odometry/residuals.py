@@ -144,7 +144,7 @@ def linearise(points, ref_gray, T, fx, fy, cx, cy, gray, rho, edge_ratio, sigma_
     return visible, cost
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
 def student_t_scale(r, ok, nu, sigma0, iterations):
     """Scale σ of the Student-t distribution (ν dof) fitted to the residuals r[ok]: at most
     ``iterations`` steps of the fixed point σ² = mean((ν + 1)/(ν + r²/σ²) · r²), started from

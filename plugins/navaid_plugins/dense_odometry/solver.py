@@ -108,7 +108,9 @@ class Alignment:
 
 @dataclass(frozen=True)
 class SolverSettings:
-    """``iterations`` per level, finest first; ``nu`` Student-t degrees of freedom; ``min_step``
+    """``iterations`` per level, coarsest first (the last repeats for the finer levels: the
+    coarsest level starts from the prediction, the finer ones from an estimate within a pixel of
+    theirs); ``nu`` Student-t degrees of freedom; ``min_step``
     convergence threshold on |δ| (m and rad); ``edge_ratio`` of the inverse-depth sampler;
     ``finest_level`` the finest level optimised (0 = full resolution); ``photometric`` /
     ``geometric`` switch either residual kind off (for ablations); ``min_sigma_intensity`` and
@@ -117,8 +119,8 @@ class SolverSettings:
     1/(8·f·b) ≈ 0.003 m⁻¹), so that on near-perfect data the scale does not collapse to 0 and make
     the weights, and the relative weighting of the two residual kinds, degenerate."""
 
-    iterations: tuple[int, ...] = (4, 6, 8, 10, 12)
-    nu: float = 5.0
+    iterations: tuple[int, ...] = (8, 6, 4)
+    nu: float = 2.0
     min_step: float = 1e-5
     edge_ratio: float = 0.1
     finest_level: int = 0
@@ -253,7 +255,7 @@ def align(keyframe: list[KeyLevel], pyramid: list, T_init: np.ndarray, settings:
         if n < 6:
             continue
         K = level.intrinsics
-        budget = settings.iterations[min(lvl, len(settings.iterations) - 1)]
+        budget = settings.iterations[min(top - lvl, len(settings.iterations) - 1)]
         T, H, cost, count, inliers, visible, s_i, s_d, iterations = _align_level(
             key.points, key.gray, T, K.fx, K.fy, K.cx, K.cy, level.gray, level.inv_depth, settings.edge_ratio, settings.nu,
             budget, settings.min_step, settings.photometric, settings.geometric,
