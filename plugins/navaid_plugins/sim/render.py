@@ -54,7 +54,8 @@ class SceneGeometry:
     texture axes ``tu``/``tv`` (F, 3) and ``uv0`` (F, 2) m, ``material`` index, ``label`` id
     (uint8), ``shade`` factor, ``ir`` reflectivity; ``obj`` the item index. The Open3D scene holds
     two triangles per face, triangle k belonging to face k // 2. ``edges`` (E, 2, 3): every face
-    edge once (world, m), for the stride-2 casting's edge test.
+    edge once (world, m) and ``edge_faces`` (E, K) the faces it bounds (−1 padded), for the
+    coarse-to-fine casting's edge test; ``face_box`` (F,) the box of each face (6 per box).
     """
 
     def __init__(self, scene: Scene, texture_seed: int):
@@ -84,7 +85,8 @@ class SceneGeometry:
         #: 1 / (texel size of mip level l of material m) (texels per metre), (M, L)
         self.inv_texel = 1.0 / (self.texel_m[:, None] * (1 << np.arange(self.mip_levels))[None, :])
         self.ir = ir[self.material].astype(np.float32)
-        self.edges = _unique_edges(corners)
+        self.edges, self.edge_faces = _unique_edges(corners)
+        self.face_box = np.repeat(np.arange(f // 6, dtype=np.int32), 6)
         lam = np.abs(self.normal @ LIGHT_DIRECTION)
         self.shade = (AMBIENT + (1 - AMBIENT) * lam).astype(np.float32)
         vertices = corners.reshape(-1, 3).astype(np.float32)
@@ -92,6 +94,14 @@ class SceneGeometry:
         tris = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]], axis=1).reshape(-1, 3).astype(np.uint32)
         self.raycaster = o3d.t.geometry.RaycastingScene()
         self.raycaster.add_triangles(o3c.Tensor(vertices), o3c.Tensor(tris))
+
+    def visible_faces(self, camera: np.ndarray) -> np.ndarray:
+        """(F,) bool: the faces a camera at ``camera`` (3,) world may see: those facing it (or
+        edge-on), and every face of a box it is inside. A face turned away from a camera outside
+        its (closed, convex) box is always behind the box's front faces."""
+        front = self.normal @ camera + self.offset > -1e-9
+        inside = ~front.reshape(-1, 6).any(axis=1)
+        return front | inside[self.face_box]
 
     def cast(self, rays: np.ndarray) -> np.ndarray:
         """Face index hit by each ray (−1 for none); ``rays`` (N, 6) float32 world origin and
@@ -102,15 +112,20 @@ class SceneGeometry:
         return hit["primitive_ids"].numpy().view(np.int32) >> 1
 
 
-def _unique_edges(corners: np.ndarray) -> np.ndarray:
-    """(E, 2, 3) the edges of the faces ``corners`` (F, 4, 3), each once (the faces of a box
-    share their edges; ends equal to 1e-9 m are the same point)."""
-    seen: dict[tuple, np.ndarray] = {}
-    for quad in corners:
+def _unique_edges(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The edges of the faces ``corners`` (F, 4, 3), each once (faces share their edges; ends
+    equal to 1e-9 m are the same point): ``(edges (E, 2, 3), owners (E, K) int32)``, the faces
+    each edge bounds (−1 padded)."""
+    seen: dict[tuple, tuple[np.ndarray, list[int]]] = {}
+    for f, quad in enumerate(corners):
         for a, b in zip(quad, np.roll(quad, -1, axis=0)):
             key = tuple(sorted((tuple(np.round(a, 9) + 0.0), tuple(np.round(b, 9) + 0.0))))
-            seen.setdefault(key, np.stack([a, b]))
-    return np.ascontiguousarray(np.array(list(seen.values()), np.float64).reshape(-1, 2, 3))
+            seen.setdefault(key, (np.stack([a, b]), []))[1].append(f)
+    edges = np.ascontiguousarray(np.array([e for e, _ in seen.values()], np.float64).reshape(-1, 2, 3))
+    owners = np.full((len(seen), max((len(o) for _, o in seen.values()), default=1)), -1, np.int32)
+    for k, (_, faces) in enumerate(seen.values()):
+        owners[k, : len(faces)] = faces
+    return edges, owners
 
 
 def _mip_pyramid(textures: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
@@ -181,14 +196,20 @@ def _ray_table(intr: Intrinsics, stride: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _edge_blocks(edges, rot, origin, fx, fy, cx, cy, block, n_rows, n_cols, margin):
+def _edge_blocks(edges, edge_faces, visible, rot, origin, fx, fy, cx, cy, block, n_rows, n_cols, margin):
     """(n_rows, n_cols) bool: the image blocks (block (J, I) spans the pixels [J·block,
-    (J+1)·block] × [I·block, (I+1)·block]) that some of the ``edges`` (E, 2, 3) world, seen by
-    the camera at (``rot``, ``origin``) = T_world_camera and clipped at 1 mm in front of it,
-    passes within ``margin`` px of."""
+    (J+1)·block] × [I·block, (I+1)·block]) that some of the ``edges`` (E, 2, 3) world bounding
+    a ``visible`` face (``edge_faces`` (E, K)), seen by the camera at (``rot``, ``origin``) =
+    T_world_camera and clipped at 1 mm in front of it, passes within ``margin`` px of."""
     mask = np.zeros((n_rows, n_cols), np.bool_)
     z_near = 1e-3
     for e in range(edges.shape[0]):
+        bounds_visible = False
+        for k in range(edge_faces.shape[1]):
+            if edge_faces[e, k] >= 0 and visible[edge_faces[e, k]]:
+                bounds_visible = True
+        if not bounds_visible:
+            continue
         pa = np.empty(3)
         pb = np.empty(3)
         for r in range(3):  # camera frame: Rᵀ (X − t)
@@ -243,12 +264,8 @@ def _refine_grid(coarse, crossed, height, width, stride, image_width):
             out[2 * j + 1, 2 * i + 1] = f
             out[2 * j + 1, 2 * i + 2] = f
             out[2 * j + 2, 2 * i + 1] = f
-    n = 0
-    for j in range(height):
-        for i in range(width):
-            n += out[j, i] == -3
-    todo = np.empty(n, np.int64)
-    pixels = np.empty(n, np.int64)
+    todo = np.empty(height * width, np.int64)
+    pixels = np.empty(height * width, np.int64)
     n = 0
     for j in range(height):
         for i in range(width):
@@ -256,7 +273,7 @@ def _refine_grid(coarse, crossed, height, width, stride, image_width):
                 todo[n] = j * width + i
                 pixels[n] = stride * j * image_width + stride * i
                 n += 1
-    return out, todo, pixels
+    return out, todo[:n], pixels[:n]
 
 
 @numba.njit(cache=True)
@@ -383,9 +400,10 @@ def render(
     clock.lap("rays")
     face = geom.cast(rays).reshape(-(-h // top), -(-w // top))
     n_rays = len(rays)
+    visible = geom.visible_faces(origin) if stride == 2 else None
     for fine in COARSE_STRIDES[1:] if stride == 2 else ():
-        crossed = _edge_blocks(geom.edges, rot, origin, float(intr.fx), float(intr.fy), float(intr.cx), float(intr.cy),
-                               2.0 * fine, face.shape[0] - 1, face.shape[1] - 1, EDGE_MARGIN_PX)
+        crossed = _edge_blocks(geom.edges, geom.edge_faces, visible, rot, origin, float(intr.fx), float(intr.fy),
+                               float(intr.cx), float(intr.cy), 2.0 * fine, face.shape[0] - 1, face.shape[1] - 1, EDGE_MARGIN_PX)
         face, todo, pixels = _refine_grid(face, crossed, -(-h // fine), -(-w // fine), fine, w)
         clock.lap("ray casting")
         if todo.size:
