@@ -55,30 +55,112 @@ class FreeSpaceConfig(PluginConfig):
     wall_height_m: float = Field(1.5, gt=0.0, description="height above the floor (m, > 0) the top of a vertical plane must reach to be a wall")
 
 
-def _grid_points(state: State, stride: int, max_depth: float) -> tuple[np.ndarray, np.ndarray]:
-    """Camera-frame points (h, w, 3) of the frame on a pixel grid (m) and their validity (h, w)."""
+def _grid_points(state: State, stride: int, max_depth: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Camera-frame points (h, w, 3) of the frame on a pixel grid (m), their validity (h, w) and
+    the viewing ray (h, w, 3; z = 1) of every grid pixel, valid or not."""
     frame = state.frame
+    k = frame.intrinsics
     if frame.points is not None:
         pts = np.asarray(frame.points, dtype=np.float64)[::stride, ::stride]
+        shape = pts.shape[:2]
     else:
         z = np.asarray(frame.depth)[::stride, ::stride].astype(np.float64)
-        k = frame.intrinsics
-        v, u = np.mgrid[0 : z.shape[0], 0 : z.shape[1]] * stride
-        pts = np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], axis=-1)
+        shape = z.shape
+    v, u = np.mgrid[0 : shape[0], 0 : shape[1]] * stride
+    rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(shape)], axis=-1)
+    if frame.points is None:
+        pts = rays * z[..., None]
     z = pts[..., 2]
-    return pts, np.isfinite(z) & (z > 0.05) & (z < max_depth)
+    return pts, np.isfinite(z) & (z > 0.05) & (z < max_depth), rays
 
 
-def _drop_edges(grid: np.ndarray, valid: np.ndarray, plane: np.ndarray, tol: float, tol_z2: float) -> np.ndarray:
-    """Floor points (m, 3) at which the floor ends with a jump to something farther just above
-    them in the image: the line of sight passes over a hidden region there (the edge of a drop)."""
-    h = grid @ plane[:3] + plane[3]
+def _cell_valid_fraction(depth: np.ndarray, stride: int, shape: tuple[int, int], max_depth: float) -> np.ndarray:
+    """(h, w): the fraction of valid depth pixels in the stride × stride pixel cell of each grid
+    point (the grid point at its top left). A random dropout of the grid pixel, frequent near the
+    range limit, leaves its cell mostly valid; a speckle seen through an opening leaves it empty."""
+    h, w = shape
+    z = np.asarray(depth)[: h * stride, : w * stride]
+    ok = (np.isfinite(z) & (z > 0.05) & (z < max_depth)).astype(np.uint8)
+    ok = np.pad(ok, ((0, h * stride - ok.shape[0]), (0, w * stride - ok.shape[1])))
+    return ok.reshape(h, stride, w, stride).sum(axis=(1, 3)) / float(stride * stride)
+
+
+def _drop_edges(
+    grid: np.ndarray, valid: np.ndarray, cell_valid: np.ndarray, rays: np.ndarray, plane: np.ndarray, tol: float,
+    tol_z2: float, z_limit: float, range_margin: float = 0.1, seen_fraction: float = 0.2,
+    bridge_m: float = 0.5, step_m: float = 0.05,
+) -> np.ndarray:
+    """Points (m, 3) on the floor where the floor ends in the image (the edge of a drop).
+
+    Along each image column, upwards (farther on the floor), the last point of a run of ground
+    (within twice the floor tolerance: the far floor is noisy) is an edge when the next valid
+    point above it (across any run of missing depth) is not ground and lies below the floor plane
+    or farther by a jump (0.25 m + 0.02·z²): the line of sight passes over the edge into a hidden
+    region (e.g. the first step of a stairway going down hidden behind its edge); or when no pixel
+    cell above its upper neighbour's is seen (``cells_seen``, see :func:`_cells_seen`) although the ray of the grid
+    point above would meet the floor plane nearer than the sensing limit ``z_limit`` −
+    ``range_margin`` (m): the floor was in range there and was not seen (the stairwell beyond the
+    edge is out of range). Missing depth followed by ground again is a hole in the floor, not an
+    edge; floor that leaves the sensing range is not an edge either; a valid grid point without a
+    valid neighbour above or below it in its column is speckle and is not the next point above.
+
+    The edge is a line across the image but its points, one per column, lie up to a grid row
+    apart on the floor (~0.15 m at 4 m): points of neighbouring columns (≤ 2 apart) closer than
+    ``bridge_m`` are joined by points every ``step_m`` (m), so the edge is one obstacle without
+    gaps for the rays to slip through."""
+    n, d = plane[:3], plane[3]
+    h = grid @ n + d
     z = grid[..., 2]
-    floor = valid & (np.abs(h) <= tol + tol_z2 * z * z)
-    above_valid = valid[:-1] & ~floor[:-1]
-    jump = z[:-1] > z[1:] + 0.25 + 0.02 * z[1:] ** 2
-    edge = floor[1:] & above_valid & jump
-    return grid[1:][edge]
+    ground = valid & (np.abs(h) <= 2.0 * (tol + tol_z2 * z * z))
+    rows = np.arange(valid.shape[0])[:, None]
+    # for each grid point, the row of the nearest valid point at or above it (−1: none); isolated
+    # valid points (no valid neighbour above or below: speckle seen through an opening) are skipped
+    neighbour = np.zeros_like(valid)
+    neighbour[1:] |= valid[:-1]
+    neighbour[:-1] |= valid[1:]
+    solid = valid & neighbour
+    nearest_valid = np.maximum.accumulate(np.where(solid, rows, -1), axis=0)
+    cols = np.arange(valid.shape[1])[None, :]
+    above = nearest_valid[:-1]  # for the points of rows 1.., the nearest valid row above them
+    seen = above >= 0
+    a = np.maximum(above, 0)
+    z_above, ground_above, h_above = z[a, cols], ground[a, cols], h[a, cols]
+    z_here = z[1:]
+    jump = seen & ~ground_above & ((z_above > z_here + 0.25 + 0.02 * z_here**2) | (h_above < 0))
+    # rays that meet the floor plane nearer than the sensing limit
+    down = rays @ n
+    in_range = (down < 0) & (-d / np.where(down < 0, down, -1.0) < z_limit - range_margin)
+    seen_in_range = np.maximum.accumulate(in_range & (cell_valid >= seen_fraction), axis=0)
+    # for the point of row r: cells of rows ≤ r − 2 (index r − 1 of the shifted arrays)
+    clear = np.ones_like(valid[:-1])
+    clear[1:] = ~seen_in_range[:-2]
+    only_neighbour = np.ones_like(valid[:-1])
+    only_neighbour[1:] = ~in_range[:-2]
+    clear &= ~only_neighbour | (cell_valid[:-1] < 0.5)
+    unseen_floor = ~valid[:-1] & in_range[:-1] & clear
+    edge = ground[1:] & ~ground[:-1] & (jump | unseen_floor)
+    _, c = np.nonzero(edge)
+    # the edge points, dropped onto the floor plane along n
+    pts = grid[1:][edge]
+    pts = pts - (pts @ n + d)[:, None] * n
+    return _bridge(pts, c, bridge_m, step_m)
+
+
+def _bridge(points: np.ndarray, cols: np.ndarray, max_gap: float, step: float) -> np.ndarray:
+    """``points`` (m, 3) plus points every ``step`` (m) on the segments joining two of them whose
+    grid columns ``cols`` differ by 1 or 2 and which are closer than ``max_gap`` (m)."""
+    if len(points) < 2:
+        return points
+    dc = cols[None, :] - cols[:, None]
+    dist = np.linalg.norm(points[None, :, :] - points[:, None, :], axis=-1)
+    i, j = np.nonzero((dc >= 1) & (dc <= 2) & (dist < max_gap))
+    if len(i) == 0:
+        return points
+    k = np.maximum(np.ceil(dist[i, j] / step).astype(int), 1)
+    pair = np.repeat(np.arange(len(i)), k)
+    t = (np.arange(len(pair)) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
+    fill = points[i[pair]] + t[:, None] * (points[j[pair]] - points[i[pair]])
+    return np.concatenate([points, fill])
 
 
 def camera_heading(R_abs_cam: np.ndarray) -> float:
@@ -140,7 +222,7 @@ class FreeSpacePlugin(Scene):
         plane = np.asarray(state.floor.plane_camera, dtype=np.float64)
         plane = plane / np.linalg.norm(plane[:3])
         stride = max(1, round(c.stride * state.frame.intrinsics.width / 640))
-        grid, valid = _grid_points(state, stride, c.max_depth_m)
+        grid, valid, rays = _grid_points(state, stride, c.max_depth_m)
         pts = grid[valid]
         if len(pts) == 0:
             return None
@@ -153,7 +235,10 @@ class FreeSpacePlugin(Scene):
         # the floor is missing (the edge of a drop, e.g. a stairway going down); so is it past a
         # floor edge behind which the view jumps farther
         below = obstacle & (h_raw < 0)
-        edges = _drop_edges(grid, valid, plane, c.floor_tol_m, c.floor_tol_z2)
+        z_limit = float(np.percentile(pts[:, 2], 99.9))  # the sensing limit, as far as this frame shows
+        depth = state.frame.depth if state.frame.depth is not None else np.asarray(state.frame.points)[..., 2]
+        cells = _cell_valid_fraction(depth, stride, valid.shape, c.max_depth_m)
+        edges = _drop_edges(grid, valid, cells, rays, plane, c.floor_tol_m, c.floor_tol_z2, z_limit)
         obs_pts = np.concatenate([pts[obstacle], pts[below] * (plane[3] / (plane[3] - h_raw[below]))[:, None], edges])
         obs_pts_h = np.concatenate([h_raw[obstacle], h_raw[below], np.zeros(len(edges))])
         # voxel grid in the absolute frame (the paper filters, then transforms; the grid is aligned

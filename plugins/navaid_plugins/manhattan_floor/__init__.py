@@ -127,7 +127,7 @@ class ManhattanFloor(Scene):
                 self.stats["drift_reestimates"] += int(drift)
             # vertical-plane normals; near ones only (the depth noise, along the rays, biases far ones)
             walls_n = N[(np.abs(N @ up) < np.sin(np.deg2rad(10.0))) & (P[:, 2] < c.wall_normal_range_m)]
-            fitm = fit_manhattan(up, lines, walls_n, prior, self.rng, c.up_weight, c.wall_weight, c.assign_deg)
+            fitm = fit_manhattan(up, lines, walls_n, prior, c.up_weight, c.wall_weight, c.assign_deg)
             R_abs_cam = fitm.R_cam_abs.T
             if pose is not None:
                 self.T_abs_odom = np.eye(4)

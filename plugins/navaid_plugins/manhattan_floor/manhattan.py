@@ -7,7 +7,7 @@ Steps, with the paper's symbols:
    horizontal image lines vote for the two horizontal directions.
 2. Image line segments (OpenCV's LSD) give projection-plane normals l̄_i = (K⁻¹p₁ × K⁻¹p₂)/‖·‖.
    A horizontal line's 3D direction is up × l̄_i; these directions (and the wall normals) are
-   clustered by RANSAC on their yaw modulo 90°, which assigns every line to one of the three
+   clustered by RANSAC on their yaw modulo 90° (exhaustive over the one parameter), which assigns every line to one of the three
    vanishing points v_vp (x, y from the yaw, z from up).
 3. Orthogonality is enforced by optimising ω ∈ so(3), R_{k,Abs} = exp([ω]×) R₀, under an L1 loss
    (iteratively reweighted least squares) on d_opt = v_vpᵀ l̄_i, then an L2 refinement on the
@@ -93,20 +93,28 @@ def _circ_diff90(a: np.ndarray, b: float) -> np.ndarray:
     return np.abs(d)
 
 
-def ransac_yaw(yaws: np.ndarray, weights: np.ndarray, tol: float, rng: np.random.Generator, hypotheses: int = 512) -> float | None:
-    """The yaw (mod 90°, rad) with the largest weight of yaws within ``tol``, refined by the
-    weighted circular mean of its inliers; None without votes."""
-    if len(yaws) == 0:
+def consensus_yaw(yaws: np.ndarray, weights: np.ndarray, tol: float) -> float | None:
+    """The yaw (mod 90°, rad) with the largest weight of ``yaws`` within ``tol``, refined by the
+    weighted circular mean of its inliers; None without votes.
+
+    A RANSAC over the one free parameter made exhaustive: the hypotheses are the centres of bins
+    ``tol``/4 wide covering [0°, 90°), each scored by the weight within ± ``tol`` of it (a circular
+    running sum over the weighted histogram of the yaws: O(n + bins), no sampling)."""
+    if len(yaws) == 0 or weights.sum() <= 0:
         return None
-    idx = rng.choice(len(yaws), size=min(hypotheses, len(yaws)), replace=False, p=weights / weights.sum())
-    cands = yaws[idx]
-    diff = np.abs(np.mod(yaws[None, :] - cands[:, None] + np.pi / 4, np.pi / 2) - np.pi / 4)
-    score = ((diff < tol) * weights[None, :]).sum(axis=1)
-    best = cands[int(np.argmax(score))]
-    inl = _circ_diff90(yaws, best) < tol
-    ang = 4.0 * yaws[inl]  # period π/2 → full circle
-    mean = np.arctan2((weights[inl] * np.sin(ang)).sum(), (weights[inl] * np.cos(ang)).sum()) / 4.0
-    return float(np.mod(mean, np.pi / 2))
+    bins = max(int(np.ceil((np.pi / 2) / (tol / 4))), 4)
+    width = (np.pi / 2) / bins
+    hist = np.bincount(np.minimum((np.mod(yaws, np.pi / 2) / width).astype(np.intp), bins - 1), weights, bins)
+    half = int(round(tol / width))
+    padded = np.concatenate([hist[-half:], hist, hist[:half]]) if half else hist
+    csum = np.concatenate([[0.0], np.cumsum(padded)])
+    score = csum[2 * half + 1 :] - csum[: bins]  # weight within ± half bins of each bin
+    best = (int(np.argmax(score)) + 0.5) * width
+    for _ in range(2):
+        inl = _circ_diff90(yaws, best) < tol
+        ang = 4.0 * yaws[inl]  # period π/2 → full circle
+        best = np.arctan2((weights[inl] * np.sin(ang)).sum(), (weights[inl] * np.cos(ang)).sum()) / 4.0
+    return float(np.mod(best, np.pi / 2))
 
 
 @dataclass
@@ -148,7 +156,6 @@ def fit_manhattan(
     lines: LineSet,
     wall_normals: np.ndarray,
     prior: np.ndarray | None,
-    rng: np.random.Generator,
     up_weight: float = 50.0,
     wall_weight: float = 10.0,
     assign_deg: float = 3.0,
@@ -165,7 +172,7 @@ def fit_manhattan(
     ``wall_weight`` weigh the pseudo-lines of the floor normal and of each wall-normal cluster
     against one 100-px line; ``assign_deg`` is the line-to-vanishing-point threshold.
     The yaw's rough candidate comes from the wall normals (at least ``min_wall_normals``), else
-    from the prior; when the lines' RANSAC (votes weighted by length²) settles farther than
+    from the prior; when the lines' consensus (:func:`consensus_yaw`, votes weighted by length²) settles farther than
     ``rough_window_deg`` from it, its winner is kept only on a first estimate (no ``prior``) with
     at least five times the support of the best line cluster near the candidate; otherwise that
     nearby cluster wins (so the many short texture segments of a feature-poor view cannot); without
@@ -178,8 +185,7 @@ def fit_manhattan(
     # --- rough yaw candidate (modulo 90°): the vertical-plane normals, else the prior ---
     rough = None
     if len(wall_normals) >= min_wall_normals:
-        votes = wall_normals[rng.choice(len(wall_normals), size=min(400, len(wall_normals)), replace=False)]
-        rough = ransac_yaw(_yaw_mod90(votes, e1, e2), np.ones(len(votes)), tol, rng)
+        rough = consensus_yaw(_yaw_mod90(wall_normals, e1, e2), np.ones(len(wall_normals)), tol)
     elif prior is not None:
         px = prior[:, 0] - up * (prior[:, 0] @ up)
         if np.linalg.norm(px) > 1e-6:
@@ -191,13 +197,13 @@ def fit_manhattan(
     ok = norms > 1e-6
     line_yaws = _yaw_mod90(line_dirs[ok] / norms[ok, None], e1, e2)
     line_w = (lines.lengths[horiz][ok] / 100.0) ** 2  # long structural lines outvote short texture
-    yaw = ransac_yaw(line_yaws, line_w, tol, rng) if line_w.sum() >= 1.0 else rough
+    yaw = consensus_yaw(line_yaws, line_w, tol) if line_w.sum() >= 1.0 else rough
     if rough is not None and yaw is not None and _circ_diff90(np.array([yaw]), rough)[0] > np.deg2rad(rough_window_deg):
         # the lines' winner disagrees with the rough candidate: keep it only on a first estimate
         # (no prior) and when its consensus is at least five times that of the best line cluster
         # near the candidate
         near = _circ_diff90(line_yaws, rough) < np.deg2rad(rough_window_deg)
-        near_yaw = ransac_yaw(line_yaws[near], line_w[near], tol, rng) if line_w[near].sum() >= 1.0 else rough
+        near_yaw = consensus_yaw(line_yaws[near], line_w[near], tol) if line_w[near].sum() >= 1.0 else rough
 
         def support(y: float) -> float:
             return float(line_w[_circ_diff90(line_yaws, y) < tol].sum())
