@@ -60,9 +60,11 @@ def _ray_distances(origin, directions, segments):
             den = r0 * e1 - r1 * e0
             if abs(den) <= 1e-12:
                 continue
-            s = (a0 * e1 - a1 * e0) / den
             u = (a0 * r1 - a1 * r0) / den
-            if s > 1e-9 and u >= -1e-9 and u <= 1 + 1e-9 and s < best:
+            if u < -1e-9 or u > 1 + 1e-9:
+                continue
+            s = (a0 * e1 - a1 * e0) / den
+            if s > 1e-9 and s < best:
                 best = s
         out[k] = best
     return out
@@ -234,13 +236,16 @@ class SceneTruth:
         each range's ray angles are a subset of the largest range's."""
         o = np.asarray(origin, np.float64)
         ranges = [float(r) for r in ranges_m]
-        angles = self._ray_angles(o, yaw, right, left, max(ranges))
+        top = max(ranges)
+        angles = self._ray_angles(o, yaw, right, left, top)
         r = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (K, 2)
         dist = _ray_distances(o, r, self.blockers)
         out = []
         for max_range_m in ranges:
-            own = self._ray_angles(o, yaw, right, left, max_range_m)
-            k = np.searchsorted(angles, own)
+            if max_range_m == top:
+                out.append(self._polygon(o, r, dist, max_range_m))
+                continue
+            k = np.searchsorted(angles, self._ray_angles(o, yaw, right, left, max_range_m))
             out.append(self._polygon(o, r[k], dist[k], max_range_m))
         return out
 
