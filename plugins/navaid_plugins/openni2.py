@@ -10,9 +10,10 @@ Nearness is ``|ln(w·h / W·H)| + |ln(fps / FPS)|`` (pixel count and rate ratios
 towards the larger mode.
 
 Frames: ``depth`` float32 metres (0 = invalid) from ``DEPTH_1_MM`` or ``DEPTH_100_UM``; ``color``
-RGB uint8; ``timestamp`` the depth frame's device timestamp (µs → s); colour is paired with the
-depth frame whose device timestamp is nearest (within half a frame period), or, in a recording
-(whose streams are each timed from their own first frame), the colour frame of the same index.
+RGB uint8; ``timestamp`` the depth frame's device timestamp (µs → s); colour is the frame nearest
+in device time among those that came before the next depth frame (both streams are read as their
+frames come), or, in a recording (whose streams are each timed from their own first frame), the
+colour frame of the same index.
 Intrinsics from the stream's field of view (OpenNI's own model, ``fx = W / (2·tan(hfov/2))``,
 ``cx = W/2``) or, when the device does not report it, the Xtion Pro Live's (58.6° × 45.6°,
 PS1080's reported FOV).
@@ -201,6 +202,7 @@ class OpenNI2Sensor(Sensor):
         self._color_frames: int | None = None  # a recording's colour frames
         self._pending: deque[tuple[int, int, np.ndarray]] = deque()  # a recording's depth frames read ahead
         self._colors: dict[int, np.ndarray] = {}  # a recording's colour frames read, by index
+        self._recent_colors: deque[tuple[int, int, np.ndarray]] = deque(maxlen=3)  # live: the last colour frames
         self._depths_read = 0
         self._colors_read = 0
         self.intrinsics: Intrinsics | None = None
@@ -375,21 +377,34 @@ class OpenNI2Sensor(Sensor):
             frame.close()
 
     def _read_live(self) -> tuple[int, np.ndarray, np.ndarray | None]:
-        """The next depth frame and the colour frame nearest it in device time (reading colour
-        until one is within half a period or newer than the depth frame)."""
-        self._wait([self._depth], "depth")
-        t_depth, _, depth = self._take_depth()
-        if self._color is None:
-            return t_depth, depth, None
+        """The next depth frame and the colour frame nearest it in device time among those that
+        came before the next depth frame.
+
+        Both streams are read as their frames come (OpenNI2 keeps one frame per stream: a depth
+        frame not read before the next one is lost). A depth frame waits for a colour frame at
+        most half a period older than it, or until the next depth frame comes: without frame
+        sync the Dummy's colour frames fall behind its depth frames in wall time, and waiting for
+        the same-time colour frame alone lost every other depth frame (22 fps)."""
         half = self._period_us / 2.0
-        color = self._last_color
-        for _ in range(4):
-            if color is not None and color[0] >= t_depth - half:
-                break
-            self._wait([self._color], "color")
-            color = self._take_color()
-        self._last_color = color
-        return t_depth, depth, color[2]
+        while True:
+            if self._pending:
+                t_depth, _, depth = self._pending[0]
+                if self._color is None:
+                    self._pending.popleft()
+                    return t_depth, depth, None
+                newest = self._recent_colors[-1][0] if self._recent_colors else None
+                if (newest is not None and newest >= t_depth - half) or len(self._pending) > 1:
+                    self._pending.popleft()
+                    if not self._recent_colors:  # no colour frame yet: wait for the first
+                        self._wait([self._color], "color")
+                        self._recent_colors.append(self._take_color())
+                    nearest = min(self._recent_colors, key=lambda c: abs(c[0] - t_depth))
+                    return t_depth, depth, nearest[2]
+            streams = [self._depth] if self._color is None else [self._depth, self._color]
+            if self._wait(streams, "depth") is self._depth:
+                self._pending.append(self._take_depth())
+            else:
+                self._recent_colors.append(self._take_color())
 
     def _read_recording(self) -> tuple[int, np.ndarray, np.ndarray | None]:
         """A recording's next depth frame and the colour frame of the same index (the last one
