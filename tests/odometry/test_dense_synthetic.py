@@ -54,11 +54,12 @@ def vga_pair():
 @pytest.mark.parametrize(
     "config, bound_m, bound_deg",
     [
-        # rendered silhouettes are perfectly sharp in depth while intensity mixes both surfaces:
-        # without the silhouette pixels the 1 mm / 0.1 deg bar holds at 640×480 (measured 0.28 mm)
+        # rendered silhouettes are perfectly sharp in depth while intensity mixes both surfaces;
+        # without the silhouette pixels: measured 0.19 mm, 0.004 deg
         ({"skip_depth_edges": True}, 1e-3, 0.1),
-        # the defaults keep them (they help on real data): measured 1.37 mm, 0.025 deg
-        ({}, 1.4e-3, 0.03),
+        # the defaults keep them (they help on real data); the Student-t weights (ν = 2) discount
+        # their mixed intensities: measured 0.49 mm, 0.004 deg (1.37 mm with ν = 5)
+        ({}, 1e-3, 0.1),
     ],
     ids=["skip-depth-edges", "defaults"],
 )
@@ -121,8 +122,8 @@ def _track(frames, **config):
     return plugin, context, [plugin.process(State(f)) for f in frames]
 
 
-#: drift over the 7-frame walk with the defaults (keyframes every ~2 frames): measured 2.2 mm, 0.05 deg
-WALK_DRIFT_M, WALK_DRIFT_DEG = 2.5e-3, 0.06
+#: drift over the 7-frame walk with the defaults (keyframes every ~2 frames): measured 0.74 mm, 0.010 deg
+WALK_DRIFT_M, WALK_DRIFT_DEG = 1.5e-3, 0.03
 
 
 @pytest.mark.parametrize("spoil", [_blank, _garbage], ids=["blank", "garbage"])
@@ -182,7 +183,7 @@ def test_gyro_rotation_integrates_constant_rate():
 def test_gyro_prior_recovers_a_fast_rotation_from_rest():
     """12.5 deg in one frame from rest: the constant-velocity prior (zero) lands in a wrong
     minimum, which the tracker reports as a loss ("jump"); the gyro samples' rotation as the prior
-    recovers it (measured 1.46 mm, 0.032 deg)."""
+    recovers it (measured 0.07 mm, 0.002 deg)."""
     omega = np.radians([3.0, -12.0, 2.0]) * 30  # rad/s, held for 1/30 s
     T_true = se3_exp(np.concatenate([[0.01, 0.0, 0.005], omega / 30]))
     first = rendered_frame(0, np.eye(4), QVGA)
@@ -197,4 +198,4 @@ def test_gyro_prior_recovers_a_fast_rotation_from_rest():
     out = guided.process(State(second))
     dt, dr = pose_error(out["pose"], T_true)
     assert out["tracking"].ok
-    assert dt < 1.5e-3 and dr < 0.05, f"{dt * 1e3:.3f} mm, {dr:.4f} deg"
+    assert dt < 1e-3 and dr < 0.05, f"{dt * 1e3:.3f} mm, {dr:.4f} deg"

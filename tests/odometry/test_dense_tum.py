@@ -22,12 +22,16 @@ from navaid_plugins.recording.tum import TumSource
 
 pytestmark = pytest.mark.shared_data
 
-#: measured on tum_fr1_rpy (150 frames) with the defaults: ATE 0.0268 m, RPE 0.0354 m/s, 2.206 deg/s
-ATE_M, RPE_M_S, RPE_DEG_S = 0.0269, 0.0355, 2.21
-#: measured on tum_fr1_desk_9f: ATE 0.0044 m
-DESK_ATE_M = 0.0045
-#: after a blank frame the poses stay within this of the clean run's (measured ≤ 1.25 mm, ≤ 0.047 deg)
-JUMP_M, JUMP_DEG = 0.0013, 0.05
+#: measured on tum_fr1_rpy (150 frames) with the defaults: ATE 0.02127 m, RPE 0.03319 m/s, 2.256 deg/s
+#: (with Student-t ν = 5 and the former iteration schedule: 0.0268 m, 0.0354 m/s, 2.206 deg/s; ν = 2
+#: trades 0.05 deg/s of rotation for 20 % of ATE, see docs/dense-odometry.md)
+ATE_M, RPE_M_S, RPE_DEG_S = 0.0213, 0.0332, 2.26
+#: measured on tum_fr1_desk_9f: ATE 0.00381 m
+DESK_ATE_M = 0.0039
+#: after a blank frame the poses stay within this of the clean run's (measured ≤ 1.53 mm, ≤ 0.073 deg
+#: over frames 5–8; ≤ 1.23 mm, ≤ 0.044 deg with ν = 5): the two runs track frame 5 against different
+#: keyframes, and the difference is path dependence of the same size as the per-frame error, not a jump
+JUMP_M, JUMP_DEG = 0.0016, 0.075
 
 
 def _run(path, out, **config):
