@@ -38,18 +38,19 @@ def gmm_group() -> None:
 @click.option("--scenes", "n_scenes", default=30, show_default=True, type=click.IntRange(1, 500), help="Type I scenes per class")
 @click.option("--modes", default="tof,rgbd", show_default=True, help="sim modes to render (tof, rgbd)")
 @click.option("--threshold", default=0.1, show_default=True, type=click.FloatRange(0.001, 1.0), help="relative mean change of p(x|λ) below which no component is added")
-def train_command(out: str, seeds: str, n_scenes: int, modes: str, threshold: float) -> None:
+@click.option("--outliers", default=0.02, show_default=True, type=click.FloatRange(0.0, 0.2), help="share of the least likely training vectors set aside before p_min is taken")
+def train_command(out: str, seeds: str, n_scenes: int, modes: str, threshold: float, outliers: float) -> None:
     """Train the 8 O_k-GMMs on Type I sim scenes and write the model."""
     from .training import collect, train
 
     seed_list = _ints(seeds)
     mode_list = [m.strip() for m in modes.split(",") if m.strip()]
     data = collect(seed_list, n_scenes, mode_list)
-    gmms = train(data, threshold)
+    gmms = train(data, threshold, outlier_share=outliers)
     command = "navaid gmm " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 2 else "navaid gmm train"
     training = {
         "seeds": seed_list, "scenes_per_class": n_scenes, "modes": mode_list, "frames": data.frames,
-        "threshold": threshold, "vectors": {c: g.n_train for c, g in gmms.items()}, "components": {c: g.M for c, g in gmms.items()},
+        "threshold": threshold, "outlier_share": outliers, "vectors": {c: g.n_train for c, g in gmms.items()}, "components": {c: g.M for c, g in gmms.items()},
     }
     save_model(out, gmms, command, training)
     click.echo(f"wrote {out}: " + ", ".join(f"{c} M={g.M} ({g.n_train} vectors)" for c, g in gmms.items()))

@@ -8,8 +8,11 @@ read the BF vectors [O, A, H]. λ is fitted by EM (scikit-learn, full covariance
 components M is chosen as the paper does: train with I = 1, 2, … components and stop at the
 first I where the mean |p_I(x) − p_{I+1}(x)| over the training vectors, relative to the mean
 p_I(x) (so that the threshold is unitless: our choice), falls below ``threshold``.
-p_min^k is the smallest density of the trained O_k-GMM over its training vectors: a patch is an
-O_k-plane when p_k(x|λ) > p_min^k. A complex classification overrides an elementary one; among
+p_min^k is the smallest density of the trained O_k-GMM over its training vectors (the paper) once
+the ``outlier_share`` least likely of them (default 2 %) are set aside as outliers: a patch's
+ground truth is the majority label of its pixels, so a few training vectors are of patches that
+merely overlap an O_k object, and the very smallest density would let a complex GMM accept almost
+any vector with its HLF (our choice). A patch is an O_k-plane when p_k(x|λ) > p_min^k. A complex classification overrides an elementary one; among
 several complex (or elementary) classes the one whose log p_k(x) − log p_min^k is largest wins
 (the paper does not say; our choice). Densities are evaluated with numpy (scikit-learn is only
 needed for training).
@@ -95,9 +98,11 @@ def _fit(x: np.ndarray, m: int, seed: int):
     return GaussianMixture(m, covariance_type="full", reg_covar=1e-4, n_init=2, random_state=seed).fit(x)
 
 
-def train_object_gmm(cls: str, x: np.ndarray, threshold: float = 0.1, max_components: int = 8, seed: int = 0) -> ObjectGMM:
-    """Train the O_k-GMM of class ``cls`` on its vectors ``x`` (n, D), choosing M as in the
-    module docstring (at most ``max_components`` and at most n/10)."""
+def train_object_gmm(
+    cls: str, x: np.ndarray, threshold: float = 0.1, max_components: int = 8, seed: int = 0, outlier_share: float = 0.02
+) -> ObjectGMM:
+    """Train the O_k-GMM of class ``cls`` on its vectors ``x`` (n, D), choosing M and p_min^k as
+    in the module docstring (M at most ``max_components`` and at most n/10)."""
     x = np.asarray(x, float)
     if len(x) < 2 * x.shape[1]:
         raise ValueError(f"{cls}: {len(x)} training vectors are too few for a {x.shape[1]}-D GMM")
@@ -111,7 +116,7 @@ def train_object_gmm(cls: str, x: np.ndarray, threshold: float = 0.1, max_compon
         current = nxt
     g = ObjectGMM(cls, current.weights_, current.means_, current.covariances_, 0.0, np.zeros(QUANTILES), len(x))
     logs = g.log_density(x)
-    g.log_p_min = float(logs.min())
+    g.log_p_min = float(np.sort(logs)[int(np.floor(outlier_share * len(logs)))])
     g.log_p_quantiles = np.quantile(logs, np.linspace(0, 1, QUANTILES))
     return g
 

@@ -18,7 +18,10 @@ HLF-3, step-shape with distance d (stairway): A and C parallel, of the same orie
     A, C face the same way and are d apart (the tread).
 HLF-4, parallelepiped-shape (box): A adjacent and perpendicular to B, meeting at a convex edge
     (each lies behind the other's plane), both at least ``FACE_M`` across (a table top's 3 cm
-    edge is no box face). Vector [O, A, H].
+    edge is no box face). Vector [O, A, H]. Our addition for a box seen from below its top (a
+    cane's camera before a stack of boxes sees only their fronts): a vertical face at least
+    ``FACE_M`` across, standing on the ground (lowest point below ``STANDING_M``), lower than
+    ``DOOR_BAND_M``'s top, whose upper edge is free (:attr:`Patch.free_top`); Q_4[i, i].
 HLF-5, side-above with distances d1, d2 (monitor): vertical A entirely above horizontal B;
     d1 = A's projection-distance to B (m), d2 = the minimum horizontal distance between A's points
     projected onto B and B's points (m).
@@ -64,6 +67,7 @@ STEP_RISE_M = (0.08, 0.30)
 STEP_RUN_M = (0.15, 0.50)
 CONVEX_M = 0.02
 FACE_M = 0.1
+STANDING_M = 0.15
 ABOVE_D1_M = (0.04, 0.6)
 ABOVE_D2_M = 0.6
 TABLE_D_M = (0.25, 1.6)
@@ -201,6 +205,9 @@ def extract_hlf(patches: list[Patch], llf: LLF) -> HlfResult:
                         and a.size.min() >= FACE_M and b.size.min() >= FACE_M):
                     if a.distance_to_plane(b.centroid) < -CONVEX_M and b.distance_to_plane(a.centroid) < -CONVEX_M:
                         Q[3, i, j] = True
+            if (not Q[3, i].any() and vertical[i] and a.free_top and a.size.min() >= FACE_M
+                    and a.min_height < STANDING_M and a.H < DOOR_BAND_M[1]):
+                Q[3, i, i] = True
             if Q[3, i].any():
                 found[4] = ()
         # HLF-6: above a lower horizontal patch

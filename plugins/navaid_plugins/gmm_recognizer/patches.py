@@ -34,6 +34,8 @@ __all__ = ["Patch", "make_patches", "plane_basis", "MAX_SAMPLE_POINTS"]
 
 #: points kept per patch for the pairwise distances (a regular subsample of its pixels).
 MAX_SAMPLE_POINTS = 160
+FREE_TOP_JUMP_M = 0.3
+FREE_TOP_SHARE = 0.7
 
 
 @dataclass
@@ -45,7 +47,10 @@ class Patch:
     points with z = height above the ground (m); ``sample`` (≤ MAX_SAMPLE_POINTS, 3) of them,
     boundary pixels first; ``centroid`` (3,); ``pixels`` flat grid indices;
     ``O`` orientation (rad), ``A`` area (m²), ``H`` maximum height (m); ``size`` (2,) its 2–98 %
-    spread (m) along its in-plane axes (horizontal first, see :func:`.llf.plane_basis`).
+    spread (m) along its in-plane axes (horizontal first, see :func:`plane_basis`); ``free_top``:
+    its upper image edge is a depth edge (above it the range is missing or differs by more than
+    ``FREE_TOP_JUMP_M`` — farther, or phase-wrapped — in most of its columns that the image's top
+    border does not cut), i.e. the surface ends there in space.
     """
 
     index: int
@@ -59,6 +64,7 @@ class Patch:
     A: float
     H: float
     size: np.ndarray
+    free_top: bool
 
     @property
     def bf(self) -> np.ndarray:
@@ -90,6 +96,25 @@ def _sample(points_grid: np.ndarray, pixels: np.ndarray, shape: tuple[int, int])
     return points_grid[edge]
 
 
+def _free_top(cloud: OrganisedCloud, pixels: np.ndarray, gap: int = 3) -> bool:
+    """Whether the patch's upper edge in the image is an occluding edge (see :class:`Patch`)."""
+    h, w = cloud.shape
+    rows, cols = np.divmod(pixels, w)
+    top = np.full(w, h, np.int64)
+    np.minimum.at(top, cols, rows)
+    cs = np.flatnonzero(top < h)
+    rs = top[cs]
+    inside = rs >= gap  # columns not cut by the image's top border
+    if inside.sum() < 0.3 * cs.size:
+        return False
+    cs, rs = cs[inside], rs[inside]
+    above = np.maximum(rs - gap, 0)
+    r_here = np.linalg.norm(cloud.points[rs, cs], axis=-1)
+    r_above = np.linalg.norm(cloud.points[above, cs], axis=-1)
+    free = ~cloud.valid[above, cs] | (np.abs(r_above - r_here) > FREE_TOP_JUMP_M)
+    return bool(np.mean(free) >= FREE_TOP_SHARE)
+
+
 def make_patches(cloud: OrganisedCloud, segments: list[PlaneSegment], level: LevelFrame) -> list[Patch]:
     """Level-frame patches with their BFs, in the order of ``segments``."""
     R = level.R_level_camera
@@ -106,5 +131,6 @@ def make_patches(cloud: OrganisedCloud, segments: list[PlaneSegment], level: Lev
         O = float(np.arccos(np.clip(abs(n[2]), 0.0, 1.0)))
         A = cloud.area(seg.pixels, seg.plane[:3])
         lo, hi = np.percentile(pts @ plane_basis(n).T, [2, 98], axis=0)
-        out.append(Patch(i, n, offset, pts, _sample(grid, seg.pixels, cloud.shape), c, seg.pixels, O, A, float(pts[:, 2].max()), hi - lo))
+        out.append(Patch(i, n, offset, pts, _sample(grid, seg.pixels, cloud.shape), c, seg.pixels, O, A, float(pts[:, 2].max()), hi - lo,
+                         _free_top(cloud, seg.pixels)))
     return out

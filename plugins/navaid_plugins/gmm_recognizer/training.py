@@ -28,7 +28,7 @@ def collect(seeds: Iterable[int], n_scenes: int, modes: Iterable[str], progress:
     return data
 
 
-def train(data: TrainingSet, threshold: float = 0.1, max_components: int = 8) -> dict[str, ObjectGMM]:
-    """The 8 O_k-GMMs trained on ``data``."""
+def train(data: TrainingSet, threshold: float = 0.1, max_components: int = 8, outlier_share: float = 0.02) -> dict[str, ObjectGMM]:
+    """The 8 O_k-GMMs trained on ``data`` (see :func:`.gmm.train_object_gmm`)."""
     arrays = data.arrays()
-    return {c: train_object_gmm(c, arrays[c], threshold, max_components) for c in CLASSES}
+    return {c: train_object_gmm(c, arrays[c], threshold, max_components, outlier_share=outlier_share) for c in CLASSES}

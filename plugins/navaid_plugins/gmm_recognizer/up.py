@@ -11,8 +11,9 @@ The Basic Features need the Z axis (up) and heights above the ground. Sources, i
 The *level frame* L has its origin at the camera, z up, x the camera's optical axis projected on
 the horizontal, y = z × x (left): bearings are atan2(y, x) (positive to the left).
 Heights are above the ground plane: ``floor`` when provided, else one of the near-horizontal
-patches at least ``min_drop_m`` below the camera and ``min_area_m2`` large: the lowest of them
-(a table top seen before the floor is above it), unless horizontal patches step down from the
+patches at least ``min_drop_m`` below the camera and ``min_area_m2`` large: the lowest of those
+at least ``MIN_AREA_SHARE`` as large as the largest (a table top seen before the floor is above
+it; a small patch far below is a multipath artefact of a glossy floor), unless horizontal patches step down from the
 nearest one (horizontally, from the camera's foot: where the user stands) to the lowest in
 steps of at most ``STEP_M`` (treads of a stairway going down: the user stands at its top), else the camera is assumed ``default_height_m`` above the ground (a choice:
 the paper measures Z in its registered map).
@@ -32,6 +33,8 @@ __all__ = ["LevelFrame", "up_from_imu", "up_from_planes", "level_frame", "ground
 HORIZONTAL_RAD = np.radians(15.0)
 #: largest height step (m) between horizontal patches that chain into a stairway going down.
 STEP_M = 0.3
+#: the ground is at least this share of the largest ground candidate's area.
+MIN_AREA_SHARE = 0.3
 
 
 @dataclass
@@ -116,7 +119,8 @@ def ground_height(
     best = None
     if candidates:
         nearest = min(candidates)
-        best = max(candidates, key=lambda c: c[1])
+        largest = max(areas[c[2]] for c in candidates)
+        best = max((c for c in candidates if areas[c[2]] >= MIN_AREA_SHARE * largest), key=lambda c: c[1])
         between = np.sort([h for h in levels if nearest[1] - 1e-6 <= h <= best[1] + 1e-6])
         if best is not nearest and between.size >= 3 and np.all(np.diff(between) <= STEP_M):
             best = nearest

@@ -1,0 +1,59 @@
+"""The GMM plane classifier: the choice of M, p_min^k, complex-over-elementary, recursive plane
+clustering, and the shipped model recognising sim scenes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from navaid_plugins.gmm_recognizer.clustering import _groups
+from navaid_plugins.gmm_recognizer.evaluation import scene_success
+from navaid_plugins.gmm_recognizer.gmm import CLASS_HLF, CLASSES, train_object_gmm
+from navaid_plugins.gmm_recognizer.model import load_model
+from navaid_plugins.gmm_recognizer.recognizer import recognise
+
+from .conftest import labelled
+
+
+def test_components_are_added_until_the_density_stops_changing():
+    rng = np.random.default_rng(0)
+    one = rng.normal([1.0, 2.0, 3.0], 0.1, (400, 3))
+    three = np.concatenate([rng.normal(c, 0.05, (200, 3)) for c in ([0, 0, 0], [1, 0, 0], [0, 1, 1])])
+    g1 = train_object_gmm("wall", one)
+    g3 = train_object_gmm("wall", three)
+    assert g1.M <= 2
+    assert g3.M >= 3
+    # p_min^k: all but the 2 % least likely training vectors are accepted
+    for g, x in ((g1, one), (g3, three)):
+        accepted = np.mean(g.log_density(x) >= g.log_p_min)
+        assert 0.97 <= accepted <= 0.99
+        assert g.confidence(float(g.log_density(g.means[:1])[0])) > 0.5
+
+
+def test_complex_plane_overrides_elementary_plane():
+    clf = load_model()
+    door = clf.gmms["doorway"]
+    x = door.means[np.argmax(door.weights)]  # a typical HLF-1 vector [O, A, H, d]
+    label = clf.classify(x[:3], {CLASS_HLF["doorway"]: x})
+    assert label.cls == "doorway" and label.hlf == 1
+    alone = clf.classify(x[:3], {})
+    assert alone.cls in ("wall", None)
+
+
+def test_recursive_plane_clustering_follows_q():
+    Q = np.zeros((5, 5), bool)
+    Q[0, 1] = Q[2, 1] = True  # 0-1-2 linked (either direction), 3 alone, 4 not a member
+    Q[3, 4] = True
+    assert _groups([0, 1, 2, 3], Q) == [[0, 1, 2], [3]]
+
+
+def test_shipped_model_recognises_type2_scenes():
+    clf = load_model()
+    hits = {}
+    for cls in ("hallway", "ground", "wall", "parallelepiped"):
+        hits[cls] = 0
+        for i in range(3):
+            lf = labelled(cls, i)
+            hits[cls] += scene_success(recognise(lf.frame, clf), lf.class_labels, cls)
+    assert hits["ground"] == 3 and hits["wall"] == 3 and hits["hallway"] == 3
+    assert hits["parallelepiped"] >= 2
+    assert set(CLASSES) == set(clf.gmms)
