@@ -4,9 +4,11 @@ Figures (medians over repeated runs in this process; the machine may be shared, 
 timings are noisy — compare figures from the same run):
 
 * ``fps_176x144``: frames/s of the estimator (VRO-FICP + iSAM2 pose graph on) on 176×144 sim ToF
-  frames (SR4000-like: amplitude, confidence, XYZ), from the median per-frame time;
-* ``ms_640x480``: median ms per 640×480 RGB-D frame on ``../shared/data/tum_fr1_rpy``;
+  frames (SR4000-like: amplitude, confidence, XYZ), from the mean per-frame wall time (keyframes,
+  which get extra edges, cost more than the frames between: the mean is the sustained rate);
+* ``ms_640x480``: mean ms per 640×480 RGB-D frame on ``../shared/data/tum_fr1_rpy``;
 * ``cpu_ms_*``: the same as process CPU time (all threads), less sensitive to other load;
+  ``*_median`` the median frame's (a frame between keyframes);
 * RPE (m/s, deg/s) on tum_fr1_rpy of the final (batch-optimised) trajectory and of dead reckoning;
 * Table I: FPE (% of path length) of dead reckoning (DR) and of the pose-graph optimisation (PGO)
   on looped sim ToF walks (20–40 m) in feature-rich (Group I) and feature-sparse (Group II)
@@ -37,26 +39,28 @@ from navaid_plugins.vro_ficp.table import format_table_one, table_one
 ROOT = Path(__file__).resolve().parents[1]
 TUM = ROOT / ".." / "shared" / "data" / "tum_fr1_rpy"
 
-#: (scene, seed, feature_sparse) of the Table I loops: Group I feature-rich, Group II sparse.
+#: (scene, seed, feature_sparse, laps) of the Table I loops: Group I feature-rich, Group II
+#: sparse. The doorway scene's loop is 15 m, so it is walked twice: every loop is then 24–30 m,
+#: within the paper's 20–40 m.
 LOOPS = [
-    ("corridor", 0, False),
-    ("office", 0, False),
-    ("cluttered", 0, False),
-    ("doorway", 0, False),
-    ("corridor", 0, True),
-    ("office", 0, True),
-    ("doorway", 0, True),
+    ("corridor", 0, False, 1),
+    ("office", 0, False, 1),
+    ("cluttered", 0, False, 1),
+    ("doorway", 0, False, 2),
+    ("corridor", 0, True, 1),
+    ("office", 0, True, 1),
+    ("doorway", 0, True, 2),
 ]
-QUICK_LOOPS = [("doorway", 0, False), ("doorway", 0, True)]
+QUICK_LOOPS = [("doorway", 0, False, 1), ("doorway", 0, True, 1)]
 
 
-def _sim_frames(scene: str, seed: int, sparse: bool, frames: int | None = None) -> list:
+def _sim_frames(scene: str, seed: int, sparse: bool, frames: int | None = None, laps: int = 1) -> list:
     """The sim sensor's ToF frames of a looped walk, cane-height camera (SR4000-like)."""
     from navaid_plugins.sim import SimSensor
 
     config = SimSensor.Config(
         scene=scene, seed=seed, trajectory="loop", mode="tof", feature_sparse=sparse,
-        camera_height=0.8, pitch_deg=20.0, frames=frames,
+        camera_height=0.8, pitch_deg=20.0, frames=frames, laps=laps,
     )
     sensor = SimSensor(config)
     sensor.open()
@@ -96,13 +100,24 @@ def run_estimator(frames: list, out_dir: Path, **config) -> dict:
         est.process(State(frame))
         times.append((time.perf_counter() - t0) * 1e3)
         cpu.append((time.process_time() - c0) * 1e3)
+    t0 = time.perf_counter()
     result = est.finish()
+    finish_ms = (time.perf_counter() - t0) * 1e3
     est.close()
     stamps = np.array([f.timestamp for f in frames])
     gt = (stamps, np.array([f.ground_truth_pose for f in frames]))
     pgo = (stamps, np.array([result["poses"][f.index] for f in frames])) if "poses" in result else None
     dr = read_trajectory(out_dir / "trajectory_dead_reckoning.tum")
-    return {"ms": times[1:], "cpu_ms": cpu[1:], "pgo": pgo, "dr": dr, "gt": gt, "report": result}
+    return {"ms": times[1:], "cpu_ms": cpu[1:], "finish_ms": finish_ms, "pgo": pgo, "dr": dr, "gt": gt, "report": result}
+
+
+def _timing(figures: dict, size: str, runs: list[dict]) -> None:
+    """Per-frame wall and CPU ms of repeated runs into ``figures``: medians over the runs of each
+    run's mean (``ms_<size>``, ``cpu_ms_<size>``) and of each run's median frame (``*_median``)."""
+    for key, name in (("ms", f"ms_{size}"), ("cpu_ms", f"cpu_ms_{size}")):
+        figures[name] = statistics.median(statistics.fmean(r[key]) for r in runs)
+        figures[f"{name}_median"] = statistics.median(statistics.median(r[key]) for r in runs)
+    figures[f"finish_ms_{size}"] = statistics.median(r["finish_ms"] for r in runs)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -117,36 +132,40 @@ def main(argv: list[str] | None = None) -> int:
         # -- 176×144 ToF frames/s with the pose graph on
         tof = _sim_frames("corridor", 0, False, frames=150)
         runs = [run_estimator(tof, tmp, pose_graph=True) for _ in range(args.repeats)]
-        figures["ms_176x144"] = statistics.median(statistics.median(r["ms"]) for r in runs)
-        figures["cpu_ms_176x144"] = statistics.median(statistics.median(r["cpu_ms"]) for r in runs)
+        _timing(figures, "176x144", runs)
         figures["fps_176x144"] = 1e3 / figures["ms_176x144"]
+        figures["cpu_fps_176x144"] = 1e3 / figures["cpu_ms_176x144"]
         print(
-            f"176×144 ToF, PGO on: {figures['ms_176x144']:.1f} ms/frame = {figures['fps_176x144']:.1f} frames/s "
-            f"(bar ≥ 54); CPU {figures['cpu_ms_176x144']:.1f} ms/frame (all threads)"
+            f"176×144 ToF, PGO on: {figures['ms_176x144']:.1f} ms/frame wall = {figures['fps_176x144']:.1f} frames/s (bar ≥ 54), "
+            f"CPU {figures['cpu_ms_176x144']:.1f} ms/frame = {figures['cpu_fps_176x144']:.1f} frames/s; "
+            f"median frame {figures['ms_176x144_median']:.1f} ms wall, {figures['cpu_ms_176x144_median']:.1f} ms CPU"
         )
         # -- 640×480 RGB-D and RPE on TUM fr1/rpy
         if TUM.exists():
             frames = _tum_frames()
             runs = [run_estimator(frames, tmp) for _ in range(args.repeats)]
-            figures["ms_640x480"] = statistics.median(statistics.median(r["ms"]) for r in runs)
-            figures["cpu_ms_640x480"] = statistics.median(statistics.median(r["cpu_ms"]) for r in runs)
-            print(f"640×480 RGB-D: {figures['ms_640x480']:.1f} ms/frame (bar ≤ 50); CPU {figures['cpu_ms_640x480']:.1f} ms/frame")
+            _timing(figures, "640x480", runs)
+            print(
+                f"640×480 RGB-D: {figures['ms_640x480']:.1f} ms/frame wall (bar ≤ 50), CPU {figures['cpu_ms_640x480']:.1f} ms/frame; "
+                f"median frame {figures['ms_640x480_median']:.1f} ms wall, {figures['cpu_ms_640x480_median']:.1f} ms CPU"
+            )
             r = runs[0]
             pgo_t, pgo_r, _ = rpe(r["pgo"], r["gt"])
             dr_t, dr_r, _ = rpe(r["dr"], r["gt"])
             figures["rpe_tum_fr1_rpy"] = {"pgo_m_s": pgo_t, "pgo_deg_s": pgo_r, "dr_m_s": dr_t, "dr_deg_s": dr_r}
-            print(f"tum_fr1_rpy RPE: PGO {pgo_t:.4f} m/s {pgo_r:.2f} deg/s; DR {dr_t:.4f} m/s {dr_r:.2f} deg/s (bar ≤ 0.05 m/s, ≤ 3 deg/s)")
+            print("tum_fr1_rpy RPE (bar ≤ 0.05 m/s, ≤ 3 deg/s, PGO never worse than DR):")
+            print(f"  {'':4} {'m/s':>7} {'deg/s':>6}\n  {'DR':4} {dr_t:7.4f} {dr_r:6.2f}\n  {'PGO':4} {pgo_t:7.4f} {pgo_r:6.2f}")
         else:
             figures["ms_640x480"] = None
             print(f"{TUM} is absent: no 640×480 timing or RPE", file=sys.stderr)
         # -- Table I on sim ToF loops
         rows = []
-        for scene, seed, sparse in QUICK_LOOPS if args.quick else LOOPS:
-            frames = _sim_frames(scene, seed, sparse)
+        for scene, seed, sparse, laps in QUICK_LOOPS if args.quick else LOOPS:
+            frames = _sim_frames(scene, seed, sparse, laps=laps)
             r = run_estimator(frames, tmp)
             p = r["gt"][1][:, :3, 3]
             rows.append({
-                "scene": scene, "seed": seed, "sparse": sparse,
+                "scene": scene if laps == 1 else f"{scene} ×{laps}", "seed": seed, "sparse": sparse,
                 "length_m": float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))),
                 "fpe_dr": fpe(r["dr"], r["gt"]), "fpe_pgo": fpe(r["pgo"], r["gt"]),
             })

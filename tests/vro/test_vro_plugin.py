@@ -36,9 +36,9 @@ def test_tum_fr1_rpy_accuracy(tmp_path):
     assert len(pgo[0]) == len(dr[0]) == 150
     pgo_t, pgo_r, _ = rpe(pgo, gt)
     dr_t, dr_r, _ = rpe(dr, gt)
-    # measured (seed 0): PGO 0.049 m/s, 2.5 deg/s; DR 0.057 m/s, 2.3 deg/s
+    # measured (seed 0): PGO 0.0494 m/s, 2.29 deg/s; DR 0.0535 m/s, 2.33 deg/s
     assert pgo_t <= 0.05 and pgo_r <= 3.0
-    assert pgo_t <= dr_t
+    assert pgo_t <= dr_t and pgo_r <= dr_r  # PGO never worse than dead reckoning
     section = result.report["plugins"]["vro-ficp"]
     assert section["graph_error_optimised"] < section["graph_error_dead_reckoning"]
     assert section["keyframe_edges"] > 0

@@ -77,7 +77,11 @@ class VroFicpConfig(PluginConfig):
         description="OpenCV SIFT contrastThreshold (unitless, (0, 0.2]); default 0.02 on RGB-D, 0.005 on ToF "
         "(176×144 amplitude images have little contrast: at 0.02 the sim's office loop gives 10-30 features a frame)",
     )
-    max_features: int = Field(200, ge=0, le=5000, description="SIFT features kept per view, strongest response first (count, 0 = all, ≤ 5000)")
+    max_features: int | None = Field(
+        None, ge=0, le=5000,
+        description="SIFT features kept per view, strongest response first (count, 0 = all, ≤ 5000); default 200 on ToF "
+        "(the cost of 54 frames/s), all on RGB-D (on TUM fr1/rpy 200 raised the dead-reckoning RPE from 0.057 to 0.068 m/s)",
+    )
     ratio: float = Field(0.8, gt=0, le=1, description="Lowe's ratio test: nearest / second-nearest descriptor distance (unitless, (0, 1])")
     ransac_threshold_m: float = Field(0.03, gt=0, le=0.5, description="RANSAC inlier bound on the 3D residual ‖p − Rq − T‖ (m, ≤ 0.5)")
     ransac_iterations: int = Field(200, ge=10, le=5000, description="most RANSAC 3-point hypotheses per estimate (count, 10–5000)")
@@ -91,7 +95,7 @@ class VroFicpConfig(PluginConfig):
         description="how FICP refines VRO: replace (the paper's refinement), fuse (information-weighted "
         "combination per direction), or auto: replace on ToF frames, fuse on RGB-D frames",
     )
-    icp_source_points: int = Field(800, ge=50, description="most current-view points ICP aligns (count, ≥ 50; grid-subsampled)")
+    icp_source_points: int = Field(1500, ge=50, description="most current-view points ICP aligns (count, ≥ 50; grid-subsampled)")
     icp_samples: int = Field(6000, ge=100, description="most points with normals sampled per view on a pixel grid, the ICP target (count, ≥ 100)")
     icp_max_distance_m: float = Field(0.05, gt=0, le=1, description="ICP correspondence gate (m, ≤ 1)")
     icp_huber_m: float = Field(0.01, gt=0, le=0.2, description="Huber threshold of the point-to-plane residual (m, ≤ 0.2)")
@@ -110,9 +114,16 @@ class VroFicpConfig(PluginConfig):
     min_sigma_trans_m: float = Field(1e-4, gt=0, description="floor on each translation standard deviation (m, > 0)")
     # -- pose graph
     pose_graph: bool = Field(True, description="build and optimise the pose graph (off: pose = dead reckoning)")
-    keyframe_edges: int = Field(2, ge=0, le=10, description="a new keyframe gets edges from this many most recent older keyframes, bounding the cost (count, 0–10)")
+    keyframe_edges: int | None = Field(
+        None, ge=0, le=10,
+        description="a new keyframe gets edges from this many most recent older keyframes, bounding the cost (count, 0–10); "
+        "default 2 on ToF, 1 on RGB-D (on TUM fr1/rpy's fast rotations edges two keyframes back made the PGO rotation RPE worse than dead reckoning's)",
+    )
     keyframe_translation_m: float = Field(0.1, gt=0, description="a frame this far from the newest keyframe becomes one (m, > 0)")
-    keyframe_rotation_deg: float = Field(8.0, gt=0, le=90, description="a frame rotated this much from the newest keyframe becomes one (deg, ≤ 90)")
+    keyframe_rotation_deg: float | None = Field(
+        None, gt=0, le=90,
+        description="a frame rotated this much from the newest keyframe becomes one (deg, ≤ 90); default 8 on ToF, 4 on RGB-D (TUM fr1/rpy turns ~2° a frame)",
+    )
     keyframe_max_sigma_rot_deg: float = Field(1.0, gt=0, description="non-consecutive edge only when every rotation σ is below (deg, > 0)")
     keyframe_max_sigma_trans_m: float = Field(0.02, gt=0, description="non-consecutive edge only when every translation σ is below (m, > 0)")
     keyframe_max_disagreement: float = Field(16.8, gt=0, description="non-consecutive edge only when VRO and FICP agree: Mahalanobis distance² under the bootstrap σ below this (unitless, > 0; 16.8 = χ²₆ at 99 %)")
@@ -170,8 +181,11 @@ class VroFicpEstimator(Estimator):
         fuse = {"auto": None, "replace": False, "fuse": True}[c.refinement]
         self._motion_rgbd = replace(self._motion, fuse_with_vro=True if fuse is None else fuse)
         self._motion_tof = replace(self._motion, fuse_with_vro=False if fuse is None else fuse)
-        self._detector_rgbd = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold or 0.02, c.edge_fraction, c.max_features)
-        self._detector_tof = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold or 0.005, c.edge_fraction, c.max_features)
+        self._detector_rgbd = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold or 0.02, c.edge_fraction, 0 if c.max_features is None else c.max_features)
+        self._detector_tof = FeatureDetector(c.feature_max_width, c.sift_contrast_threshold or 0.005, c.edge_fraction, 200 if c.max_features is None else c.max_features)
+        #: (keyframe edges, keyframe rotation rad) of each modality
+        self._keyframing_tof = (2 if c.keyframe_edges is None else c.keyframe_edges, np.radians(c.keyframe_rotation_deg or 8.0))
+        self._keyframing_rgbd = (1 if c.keyframe_edges is None else c.keyframe_edges, np.radians(c.keyframe_rotation_deg or 4.0))
         self._rng = np.random.default_rng(c.seed)
         self._graph = PoseGraph(c.isam2_relinearize_threshold, c.isam2_relinearize_skip) if c.pose_graph else None
         self._prev: View | None = None
@@ -196,6 +210,7 @@ class VroFicpEstimator(Estimator):
         tof = state.frame.points is not None
         self._motion = self._motion_tof if tof else self._motion_rgbd
         self._detector = self._detector_tof if tof else self._detector_rgbd
+        self._keyframing = self._keyframing_tof if tof else self._keyframing_rgbd
         i = view.index
         if self._prev is None:
             return self._first(view)
@@ -227,7 +242,7 @@ class VroFicpEstimator(Estimator):
             self._keyframes.append(_Keyframe(view, i))
             self._keyframe_count += 1
             # frame i−1 may be a keyframe but gets no keyframe edge: keep one more
-            del self._keyframes[: -(self.config.keyframe_edges + 1)]
+            del self._keyframes[: -(self._keyframing[0] + 1)]
         self._prev = view
         tracking = Tracking(
             ok=m.ok,
@@ -260,13 +275,13 @@ class VroFicpEstimator(Estimator):
         newest = self._keyframes[-1].node
         newest_pose = self._graph.estimate(newest) if self._graph is not None else self._dead_reckoning[newest][1]
         rel = np.linalg.inv(newest_pose) @ pose
-        return bool(np.linalg.norm(rel[:3, 3]) > c.keyframe_translation_m or rotation_angle(rel[:3, :3]) > np.radians(c.keyframe_rotation_deg))
+        return bool(np.linalg.norm(rel[:3, 3]) > c.keyframe_translation_m or rotation_angle(rel[:3, :3]) > self._keyframing[1])
 
     def _keyframe_edges(self, view: View, prev_node: int) -> None:
         """Edges from the most recent keyframes (other than frame i−1) to the new keyframe ``view``."""
         c = self.config
         max_rot = np.radians(c.keyframe_max_sigma_rot_deg)
-        for kf in [k for k in reversed(self._keyframes) if k.node != prev_node][: c.keyframe_edges]:
+        for kf in [k for k in reversed(self._keyframes) if k.node != prev_node][: self._keyframing[0]]:
             self._kf_attempts += 1
             m: Measurement = estimate_motion(kf.view, view, self._detector, self._motion, self._rng, allow_icp_only=False)
             if (

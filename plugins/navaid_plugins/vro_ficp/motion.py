@@ -52,7 +52,7 @@ class MotionSettings:
     icp: bool = True
     fuse_with_vro: bool = True
     edge_fraction: float = 0.03
-    icp_source_points: int = 800
+    icp_source_points: int = 1500
     icp_samples: int = 6000
     icp_max_distance_m: float = 0.05
     icp_huber_m: float = 0.01
