@@ -28,6 +28,7 @@ image border or the depth range, or hidden) is assumed to continue there (``exte
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 from pydantic import Field
 
@@ -80,9 +81,10 @@ def _cell_valid_fraction(depth: np.ndarray, stride: int, shape: tuple[int, int],
     range limit, leaves its cell mostly valid; a speckle seen through an opening leaves it empty."""
     h, w = shape
     z = np.asarray(depth)[: h * stride, : w * stride]
-    ok = (np.isfinite(z) & (z > 0.05) & (z < max_depth)).astype(np.uint8)
-    ok = np.pad(ok, ((0, h * stride - ok.shape[0]), (0, w * stride - ok.shape[1])))
-    return ok.reshape(h, stride, w, stride).sum(axis=(1, 3)) / float(stride * stride)
+    ok = np.zeros((h * stride, w * stride), np.float32)
+    ok[: z.shape[0], : z.shape[1]] = np.isfinite(z) & (z > 0.05) & (z < max_depth)
+    # area interpolation by an integer factor is the exact block mean
+    return cv2.resize(ok, (w, h), interpolation=cv2.INTER_AREA).astype(np.float64)
 
 
 def _drop_edges(
@@ -235,10 +237,11 @@ class FreeSpacePlugin(Scene):
         # the floor is missing (the edge of a drop, e.g. a stairway going down); so is it past a
         # floor edge behind which the view jumps farther
         below = obstacle & (h_raw < 0)
-        z_limit = float(np.percentile(pts[:, 2], 99.9))  # the sensing limit, as far as this frame shows
+        # the sensing limit as far as this frame shows it (edges; the view's test keeps a margin)
+        z_view, z_limit = np.percentile(pts[:, 2], [99.5, 99.9])
         depth = state.frame.depth if state.frame.depth is not None else np.asarray(state.frame.points)[..., 2]
         cells = _cell_valid_fraction(depth, stride, valid.shape, c.max_depth_m)
-        edges = _drop_edges(grid, valid, cells, rays, plane, c.floor_tol_m, c.floor_tol_z2, z_limit)
+        edges = _drop_edges(grid, valid, cells, rays, plane, c.floor_tol_m, c.floor_tol_z2, float(z_limit))
         obs_pts = np.concatenate([pts[obstacle], pts[below] * (plane[3] / (plane[3] - h_raw[below]))[:, None], edges])
         obs_pts_h = np.concatenate([h_raw[obstacle], h_raw[below], np.zeros(len(edges))])
         # voxel grid in the absolute frame (the paper filters, then transforms; the grid is aligned
@@ -258,7 +261,7 @@ class FreeSpacePlugin(Scene):
         order = np.argsort(group_of_point, kind="stable")
         bounds = np.searchsorted(group_of_point[order], np.arange(len(groups) + 1))
 
-        view = _View(state, T, plane, float(np.percentile(pts[:, 2], 99.5)))
+        view = _View(state, T, plane, float(z_view))
         origin_cam = -plane[3] * plane[:3]  # camera centre projected on the floor
         origin = (R @ origin_cam + t)[:2]
         boxes, obstacles = [], []

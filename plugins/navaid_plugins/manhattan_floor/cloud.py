@@ -3,7 +3,7 @@
 The cloud is sampled on a regular pixel grid (every ``stride``-th pixel) so that it stays organised:
 the PCA normal of a point is computed from the points of the k×k grid window around it with box
 filters (sums of x, y, z and their products), then the smallest eigenvector of each 3×3 covariance
-in closed form (trigonometric solution of the characteristic cubic), vectorised over the grid.
+in closed form (trigonometric solution of the characteristic cubic), one numba loop over the grid.
 """
 
 from __future__ import annotations
@@ -11,11 +11,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 from navaid import Frame
 
-__all__ = ["GridCloud", "grid_cloud", "smallest_eigenvectors"]
+__all__ = ["GridCloud", "grid_cloud"]
 
 
 @dataclass
@@ -53,37 +54,60 @@ def _frame_points(frame: Frame, stride: int, max_range: float) -> tuple[np.ndarr
     return pts, valid, np.stack([u, v], axis=-1).astype(np.float64)
 
 
-def smallest_eigenvectors(
-    a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, e: np.ndarray, f: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Unit eigenvector of the smallest eigenvalue and the surface variation λ_min / trace of the
-    symmetric matrices [[a, d, f], [d, b, e], [f, e, c]] (arrays of one shape; closed form; NaN where
-    a matrix is isotropic)."""
+@numba.njit(cache=True, nogil=True)
+def _smallest_eigenvector(a: float, b: float, c: float, d: float, e: float, f: float) -> tuple[float, float, float, float]:
+    """Unit eigenvector (x, y, z) of the smallest eigenvalue of the symmetric matrix
+    [[a, d, f], [d, b, e], [f, e, c]] and its surface variation λ_min / trace (closed form:
+    trigonometric solution of the characteristic cubic, then the largest cross product of two
+    rows of C − λ_min I); variation NaN where the matrix is isotropic or degenerate."""
     q = (a + b + c) / 3.0
     aq, bq, cq = a - q, b - q, c - q
     p = np.sqrt((aq * aq + bq * bq + cq * cq + 2.0 * (d * d + e * e + f * f)) / 6.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # det(C − qI) / p³ / 2 = cos(3φ)
-        det = aq * (bq * cq - e * e) - d * (d * cq - e * f) + f * (d * e - bq * f)
-        phi = np.arccos(np.clip(det / (2.0 * p**3), -1.0, 1.0)) / 3.0
-        lam = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
-        a0, b0, c0 = a - lam, b - lam, c - lam
-        # cross products of the rows (a0, d, f), (d, b0, e), (f, e, c0) of C − λ_min I
-        x01, y01, z01 = d * e - f * b0, f * d - a0 * e, a0 * b0 - d * d
-        x02, y02, z02 = d * c0 - f * e, f * f - a0 * c0, a0 * e - d * f
-        x12, y12, z12 = b0 * c0 - e * e, e * f - d * c0, d * e - b0 * f
-        n01 = x01 * x01 + y01 * y01 + z01 * z01
-        n02 = x02 * x02 + y02 * y02 + z02 * z02
-        n12 = x12 * x12 + y12 * y12 + z12 * z12
-        use02 = n02 > n01
-        x, y, z, n = (np.where(use02, x02, x01), np.where(use02, y02, y01),
-                      np.where(use02, z02, z01), np.maximum(n01, n02))
-        use12 = n12 > n
-        x, y, z, n = np.where(use12, x12, x), np.where(use12, y12, y), np.where(use12, z12, z), np.maximum(n, n12)
-        inv = 1.0 / np.sqrt(n)
-        vec = np.stack([x * inv, y * inv, z * inv], axis=-1)
-        variation = lam / (3.0 * q)
-    return vec, variation
+    if p <= 0.0 or q <= 0.0:
+        return 0.0, 0.0, 0.0, np.nan
+    det = aq * (bq * cq - e * e) - d * (d * cq - e * f) + f * (d * e - bq * f)  # det(C − qI)
+    phi = np.arccos(min(max(det / (2.0 * p**3), -1.0), 1.0)) / 3.0
+    lam = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    a0, b0, c0 = a - lam, b - lam, c - lam
+    # cross products of the rows (a0, d, f), (d, b0, e), (f, e, c0) of C − λ_min I
+    x, y, z = d * e - f * b0, f * d - a0 * e, a0 * b0 - d * d
+    n = x * x + y * y + z * z
+    x2, y2, z2 = d * c0 - f * e, f * f - a0 * c0, a0 * e - d * f
+    n2 = x2 * x2 + y2 * y2 + z2 * z2
+    if n2 > n:
+        x, y, z, n = x2, y2, z2, n2
+    x2, y2, z2 = b0 * c0 - e * e, e * f - d * c0, d * e - b0 * f
+    n2 = x2 * x2 + y2 * y2 + z2 * z2
+    if n2 > n:
+        x, y, z, n = x2, y2, z2, n2
+    if n <= 0.0:
+        return 0.0, 0.0, 0.0, np.nan
+    inv = 1.0 / np.sqrt(n)
+    return x * inv, y * inv, z * inv, lam / (3.0 * q)
+
+
+@numba.njit(cache=True, nogil=True)
+def _pca_normals(sums: np.ndarray, pts: np.ndarray, valid: np.ndarray, min_count: float, max_variation: float,
+                 normals: np.ndarray, planar: np.ndarray) -> None:
+    """Fill ``normals`` (h, w, 3) and ``planar`` (h, w) from the window sums ``sums`` (10, h, w:
+    count, Σx, Σy, Σz, Σxx, Σyy, Σzz, Σxy, Σyz, Σxz); normals face the camera (nᵀp < 0)."""
+    h, w = valid.shape
+    for i in range(h):
+        for j in range(w):
+            cnt = sums[0, i, j]
+            if not valid[i, j] or cnt < min_count:
+                continue
+            mx, my, mz = sums[1, i, j] / cnt, sums[2, i, j] / cnt, sums[3, i, j] / cnt
+            x, y, z, var = _smallest_eigenvector(
+                sums[4, i, j] / cnt - mx * mx, sums[5, i, j] / cnt - my * my, sums[6, i, j] / cnt - mz * mz,
+                sums[7, i, j] / cnt - mx * my, sums[8, i, j] / cnt - my * mz, sums[9, i, j] / cnt - mx * mz,
+            )
+            if not (var <= max_variation):  # NaN too
+                continue
+            if x * pts[i, j, 0] + y * pts[i, j, 1] + z * pts[i, j, 2] > 0:
+                x, y, z = -x, -y, -z
+            normals[i, j, 0], normals[i, j, 1], normals[i, j, 2] = x, y, z
+            planar[i, j] = True
 
 
 def grid_cloud(
@@ -93,29 +117,13 @@ def grid_cloud(
     ``window``×``window`` grid neighbours; a normal needs ≥ 60 % valid neighbours and a surface
     variation λ_min/(λ1+λ2+λ3) ≤ ``max_variation`` (planar patch)."""
     pts, valid, pixels = _frame_points(frame, stride, max_range)
-    m = valid.astype(np.float64)
-    ksize = (window, window)
-
-    def box(x: np.ndarray) -> np.ndarray:
-        return cv2.boxFilter(x, cv2.CV_64F, ksize, normalize=False, borderType=cv2.BORDER_CONSTANT)
-
-    n = box(m)
-    enough = n >= 0.6 * window * window
-    candidates = valid & enough
-    count = n[candidates]
-    sums = [box(x)[candidates] / count for x in (pts[..., 0], pts[..., 1], pts[..., 2])]
-
-    def central(i: int, j: int) -> np.ndarray:
-        return box(pts[..., i] * pts[..., j])[candidates] / count - sums[i] * sums[j]
-
-    vec, variation = smallest_eigenvectors(
-        central(0, 0), central(1, 1), central(2, 2), central(0, 1), central(1, 2), central(0, 2)
-    )
-    ok = np.isfinite(variation) & (variation <= max_variation) & np.isfinite(vec).all(axis=-1)
+    x, y, z = (np.ascontiguousarray(pts[..., i]) for i in range(3))
+    layers = (valid.astype(np.float64), x, y, z, x * x, y * y, z * z, x * y, y * z, x * z)
+    # window sums of the ten layers (box filter, zero outside the image)
+    sums = np.empty((10,) + valid.shape)
+    for k, layer in enumerate(layers):
+        cv2.boxFilter(layer, cv2.CV_64F, (window, window), dst=sums[k], normalize=False, borderType=cv2.BORDER_CONSTANT)
     normals = np.zeros_like(pts)
     planar = np.zeros_like(valid)
-    normals[candidates] = np.where(ok[:, None], vec, 0.0)
-    planar[candidates] = ok
-    facing = np.einsum("ijk,ijk->ij", normals, pts) > 0
-    normals[facing] *= -1.0
+    _pca_normals(sums, pts, valid, 0.6 * window * window, max_variation, normals, planar)
     return GridCloud(points=pts, valid=valid, normals=normals, planar=planar, pixels=pixels)
