@@ -75,9 +75,8 @@ def test_sr4000_static_groups_do_not_move(group):
 @pytest.mark.slow
 def test_sim_tof_loop_final_position_error(tmp_path):
     """A looped walk (15 m) through the sim's feature-rich doorway scene with an SR4000-like
-    camera at cane height: both the PGO and the dead-reckoning loops close within 1.5 % of their
-    length (measured: PGO 0.60 %, DR 0.54 %; at this level the pose graph's recent-keyframe edges
-    do not reliably beat dead reckoning on the end point, see the benchmark's Table I)."""
+    camera at cane height: the PGO loop closes within 1.5 % of its length, and closer than dead
+    reckoning's (measured: PGO 0.37 %, DR 0.42 %)."""
     from navaid.metrics.trajectory import fpe
 
     profile = {
@@ -93,7 +92,7 @@ def test_sim_tof_loop_final_position_error(tmp_path):
     fpe_pgo, fpe_dr = fpe(pgo, gt), fpe(dr, gt)
     print(f"FPE PGO {fpe_pgo:.2f} %, DR {fpe_dr:.2f} %")
     assert fpe_pgo <= 1.5
-    assert fpe_dr <= 1.5
+    assert fpe_pgo < fpe_dr
     # the same figures through `navaid vro table1`
     from click.testing import CliRunner
 
