@@ -1,17 +1,25 @@
-"""Guard of the absolute frame against jumps of the upstream orientation estimate.
+"""The user's pose in a steady absolute frame, from the odometry and the Manhattan orientation.
 
 ``world_from_camera`` (T_abs_camera) comes from the Manhattan estimator as A·P with P the odometry
-``pose`` (T_odom_camera) and A = T_abs_odom re-estimated from time to time. A legitimate
-re-estimation corrects the odometry's slow yaw drift (a few degrees); a jump of tens of degrees
-between two re-estimations (a mis-detected vanishing point, a relabelled Manhattan axis) is not
-something the user did: a person walking does not turn the building. The guard keeps its own
-A_guard: it follows the upstream A while the two differ by at most ``max_jump_deg`` and holds the
-last accepted one otherwise, and gives the correction C = A_guard·A⁻¹ (T_guard_abs) that maps the
-upstream absolute frame's poses, polygons and planes into the guarded one.
+``pose`` (T_odom_camera) and A = T_abs_odom re-estimated from time to time. Two things in it are
+not movements of the user, and the guard takes them out:
 
-Interpretation choice (neither paper has it): the first frame's A is trusted (the absolute frame is
-defined by the first view, helmet paper §3.2); without a pose there is nothing to check against
-and the correction is the identity.
+* a re-estimate of A rotates the whole odometry path about the absolute origin: a 2° correction
+  8 m from the start moves the position by 0.28 m in one frame. The guard dead-reckons instead:
+  each odometry step P_{k−1}⁻¹·P_k is mapped by the current A, so a new A turns the steps that
+  follow and not the way already walked;
+* a jump of A by tens of degrees (a mis-detected vanishing point, a relabelled Manhattan axis) is
+  not something the user did: a person walking does not turn the building. A rotation of A by
+  more than ``max_jump_deg`` from the last accepted one is not accepted; the last accepted A is
+  held until the estimate comes back within ``max_jump_deg``.
+
+The guarded pose is T_guard_camera = [R_A·R_P | p_k] with p_k = p_{k−1} + R_A·(t_{P,k} − t_{P,k−1});
+C = T_guard_camera·world_from_camera⁻¹ maps the upstream absolute frame's positions, polygons and
+planes of this frame into the guarded one.
+
+Interpretation choice (neither paper has it): the first frame's A and position are trusted (the
+absolute frame is defined by the first view, helmet paper §3.2); without a pose there is nothing
+to dead-reckon and the upstream pose is used as it is.
 """
 
 from __future__ import annotations
@@ -29,20 +37,32 @@ def rotation_angle(R: np.ndarray) -> float:
 
 
 class AbsoluteFrameGuard:
-    """Holds T_abs_odom steady across implausible jumps; see the module docstring."""
+    """Dead-reckoned pose in a steady absolute frame; see the module docstring."""
 
     def __init__(self, max_jump_deg: float = 10.0):
         self.max_jump = math.radians(max_jump_deg)
-        self.A: np.ndarray | None = None  # accepted T_abs_odom
+        self.A: np.ndarray | None = None  # accepted T_abs_odom (rotation used)
+        self.pose: np.ndarray | None = None  # previous odometry pose
+        self.position: np.ndarray | None = None  # guarded camera position (3,), absolute frame
         self.held_frames = 0
 
     def correction(self, world_from_camera: np.ndarray, pose: np.ndarray | None) -> np.ndarray:
-        """C (4×4, T_guard_abs) for this frame: identity while the upstream A is accepted."""
+        """C (4×4, T_guard_abs) for this frame; the guarded pose is C·world_from_camera."""
+        W = np.asarray(world_from_camera, float)
         if pose is None:
             return np.eye(4)
-        A = np.asarray(world_from_camera, float) @ np.linalg.inv(np.asarray(pose, float))
-        if self.A is None or rotation_angle(A[:3, :3] @ self.A[:3, :3].T) <= self.max_jump:
-            self.A = A
+        P = np.asarray(pose, float)
+        A = W @ np.linalg.inv(P)
+        if self.A is None:
+            self.A, self.pose, self.position = A, P, W[:3, 3].copy()
             return np.eye(4)
-        self.held_frames += 1
-        return self.A @ np.linalg.inv(A)
+        if rotation_angle(A[:3, :3] @ self.A[:3, :3].T) <= self.max_jump:
+            self.A = A
+        else:
+            self.held_frames += 1
+        self.position = self.position + self.A[:3, :3] @ (P[:3, 3] - self.pose[:3, 3])
+        self.pose = P
+        guarded = np.eye(4)
+        guarded[:3, :3] = self.A[:3, :3] @ P[:3, :3]
+        guarded[:3, 3] = self.position
+        return guarded @ np.linalg.inv(W)
