@@ -8,8 +8,11 @@ axes) and two ``free-space`` instances run on its output:
 * the default one (rays to 10 m, as the paper and the sim's truth contract), scored against the
   contract's ``free_space_abs`` → ``iou_median``, ``unsafe_p99``;
 * one whose rays stop at the sensor's depth range (``max_range_m`` = 4.5 m), scored against the
-  truth polygon clipped to the disc of the same radius about the camera's floor point →
-  ``iou_median_sensed``, ``unsafe_p99_sensed`` (what a 4.5 m depth camera can know).
+  sim's ``free_space_sensed_abs`` (the visibility region cut at the sensor's 4.5 m range) →
+  ``iou_median_sensed``, ``unsafe_p99_sensed`` (what a 4.5 m depth camera can know; the figures
+  the bars are checked on).
+
+IoU and unsafe fraction are exact polygon intersections (shapely, as the ``truth-metrics`` output).
 
 The polygons are compared in the sim's world frame: polygon_camera mapped through the true
 T_world_camera, so the pose of the absolute frame does not enter the free-space figures.
@@ -23,6 +26,11 @@ manhattan-floor carries the orientation and re-runs LSD every ``lines_every`` fr
 helmet profile. The machine is shared: both are medians measured in the same process, as wall
 time and as this process's CPU time (``cpu_ms_...``, which other processes' load inflates less);
 the 1-minute load average is reported with them.
+
+The last table ("bars") checks issue 4's bars per scene: sensed IoU median ≥ 0.90, unsafe
+fraction ≤ 1 % in 99 % of frames (p99), floor-normal and Manhattan errors ≤ 2° (p99 over the
+frames, stricter than a median), and the ms/frame median ≤ 15 (wall and CPU, with and without a
+pose); ``--json`` adds them under ``bars``.
 
 Usage: ``.venv/bin/python benchmarks/free_space.py [--seed N] [--frames N] [--json]``.
 """
@@ -43,36 +51,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from navaid import State  # noqa: E402
-from navaid.metrics.polygon import (  # noqa: E402
-    manhattan_error_deg,
-    plane_normal_error_deg,
-    polygon_camera_to_world,
-    polygon_iou,
-    unsafe_area,
-)
+from navaid.metrics.polygon import manhattan_error_deg, plane_normal_error_deg, polygon_camera_to_world  # noqa: E402
 from navaid_plugins.free_space import FreeSpacePlugin  # noqa: E402
 from navaid_plugins.manhattan_floor import ManhattanFloor  # noqa: E402
 from navaid_plugins.sim import SimSensor  # noqa: E402
 from navaid_plugins.sim.builtin import BUILTIN_SCENES  # noqa: E402
+from navaid_plugins.truth_metrics import iou_and_unsafe_fraction  # noqa: E402
 
 SENSED_RANGE_M = 4.5
-
-
-def _disc(center: np.ndarray, radius: float, n: int = 720) -> np.ndarray:
-    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    return center + radius * np.stack([np.cos(a), np.sin(a)], axis=1)
-
-
-def _clip_to_disc(poly: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
-    """The truth polygon ∩ disc, as a polygon (test-side helper; shapely is fine here)."""
-    import shapely.geometry as sg
-
-    shape = sg.Polygon(poly).intersection(sg.Polygon(_disc(center, radius)))
-    if shape.is_empty:
-        return np.zeros((0, 2))
-    if shape.geom_type != "Polygon":
-        shape = max(shape.geoms, key=lambda g: g.area)
-    return np.asarray(shape.exterior.coords)[:-1]
 
 
 def _apply(plugin, state: State) -> np.ndarray:
@@ -86,7 +72,7 @@ def _apply(plugin, state: State) -> np.ndarray:
 
 
 def run_scene(scene: str, seed: int, frames: int, trajectory: str) -> dict:
-    sensor = SimSensor(SimSensor.Config(scene=scene, seed=seed, trajectory=trajectory, frames=frames))
+    sensor = SimSensor(SimSensor.Config(scene=scene, seed=seed, trajectory=trajectory, frames=frames, depth_max=SENSED_RANGE_M))
     sensor.open()
     mf = ManhattanFloor()
     fs = FreeSpacePlugin()
@@ -111,16 +97,17 @@ def run_scene(scene: str, seed: int, frames: int, trajectory: str) -> dict:
             t += _apply(fs, state)
             ms.append(t)
             poly = polygon_camera_to_world(state.free_space.polygon_camera, T)
-            iou.append(polygon_iou(poly, truth["free_space_abs"], 2000))
-            unsafe.append(unsafe_area(poly, truth["free_space_abs"], 2000)[1])
+            scores = iou_and_unsafe_fraction(poly, np.asarray(truth["free_space_abs"]))
+            iou.append(scores[0])
+            unsafe.append(scores[1])
             sensed = State(frame)
             sensed.set("floor", state.floor)
             sensed.set("world_from_camera", state.world_from_camera)
             _apply(fs_sensed, sensed)
-            truth_s = _clip_to_disc(np.asarray(truth["free_space_abs"]), T[:2, 3], SENSED_RANGE_M)
             poly_s = polygon_camera_to_world(sensed.free_space.polygon_camera, T)
-            iou_s.append(polygon_iou(poly_s, truth_s, 2000))
-            unsafe_s.append(unsafe_area(poly_s, truth_s, 2000)[1])
+            scores = iou_and_unsafe_fraction(poly_s, np.asarray(truth["free_space_sensed_abs"]))
+            iou_s.append(scores[0])
+            unsafe_s.append(scores[1])
             floor_err.append(plane_normal_error_deg(state.floor.plane_camera, truth["floor_plane_camera"]))
             manh_err.append(manhattan_error_deg(state.world_from_camera, T))
             # timing with a pose (ground truth standing in for odometry)
@@ -154,6 +141,23 @@ def run_scene(scene: str, seed: int, frames: int, trajectory: str) -> dict:
     }
 
 
+BAR_IOU, BAR_UNSAFE, BAR_DEG, BAR_MS = 0.90, 0.01, 2.0, 15.0
+
+
+def _median(x: list[float]) -> float:
+    return statistics.median(x) if x else float("nan")
+
+
+def scene_bars(r: dict) -> dict[str, bool]:
+    """Issue 4's per-scene bars on the sensed figures (errors as p99 over the frames)."""
+    return {
+        "iou": bool(r["iou_median_sensed"] >= BAR_IOU),
+        "unsafe": bool(r["unsafe_p99_sensed"] <= BAR_UNSAFE),
+        "floor": bool(r["floor_err_p99_deg"] <= BAR_DEG),
+        "manhattan": bool(r["manhattan_err_p99_deg"] <= BAR_DEG),
+    }
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=0, help="sim seed: new random variants of every scene")
@@ -163,40 +167,57 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     args = ap.parse_args(argv)
 
-    scenes, all_ms, all_ms_pose, all_cpu, all_cpu_pose = {}, [], [], [], []
-    header = f"{'scene':12s} {'n':>4s} {'IoU':>6s} {'unsafe99':>8s} {'IoU4.5':>7s} {'uns4.5':>7s} {'floor°':>7s} {'fl99°':>6s} {'manh°':>6s} {'mh99°':>6s} {'ms':>6s} {'ms(pose)':>8s}"
+    scenes, timing = {}, {"ms": [], "ms_pose": [], "cpu_ms": [], "cpu_ms_pose": []}
     print(f"seed {args.seed}, {args.frames} frames per scene, trajectory {args.trajectory}")
-    print(header)
+    print(f"{'scene':12s} {'n':>4s} {'IoU':>6s} {'unsafe99':>8s} {'IoU4.5':>7s} {'uns4.5':>7s} {'floor°':>7s} "
+          f"{'fl99°':>6s} {'manh°':>6s} {'mh99°':>6s} {'ms':>6s} {'cpu':>5s} {'ms(pose)':>8s} {'cpu(pose)':>9s}")
     for name in args.scenes:
         r = run_scene(name, args.seed, args.frames, args.trajectory)
-        all_ms += r["ms"]
-        all_ms_pose += r["ms_pose"]
-        all_cpu += r.pop("cpu_ms")
-        all_cpu_pose += r.pop("cpu_ms_pose")
-        msm = statistics.median(r.pop("ms")) if r["frames"] else float("nan")
-        msp = statistics.median(r["ms_pose"]) if r["ms_pose"] else float("nan")
-        r.pop("ms_pose")
-        r["ms_per_frame_median"], r["ms_per_frame_median_with_pose"] = msm, msp
+        for key in timing:
+            timing[key] += r[key]
+        medians = {key: _median(r.pop(key)) for key in list(timing)}
+        r["ms_per_frame_median"], r["ms_per_frame_median_with_pose"] = medians["ms"], medians["ms_pose"]
+        r["cpu_ms_per_frame_median"], r["cpu_ms_per_frame_median_with_pose"] = medians["cpu_ms"], medians["cpu_ms_pose"]
+        r["bars"] = scene_bars(r)
         scenes[name] = r
         print(
             f"{name:12s} {r['frames']:4d} {r['iou_median']:6.3f} {r['unsafe_p99']:8.3f} {r['iou_median_sensed']:7.3f} "
             f"{r['unsafe_p99_sensed']:7.3f} {r['floor_err_deg']:7.2f} {r['floor_err_p99_deg']:6.2f} "
-            f"{r['manhattan_err_deg']:6.2f} {r['manhattan_err_p99_deg']:6.2f} {msm:6.1f} {msp:8.1f}"
+            f"{r['manhattan_err_deg']:6.2f} {r['manhattan_err_p99_deg']:6.2f} {medians['ms']:6.1f} "
+            f"{medians['cpu_ms']:5.1f} {medians['ms_pose']:8.1f} {medians['cpu_ms_pose']:9.1f}"
         )
     summary = {
         "scenes": scenes,
-        "ms_per_frame_median": statistics.median(all_ms) if all_ms else None,
-        "ms_per_frame_median_with_pose": statistics.median(all_ms_pose) if all_ms_pose else None,
-        "cpu_ms_per_frame_median": statistics.median(all_cpu) if all_cpu else None,
-        "cpu_ms_per_frame_median_with_pose": statistics.median(all_cpu_pose) if all_cpu_pose else None,
+        "ms_per_frame_median": _median(timing["ms"]),
+        "ms_per_frame_median_with_pose": _median(timing["ms_pose"]),
+        "cpu_ms_per_frame_median": _median(timing["cpu_ms"]),
+        "cpu_ms_per_frame_median_with_pose": _median(timing["cpu_ms_pose"]),
         "load_average_1min": os.getloadavg()[0],
         "seed": args.seed,
         "frames_per_scene": args.frames,
         "trajectory": args.trajectory,
     }
-    print(f"all scenes: {summary['ms_per_frame_median']:.1f} ms/frame median (no pose), "
-          f"{summary['ms_per_frame_median_with_pose']:.1f} ms/frame with a pose (wall); CPU "
-          f"{summary['cpu_ms_per_frame_median']:.1f} / {summary['cpu_ms_per_frame_median_with_pose']:.1f} ms; "
+    timing_bars = {
+        key: bool(summary[key] <= BAR_MS)
+        for key in ("ms_per_frame_median", "ms_per_frame_median_with_pose", "cpu_ms_per_frame_median",
+                    "cpu_ms_per_frame_median_with_pose")
+    }
+    summary["bars"] = {"scenes": {n: r["bars"] for n, r in scenes.items()}, "timing": timing_bars}
+
+    def mark(ok: bool) -> str:
+        return "met" if ok else "MISSED"
+
+    print(f"\nbars (sensed free space; errors p99 over frames): IoU median ≥ {BAR_IOU}, unsafe p99 ≤ "
+          f"{BAR_UNSAFE:.0%}, floor and Manhattan ≤ {BAR_DEG}°")
+    print(f"{'scene':12s} {'IoU4.5':>7s} {'':6s} {'uns99':>6s} {'':6s} {'fl99°':>6s} {'':6s} {'mh99°':>6s}")
+    for n, r in scenes.items():
+        b = r["bars"]
+        print(f"{n:12s} {r['iou_median_sensed']:7.3f} {mark(b['iou']):6s} {r['unsafe_p99_sensed']:6.3f} "
+              f"{mark(b['unsafe']):6s} {r['floor_err_p99_deg']:6.2f} {mark(b['floor']):6s} "
+              f"{r['manhattan_err_p99_deg']:6.2f} {mark(b['manhattan'])}")
+    print(f"manhattan-floor + free-space, median over all scenes (bar ≤ {BAR_MS:.0f} ms): no pose "
+          f"{summary['ms_per_frame_median']:.1f} ms wall / {summary['cpu_ms_per_frame_median']:.1f} ms CPU; with a pose "
+          f"{summary['ms_per_frame_median_with_pose']:.1f} ms wall / {summary['cpu_ms_per_frame_median_with_pose']:.1f} ms CPU; "
           f"load average {summary['load_average_1min']:.1f}")
     if args.json:
         print(json.dumps(summary))
