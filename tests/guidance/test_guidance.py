@@ -224,3 +224,27 @@ def test_navigator_plans_round_an_obstacle_it_meets(room):
 
     assert not near_polygons(dense, [table], 0.4).any()
     assert abs(step.heading - math.pi / 2) > math.radians(5)  # it no longer heads straight at the table
+
+
+def test_frame_guard_dead_reckons_and_holds_the_frame_across_a_jump():
+    from navaid_plugins.guidance.frame_guard import AbsoluteFrameGuard
+
+    def rz(deg):
+        T = np.eye(4)
+        c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+        T[:2, :2] = [[c, -s], [s, c]]
+        return T
+
+    guard = AbsoluteFrameGuard(max_jump_deg=10.0)
+    guarded = []
+    for k in range(20):
+        P = np.eye(4)
+        P[0, 3] = 8.0 + 0.1 * k  # walking along the odometry's x, 8 m from its origin
+        A = rz(2.0) if 5 <= k < 10 else rz(35.0) if k >= 10 else np.eye(4)  # a re-estimate, then a jump
+        W = A @ P
+        guarded.append(guard.correction(W, P) @ W)
+    steps = [np.linalg.norm(b[:2, 3] - a[:2, 3]) for a, b in zip(guarded, guarded[1:])]
+    assert max(steps) == pytest.approx(0.1, abs=1e-9)  # upstream jumps by 0.28 m at k = 5 and 4.7 m at k = 10
+    assert guard.held_frames == 10
+    yaw = math.degrees(math.atan2(guarded[-1][1, 0], guarded[-1][0, 0]))
+    assert yaw == pytest.approx(2.0)  # the 35° jump is not accepted
