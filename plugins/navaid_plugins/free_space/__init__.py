@@ -4,9 +4,11 @@ Per frame: the depth image is back-projected on a pixel grid (every ``stride``-t
 height of each point above the ``floor`` plane classifies it as floor,
 obstacle (not floor and below the head + ``head_margin_m``) or out of reach; a point below the floor
 (e.g. a stairway going down) is an obstacle, and so is the point where its viewing ray crossed the
-floor plane (the floor is missing there: the edge of the drop), and so is a floor point at which the
-floor ends in the image with a jump to something farther (the line of sight passes over a hidden
-drop: the first step of a stairway going down is hidden behind its edge); the obstacle points are
+floor plane (the floor is missing there: the edge of the drop), and so is the floor's edge where
+the floor ends in the image: with a jump to something farther or below the floor (the line of
+sight passes over a hidden drop: the first step of a stairway going down is hidden behind its
+edge), or with nothing seen where the floor would be within the sensing range (a stairwell whose
+steps are beyond the depth range; :func:`_drop_edges`); the obstacle points are
 voxel-grid filtered (``voxel_m``, 0.10 m as in the paper) in the absolute frame
 (``world_from_camera``) — the paper filters first, we classify first, because a 10 cm voxel that
 straddles the floor and a shoe averages them into the floor; obstacles are grouped into vertical
