@@ -16,6 +16,9 @@ times, round-robin so the machine's load affects every method alike. Reported pe
 * ratios to the best Open3D method, per figure (our value / the smallest Open3D value).
 
     .venv/bin/python benchmarks/odometry.py [--repeats 3] [--rpy DIR] [--short DIR] [--json]
+
+The issue's held-out fr1/rpy frames are not in ../shared/data: given a TUM folder of them,
+``--rpy DIR`` measures the same table (and the ratios to Open3D) on it.
 """
 
 from __future__ import annotations

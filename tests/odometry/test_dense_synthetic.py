@@ -90,6 +90,22 @@ def test_tof_amplitude_176x144():
     assert dt < 1e-3 and dr < 0.1, f"{dt * 1e3:.3f} mm, {dr:.4f} deg"
 
 
+def test_tof_amplitude_scale_fixed_for_the_run():
+    """A bright reflector (1 % of the pixels, 4× the scene's brightest) enters the second ToF
+    frame: with one amplitude scale for the run it is an outlier patch (measured 0.46 mm,
+    0.007 deg); rescaling each frame by its own percentile would dim the whole frame 4× (lost)."""
+    T_true = se3_exp(MOTIONS["mixed"])
+    first = rendered_frame(0, np.eye(4), TOF, as_amplitude=True)
+    second = rendered_frame(1, T_true, TOF, as_amplitude=True)
+    second.amplitude[:12, :24] = 4.0 * float(np.percentile(first.amplitude, 99.5))
+    plugin = _odometry()
+    plugin.process(State(first))
+    out = plugin.process(State(second))
+    dt, dr = pose_error(out["pose"], T_true)
+    assert out["tracking"].ok
+    assert dt < 1e-3 and dr < 0.1, f"{dt * 1e3:.3f} mm, {dr:.4f} deg"
+
+
 def _walk(n: int) -> list[np.ndarray]:
     """T_world_camera of a smooth hand-held-like motion: 1.2 deg and 8 mm per frame."""
     step = se3_exp(np.array([0.006, -0.002, 0.005, np.radians(0.4), np.radians(-1.0), np.radians(0.5)]))

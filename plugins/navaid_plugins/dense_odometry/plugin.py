@@ -3,7 +3,11 @@
 Choices where the paper leaves room (all configurable):
 
 * Intensity: luminance of the colour image (0.299 R + 0.587 G + 0.114 B, as :attr:`Frame.gray`),
-  or the normalised ToF amplitude (:attr:`Frame.gray`) when there is no colour.
+  or the ToF amplitude when there is no colour, divided by one fixed scale for the whole run (the
+  99.5th percentile of the first amplitude image) and saturated at 1. :attr:`Frame.gray` rescales
+  every frame by its own percentile, which breaks brightness constancy between the keyframe and
+  the current frame whenever a bright object enters or leaves the view (a rendered pair with a
+  bright reflector in the second frame: lost with per-frame scaling, 0.46 mm with the fixed one).
 * Lens distortion: when the intrinsics carry distortion coefficients (TUM fr1/fr2 are not
   undistorted), intensity and depth are undistorted first (``undistort``), so the pinhole
   projection of the residuals is exact; the images keep the camera matrix K.
@@ -144,6 +148,7 @@ class DenseOdometry(Estimator):
         self._losses: dict[str, int] = {}
         self._lost_frames: list[int] = []
         self._frames = 0
+        self._amplitude_scale: float | None = None
         _warm_up(self._tracker_settings)
 
     def _pyramid(self, frame: Frame):
@@ -151,10 +156,10 @@ class DenseOdometry(Estimator):
             raise PluginError("dense-odometry needs depth")
         if frame.color is not None:
             gray = cv2.cvtColor(frame.color, cv2.COLOR_RGB2GRAY).astype(np.float32) * np.float32(1.0 / 255.0)
+        elif frame.amplitude is not None:
+            gray = self._amplitude_intensity(frame.amplitude)
         else:
-            gray = frame.gray
-            if gray is None:
-                raise PluginError("dense-odometry needs colour or ToF amplitude for its photometric residual")
+            raise PluginError("dense-odometry needs colour or ToF amplitude for its photometric residual")
         depth = np.asarray(frame.depth, dtype=np.float32)
         intr = frame.intrinsics
         if depth.shape != (intr.height, intr.width) or gray.shape != depth.shape:
@@ -168,6 +173,17 @@ class DenseOdometry(Estimator):
         levels = self.config.levels or level_count(intr.width, intr.height)
         rho = inverse_depth(depth, self.config.depth_min, self.config.depth_max)
         return build_pyramid(gray, rho, intr, levels, self.config.edge_ratio)
+
+    def _amplitude_intensity(self, amplitude: np.ndarray) -> np.ndarray:
+        """ToF amplitude as intensity: amplitude / the run's fixed scale, saturated at 1 as
+        :attr:`Frame.gray` does (float32 in [0, 1])."""
+        a = np.asarray(amplitude, dtype=np.float32)
+        if self._amplitude_scale is None:
+            top = float(np.percentile(a, 99.5)) if a.size else 0.0
+            if top <= 0:
+                return np.zeros_like(a)
+            self._amplitude_scale = top
+        return np.minimum(a * np.float32(1.0 / self._amplitude_scale), np.float32(1.0))
 
     def process(self, state):
         frame = state.frame
