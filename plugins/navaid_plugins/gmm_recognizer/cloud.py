@@ -34,6 +34,8 @@ MIN_Z_M = 0.1
 MAX_Z_M = 6.0
 #: a ToF pixel whose amplitude × range² is below this fraction of the frame's median sees a dark surface.
 DARK_REFLECTIVITY = 0.3
+#: fewer noisy pixels without a normal than this are not worth the coarse normals.
+MIN_NOISY_PIXELS = 30
 
 
 @dataclass
@@ -180,11 +182,18 @@ def organised_cloud(
         reflectivity = amp * np.einsum("hwc,hwc->hw", p, p)
         dark = reflectivity < DARK_REFLECTIVITY * np.median(reflectivity[valid])
         noisy = valid & dark & (np.asarray(frame.confidence)[::step, ::step] < noisy_confidence)
-    if noisy.any():
-        coarse, has_coarse = _window_normals(p, valid, 2 * k, 2 * smooth_radius, jump, agree)
-        fill = has_coarse & noisy & ~has
-        n[fill] = coarse[fill]
-        has |= fill
+    todo = noisy & ~has
+    if todo.sum() >= MIN_NOISY_PIXELS:
+        # the coarse normals, on the bounding box of the pixels that need them (+ the window)
+        rows, cols = np.nonzero(todo)
+        m = 2 * k + 2 * smooth_radius + 1
+        r0, r1 = max(rows.min() - m, 0), min(rows.max() + m + 1, p.shape[0])
+        c0, c1 = max(cols.min() - m, 0), min(cols.max() + m + 1, p.shape[1])
+        crop = (slice(r0, r1), slice(c0, c1))
+        coarse, has_coarse = _window_normals(np.ascontiguousarray(p[crop]), np.ascontiguousarray(valid[crop]), 2 * k, 2 * smooth_radius, jump, agree)
+        fill = has_coarse & todo[crop]
+        n[crop][fill] = coarse[fill]
+        has[crop] |= fill
     n = np.where(has[..., None], n, 0.0).astype(np.float32)
     intr = frame.intrinsics
     return OrganisedCloud(p, valid, n, has, noisy, step, intr.fx / step, intr.fy / step)

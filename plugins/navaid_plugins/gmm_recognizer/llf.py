@@ -1,9 +1,9 @@
 """The Low Level Features (LLF): the 9 inter-plane relationships (IPRs) of every pair of patches as
 N×N matrices (Ye et al. 2016 §V-B). Element (i, j) describes P_i with reference to P_j.
 
-1. ``plane_distance``: the minimum distance between the points of P_i and of P_j (m; from the
-   patches' boundary samples, where the minimum of two disjoint planar regions lies; exact up to
-   ``EXACT_DISTANCE_M``, beyond that the distance of their bounding boxes, a lower bound);
+1. ``plane_distance``: the minimum distance between the points of P_i and of P_j (m; from every
+   second of the patches' boundary samples, where the minimum of two disjoint planar regions lies;
+   exact up to ``EXACT_DISTANCE_M``, beyond that the distance of their bounding boxes, a lower bound);
 2. ``plane_angle``: the angle between the planes (rad, 0…π/2);
 3. ``parallel_distance`` l_i^j: the mean of the distance from P_i's centroid to P_j's plane and
    from P_j's centroid to P_i's plane (m);
@@ -111,7 +111,10 @@ def compute_llf(patches: list[Patch]) -> LLF:
     starts = np.concatenate([[0], np.cumsum([len(p.sample) for p in patches])]).astype(np.int64)
     lo = np.array([p.points.min(axis=0) for p in patches])
     hi = np.array([p.points.max(axis=0) for p in patches])
-    plane_distance = _min_distances(samples, starts, lo, hi, EXACT_DISTANCE_M)
+    # every second boundary sample (≤ 80 per patch) for the O(N²·S²) minimum distances
+    half = [p.sample[::2] for p in patches]
+    half_starts = np.concatenate([[0], np.cumsum([len(h) for h in half])]).astype(np.int64)
+    plane_distance = _min_distances(np.concatenate(half), half_starts, lo, hi, EXACT_DISTANCE_M)
     plane_angle = np.arccos(np.clip(np.abs(normals @ normals.T), 0.0, 1.0))
     to_plane = np.abs(centroids @ normals.T + offsets[None, :])  # [i, j]: centroid i to plane j
     parallel_distance = 0.5 * (to_plane + to_plane.T)

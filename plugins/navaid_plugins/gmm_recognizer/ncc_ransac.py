@@ -102,8 +102,13 @@ def _coherent_inliers(pts, nrm, free, plane, t0, t1, cos_t):
     return out
 
 
+#: a least-squares fit uses at most this many of the points (a regular subsample).
+FIT_POINTS = 4000
+
+
 def _fit_plane(points: np.ndarray, towards: np.ndarray | None = None) -> np.ndarray:
     """Least-squares plane [n, d] of (M, 3) points; n oriented like ``towards`` (or to the camera)."""
+    points = points[:: max(1, len(points) // FIT_POINTS)]
     c = points.mean(axis=0)
     q = points - c
     _, vecs = np.linalg.eigh(q.T @ q)  # 3×3: cheap
@@ -133,16 +138,20 @@ def segment_planes(cloud: OrganisedCloud, params: NccRansacParams = NccRansacPar
             break
         sub = idx if idx.size <= params.score_points else idx[rng.integers(0, idx.size, params.score_points)]
         seeds = idx[rng.integers(0, idx.size, params.hypotheses)]
-        best, _ = _score(pts, nrm, sub, seeds, t0, t1, cos_t)
+        best, score = _score(pts, nrm, sub, seeds, t0, t1, cos_t)
+        if score * idx.size / sub.size < 0.5 * params.min_points:  # no hypothesis can make a patch
+            failures += 1
+            continue
         n = nrm[best].astype(np.float64)
         plane = np.array([*n, -n @ pts[best]])
         mask = _coherent_inliers(pts, nrm, free, plane, t0, t1, cos_t)
-        if mask.sum() >= 3:
-            plane = _fit_plane(pts[mask.astype(bool)].astype(np.float64), plane[:3])
+        inliers = np.flatnonzero(mask)
+        if inliers.size >= 3:
+            plane = _fit_plane(pts[inliers].astype(np.float64), plane[:3])
             mask = _coherent_inliers(pts, nrm, free, plane, t0, t1, cos_t)
         count, comp, stats, _ = cv2.connectedComponentsWithStats(mask.reshape(h, w), connectivity=8)
-        big = [c for c in range(1, count) if stats[c, cv2.CC_STAT_AREA] >= params.min_points]
-        if not big:
+        big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= params.min_points) + 1
+        if big.size == 0:
             failures += 1
             free[mask.astype(bool)] = False  # these points fit no patch of their own: drop them
             continue

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
+import numba
 import numpy as np
 
 from .cloud import OrganisedCloud
@@ -46,8 +46,8 @@ class Patch:
     patches), ``offset`` its plane's d (n·X + d = 0, level frame, m); ``points`` (M, 3) level-frame
     points with z = height above the ground (m); ``sample`` (≤ MAX_SAMPLE_POINTS, 3) of them,
     boundary pixels first; ``centroid`` (3,); ``pixels`` flat grid indices;
-    ``O`` orientation (rad), ``A`` area (m²), ``H`` maximum height (m); ``size`` (2,) its 2–98 %
-    spread (m) along its in-plane axes (horizontal first, see :func:`plane_basis`); ``free_top``:
+    ``O`` orientation (rad), ``A`` area (m²), ``H`` maximum height (m); ``size`` (2,) the 2–98 %
+    spread (m) of its boundary samples along its in-plane axes (horizontal first, see :func:`plane_basis`); ``free_top``:
     its upper image edge is a depth edge (above it the range is missing or differs by more than
     ``FREE_TOP_JUMP_M`` — farther, or phase-wrapped — in most of its columns that the image's top
     border does not cut), i.e. the surface ends there in space.
@@ -81,45 +81,60 @@ class Patch:
         return x @ self.normal + self.offset
 
 
-def _boundary(pixels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """The subset of ``pixels`` (flat) on the boundary of their mask (4-neighbourhood)."""
-    mask = np.zeros(shape, np.uint8)
-    mask.reshape(-1)[pixels] = 1
-    inner = cv2.erode(mask, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0)
-    return np.flatnonzero((mask & (1 - inner)).reshape(-1))
+@numba.njit(cache=True)
+def _edges(label, n):
+    """For a label image (−1 = none, 0…n−1 = patch): the boundary mask (4-neighbourhood) and
+    each patch's top row per column (h where absent)."""
+    h, w = label.shape
+    boundary = np.zeros((h, w), np.bool_)
+    top = np.full((n, w), h, np.int64)
+    for v in range(h):
+        for u in range(w):
+            k = label[v, u]
+            if k < 0:
+                continue
+            if v < top[k, u]:
+                top[k, u] = v
+            if (v == 0 or u == 0 or v == h - 1 or u == w - 1 or label[v - 1, u] != k or label[v + 1, u] != k
+                    or label[v, u - 1] != k or label[v, u + 1] != k):
+                boundary[v, u] = True
+    return boundary, top
 
 
-def _sample(points_grid: np.ndarray, pixels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    edge = _boundary(pixels, shape)
+def _sample(points_grid: np.ndarray, pixels: np.ndarray, boundary: np.ndarray) -> np.ndarray:
+    edge = pixels[boundary[pixels]]
     if edge.size > MAX_SAMPLE_POINTS:
         edge = edge[np.linspace(0, edge.size - 1, MAX_SAMPLE_POINTS).astype(int)]
     return points_grid[edge]
 
 
-def _free_top(cloud: OrganisedCloud, pixels: np.ndarray, gap: int = 3) -> bool:
-    """Whether the patch's upper edge in the image is an occluding edge (see :class:`Patch`)."""
-    h, w = cloud.shape
-    rows, cols = np.divmod(pixels, w)
-    top = np.full(w, h, np.int64)
-    np.minimum.at(top, cols, rows)
+def _free_top(cloud: OrganisedCloud, top: np.ndarray, gap: int = 3) -> bool:
+    """Whether a patch's upper edge in the image is a depth edge (see :class:`Patch`); ``top``
+    its top row per grid column."""
+    h, _ = cloud.shape
     cs = np.flatnonzero(top < h)
     rs = top[cs]
     inside = rs >= gap  # columns not cut by the image's top border
     if inside.sum() < 0.3 * cs.size:
         return False
     cs, rs = cs[inside], rs[inside]
-    above = np.maximum(rs - gap, 0)
+    above = rs - gap
     r_here = np.linalg.norm(cloud.points[rs, cs], axis=-1)
     r_above = np.linalg.norm(cloud.points[above, cs], axis=-1)
     free = ~cloud.valid[above, cs] | (np.abs(r_above - r_here) > FREE_TOP_JUMP_M)
     return bool(np.mean(free) >= FREE_TOP_SHARE)
 
 
-def make_patches(cloud: OrganisedCloud, segments: list[PlaneSegment], level: LevelFrame) -> list[Patch]:
-    """Level-frame patches with their BFs, in the order of ``segments``."""
+def make_patches(cloud: OrganisedCloud, segments: list[PlaneSegment], areas: list[float], level: LevelFrame) -> list[Patch]:
+    """Level-frame patches with their BFs, in the order of ``segments`` (``areas`` in m²)."""
     R = level.R_level_camera
     grid = cloud.points.reshape(-1, 3).astype(np.float64) @ R.T
     grid[:, 2] += level.camera_height
+    label = np.full(cloud.shape, -1, np.int32)
+    for i, seg in enumerate(segments):
+        label.reshape(-1)[seg.pixels] = i
+    boundary, tops = _edges(label, len(segments))
+    boundary = boundary.reshape(-1)
     out = []
     for i, seg in enumerate(segments):
         n = R @ seg.plane[:3]
@@ -129,8 +144,8 @@ def make_patches(cloud: OrganisedCloud, segments: list[PlaneSegment], level: Lev
         c = pts.mean(axis=0)
         offset = float(-n @ c)
         O = float(np.arccos(np.clip(abs(n[2]), 0.0, 1.0)))
-        A = cloud.area(seg.pixels, seg.plane[:3])
-        lo, hi = np.percentile(pts @ plane_basis(n).T, [2, 98], axis=0)
-        out.append(Patch(i, n, offset, pts, _sample(grid, seg.pixels, cloud.shape), c, seg.pixels, O, A, float(pts[:, 2].max()), hi - lo,
-                         _free_top(cloud, seg.pixels)))
+        sample = _sample(grid, seg.pixels, boundary)
+        lo, hi = np.percentile(sample @ plane_basis(n).T, [2, 98], axis=0)  # the extent is the boundary's
+        out.append(Patch(i, n, offset, pts, sample, c, seg.pixels, O, areas[i], float(pts[:, 2].max()), hi - lo,
+                         _free_top(cloud, tops[i])))
     return out

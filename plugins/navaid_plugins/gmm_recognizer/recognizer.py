@@ -74,7 +74,7 @@ def analyse(
     up, source = _up(frame, segments, areas, world_from_camera)
     height, ground = ground_height(up, [s.plane for s in segments], areas, [s.points for s in segments], floor, default_height_m=default_height_m)
     level = level_frame(up, height, source)
-    patches = make_patches(cloud, segments, level)
+    patches = make_patches(cloud, segments, areas, level)
     llf = compute_llf(patches)
     hlf = extract_hlf(patches, llf)
     t.append(time.perf_counter())
