@@ -115,3 +115,34 @@ def test_conformance(plugin, navaid_conformance):
         "scene": [{"plugin": "manhattan-floor"}, {"plugin": "free-space"}],
     }
     navaid_conformance(plugin, profile)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_stairs_down_edge_is_not_free(seed):
+    """Walking up to a stairway going down (the last 16 frames of the 60-frame straight walk, the
+    edge 3.5–4.2 m ahead, its steps beyond the 4.5 m depth range or hidden behind the edge): the
+    free-space polygon stops at the floor's edge (unsafe ≤ 1 % of it in every frame)."""
+    sensor = sim.SimSensor(sim.SimConfig(scene="stairs-down", seed=seed, trajectory="straight", frames=60))
+    sensor.open()
+    plugins = [ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=RANGE_M))]
+    iou, unsafe = [], []
+    try:
+        for i in range(60):
+            frame = sensor.read()
+            if i < 44:
+                continue
+            state = State(frame)
+            for p in plugins:
+                for k, v in (p.process(state) or {}).items():
+                    state.set(k, v)
+            truth = frame.truth
+            poly = polygon_camera_to_world(state.free_space.polygon_camera, truth["world_from_camera"])
+            true_xy = np.asarray(truth["free_space_sensed_abs"])
+            iou.append(polygon_iou(poly, true_xy, 2000))
+            unsafe.append(unsafe_area(poly, true_xy, 2000)[1])
+    finally:
+        sensor.close()
+    assert len(unsafe) == 16
+    assert max(unsafe) <= 0.01, unsafe
+    assert np.median(iou) >= 0.90, iou
