@@ -62,8 +62,9 @@ def _score(scene: str, seed: int, frames: int = 12) -> dict[str, list[float]]:
 
 KNOWN_FAILURE = pytest.mark.xfail(
     strict=True,
-    reason="doorway seed 5, frames 8–9: the line clustering settles on a wrong yaw (Manhattan error "
-    "2.4° and 3.8° > 2°) without a pose; open issue, see the scene helper's report",
+    reason="doorway seed 5, frames 8–9: a cluster of lines 1.5–4° off the Manhattan axes (within the "
+    "6° window around the previous frame's yaw) wins the yaw consensus (Manhattan error 2.4° and 3.4° > 2°) "
+    "without a pose; open issue, see the scene helper's report",
 )
 
 

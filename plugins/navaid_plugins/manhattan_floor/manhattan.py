@@ -163,6 +163,7 @@ def fit_manhattan(
     min_lines: int = 10,
     min_wall_normals: int = 30,
     rough_window_deg: float = 6.0,
+    min_yaw_support: float = 1.0,
 ) -> ManhattanFit:
     """Manhattan rotation from the measured ``up`` (unit, camera frame), the image ``lines`` and
     the normals of vertical planes ``wall_normals`` (m, 3).
@@ -178,7 +179,10 @@ def fit_manhattan(
     nearby cluster wins (so the many short texture segments of a feature-poor view cannot); without
     lines the rough candidate is the yaw. The wall normals are biased towards the viewing rays by
     the depth noise (it runs along the rays), so beyond that they only constrain the optimisation
-    when fewer than ``min_lines`` lines were assigned.
+    when fewer than ``min_lines`` lines were assigned. With a ``prior`` and neither enough wall
+    normals nor a line cluster of at least ``min_yaw_support`` (in (100 px)² length² votes: one
+    100-px line) at the chosen yaw, the frame holds no yaw evidence: the prior's yaw is kept (x the
+    prior's x made orthogonal to ``up``) rather than letting a few short texture segments move it.
     """
     e1, e2 = horizontal_basis(up)
     tol = np.deg2rad(assign_deg)
@@ -210,6 +214,16 @@ def fit_manhattan(
 
         if prior is not None or support(yaw) < 5.0 * support(near_yaw):
             yaw = near_yaw
+    weak = (
+        prior is not None
+        and len(wall_normals) < min_wall_normals
+        and (yaw is None or float(line_w[_circ_diff90(line_yaws, yaw) < tol].sum()) < min_yaw_support)
+    )
+    if weak:
+        x = prior[:, 0] - up * (prior[:, 0] @ up)
+        if np.linalg.norm(x) > 1e-6:
+            x /= np.linalg.norm(x)
+            return ManhattanFit(R_cam_abs=np.stack([x, np.cross(up, x), up], axis=1), lines_used=0, residual_deg=None)
     if yaw is None:
         if prior is not None:
             x = prior[:, 0] - up * (prior[:, 0] @ up)
