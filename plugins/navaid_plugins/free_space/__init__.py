@@ -155,12 +155,19 @@ def _bridge(points: np.ndarray, cols: np.ndarray, max_gap: float, step: float) -
     grid columns ``cols`` differ by 1 or 2 and which are closer than ``max_gap`` (m)."""
     if len(points) < 2:
         return points
-    dc = cols[None, :] - cols[:, None]
-    dist = np.linalg.norm(points[None, :, :] - points[:, None, :], axis=-1)
-    i, j = np.nonzero((dc >= 1) & (dc <= 2) & (dist < max_gap))
+    order = np.argsort(cols, kind="stable")
+    points, cols = points[order], cols[order]
+    # candidate pairs (i, j): j among the points of columns cols[i] + 1 … cols[i] + 2
+    lo = np.searchsorted(cols, cols + 1, side="left")
+    count = np.searchsorted(cols, cols + 2, side="right") - lo
+    i = np.repeat(np.arange(len(cols)), count)
+    j = lo[i] + np.arange(len(i)) - np.repeat(np.cumsum(count) - count, count)
+    dist = np.linalg.norm(points[j] - points[i], axis=1)
+    close = dist < max_gap
+    i, j, dist = i[close], j[close], dist[close]
     if len(i) == 0:
         return points
-    k = np.maximum(np.ceil(dist[i, j] / step).astype(int), 1)
+    k = np.maximum(np.ceil(dist / step).astype(int), 1)
     pair = np.repeat(np.arange(len(i)), k)
     t = (np.arange(len(pair)) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
     fill = points[i[pair]] + t[:, None] * (points[j[pair]] - points[i[pair]])
