@@ -11,8 +11,10 @@ Manhattan-aligned), and t = start − R(φ)·(first position).
 Obstacles: the floorplan has walls only. When the path's next 3 m pass within the user's half
 width + 0.1 m of an obstacle footprint seen on the way (the guidance's obstacle memory), the path
 is planned again from the user's position on the grid with those footprints blocked too (with the
-same clearance as the walls); when that grid has no way through (a phantom obstacle), the path is
-kept and the free-space corridor does the steering.
+same clearance as the walls); when that grid has no way through, or only one more than
+``max_detour_m`` (3 m) longer than the remaining path (a phantom obstacle, a noisy box at a
+corridor's corner once sent the walker 22 m the other way round the ring), the path is kept and
+the free-space corridor does the steering.
 
 Wall matching (the paper's §VII resets the drift of the dead-reckoned position with the walls it
 detects): a detected vertical wall n·x + d = 0 (absolute frame, n pointing to the side it was seen
@@ -105,6 +107,7 @@ class Navigator:
         obstacle_margin_m: float = 0.1,
         obstacle_check_m: float = 3.0,
         replan_every: int = 5,
+        max_detour_m: float = 3.0,
     ):
         if destination not in plan.destinations:
             raise ValueError(f"destination {destination!r} is not in {plan.source} (it has: {', '.join(sorted(plan.destinations)) or 'none'})")
@@ -120,6 +123,7 @@ class Navigator:
         self.obstacle_margin_m = obstacle_margin_m
         self.obstacle_check_m = obstacle_check_m
         self.replan_every = replan_every
+        self.max_detour_m = max_detour_m
         self._since_replan = replan_every  # frames since the last replan
         self.replans = 0
         self.look_ahead_m = look_ahead_m
@@ -237,14 +241,18 @@ class Navigator:
         points = np.array([self._point_at(path, cum, v) for v in s])
         return bool(near_polygons(points, footprints, self.half_width_m + self.obstacle_margin_m).any())
 
-    def _replan(self, p: np.ndarray, footprints: list[np.ndarray]) -> bool:
+    def _replan(self, p: np.ndarray, footprints: list[np.ndarray], max_length_m: float = math.inf) -> bool:
         """A new path from ``p`` round the walls and the ``footprints`` (plan frame); False (the
-        path unchanged) when none exists, e.g. a phantom obstacle closes the way."""
+        path unchanged) when none exists or it is longer than ``max_length_m``: a phantom
+        obstacle, or a noisy box at a corner, must not send the user the long way round."""
         grid = self.grid.with_obstacles(footprints, self.clearance_m) if footprints else self.grid
         try:
-            self.path = plan_path(grid, p, self.goal)
+            path = plan_path(grid, p, self.goal)
         except FloorplanError:
             return False
+        if np.linalg.norm(np.diff(path, axis=0), axis=1).sum() > max_length_m:
+            return False
+        self.path = path
         self.replans += 1
         return True
 
@@ -269,14 +277,15 @@ class Navigator:
         k = int(np.argmin(dist))
         footprints = [self.to_plan_polygon(fp) for fp in obstacles_abs or []]
         self._since_replan += 1
+        # off the path: plan again (when no path exists, the estimate is off the map: keep the old one)
         if dist[k] > self.replan_distance_m and not self.arrived and self._replan(p, footprints):
             self._since_replan = 0
-            return self.step(position_abs, None, None)  # (the estimate off the map: keep the old path)
+            return self.step(position_abs, None, None)
         cum = np.concatenate([[0.0], np.cumsum(L)])
         s_here = cum[k] + s_local[k] * L[k]
         if (not self.arrived and self._since_replan >= self.replan_every and self._blocked_ahead(path, cum, s_here, footprints)):
             self._since_replan = 0
-            if self._replan(p, footprints):
+            if self._replan(p, footprints, float(cum[-1] - s_here) + self.max_detour_m):
                 return self.step(position_abs, None, None)
         remaining = float(cum[-1] - s_here)
         to_goal = float(np.linalg.norm(self.goal - p))

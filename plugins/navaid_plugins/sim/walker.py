@@ -2,8 +2,10 @@
 
 Each frame interval dt the walker turns towards the last received ``guidance.heading``
 (absolute frame, rad, 0 = +x, counter-clockwise) at a yaw rate limited to ``turn_rate`` (rad/s)
-while walking at ``speed`` (m/s), i.e. along a circular arc of constant curvature; it keeps its
-heading while no guidance has arrived yet and stops for good once ``guidance.arrived`` is True.
+while walking at ``speed`` (m/s), i.e. along a circular arc of constant curvature (radius
+speed / turn_rate: 0.64 m at 1 m/s and 90°/s); when the heading is more than 90° away it turns on
+the spot instead, as a person told to go back does. It keeps its heading while no guidance has
+arrived yet and stops for good once ``guidance.arrived`` is True.
 Its body pose is analytic within the current interval, so the IMU sees the true motion.
 """
 
@@ -51,12 +53,14 @@ class GuidedWalker:
             self.v, self.w = 0.0, 0.0
             return
         self.v = self.speed
-        self.distance += self.v * self.dt
         if self.heading is None:
             self.w = 0.0
         else:
             err = _wrap(self.heading - yaw)
             self.w = max(-self.turn_rate, min(self.turn_rate, err / self.dt))
+            if abs(err) > math.pi / 2:
+                self.v = 0.0  # told to go back the way they came, a person turns on the spot
+        self.distance += self.v * self.dt
 
     def body(self, t: float) -> tuple[float, float, float]:
         """Body pose at t (s) on the current interval's arc (extrapolated outside it)."""
