@@ -59,7 +59,7 @@ def vga_pair():
         ({"skip_depth_edges": True}, 1e-3, 0.1),
         # the defaults keep them (they help on real data); the Student-t weights (ν = 2) discount
         # their mixed intensities: measured 0.49 mm, 0.004 deg (1.37 mm with ν = 5)
-        ({}, 1e-3, 0.1),
+        ({}, 1e-3, 0.03),
     ],
     ids=["skip-depth-edges", "defaults"],
 )
