@@ -1,6 +1,7 @@
-"""Guidance: floorplans and paths, Manhattan heading with hysteresis, free-space corridors, wall
-matching and the plugin's instructions. The closed loop in simulation is measured by
-benchmarks/guidance.py."""
+"""Guidance: floorplans and paths, Manhattan heading with hysteresis, free-space corridors and the
+obstacle memory, obstacle replanning, wall matching, the frame guard and the plugin's
+instructions. One closed loop in simulation is test_closed_loop.py; the bar (10 seeds per scene,
+drift) is benchmarks/guidance.py."""
 
 from __future__ import annotations
 
