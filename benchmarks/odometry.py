@@ -50,9 +50,16 @@ METHODS: dict[str, dict] = {
 }
 
 
-def run_once(estimator: dict, recording: Path, out: Path) -> tuple[dict, float, dict]:
-    """(metrics as a dict, the estimator's median ms/frame, its report section) of one run."""
-    profile = {"name": "odometry-benchmark", "sensor": {"plugin": "recording", "path": str(recording)}, "estimators": [estimator]}
+#: (start, step) of the faster-rotation stand-ins for the held-out frames: fr1/rpy at 15 Hz from
+#: frame 0 and from frame 1, and at 10 Hz (2× and 3× the inter-frame rotation)
+STAND_INS = ((0, 2), (1, 2), (0, 3))
+
+
+def run_once(estimator: dict, recording: Path, out: Path, start: int = 0, step: int = 1) -> tuple[dict, float, dict]:
+    """(metrics as a dict, the estimator's median ms/frame, its report section) of one run of
+    every ``step``-th frame from frame ``start``."""
+    sensor = {"plugin": "recording", "path": str(recording), "start": start, "step": step}
+    profile = {"name": "odometry-benchmark", "sensor": sensor, "estimators": [estimator]}
     result = run_profile(profile, out_dir=out)
     if result.report["errors"]:
         raise RuntimeError(f"{estimator}: {result.report['errors'][:3]}")
@@ -89,6 +96,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="runs per method on the long sequence (median ms/frame)")
     parser.add_argument("--rpy", type=Path, default=DATA / "tum_fr1_rpy", help="TUM folder for ATE, RPE and timing")
     parser.add_argument("--short", type=Path, default=DATA / "tum_fr1_desk_9f", help="short TUM folder for ATE only")
+    parser.add_argument("--stand-ins", action="store_true", help="also the faster-rotation stand-ins for the held-out frames "
+                        "(every 2nd frame from frame 0 and 1, every 3rd frame; one run each)")
     parser.add_argument("--json", action="store_true", help="print a JSON line last")
     args = parser.parse_args()
     if not args.rpy.exists():
@@ -111,6 +120,12 @@ def main() -> None:
                 short_ate[label] = m["ate_rmse_m"]
             else:
                 short_ate[label] = None
+        stand_ins = {}
+        for start, step in STAND_INS if args.stand_ins else ():
+            stand_ins[f"{start}:{step}"] = {
+                label: run_once(estimator, args.rpy, Path(tmp) / f"{label}-{start}-{step}", start, step)[0]
+                for label, estimator in METHODS.items()
+            }
 
     cpu = {label: cpu_ms_per_frame(estimator, args.rpy) for label, estimator in METHODS.items()}
     rows = []
@@ -149,8 +164,28 @@ def main() -> None:
               f"{fmt(r['ms_per_frame'], '9.1f')} {fmt(r['cpu_ms_per_frame'], '8.1f')} {fmt(r['short_ate_m'], '9.4f')}")
     print(f"{'ours / best Open3D':22s} {fmt(ratios['ate_m'], '8.2f')} {fmt(ratios['rpe_m_s'], '8.2f')} {fmt(ratios['rpe_deg_s'], '8.2f')} "
           f"{fmt(ratios['ms_per_frame'], '9.2f')} {fmt(ratios['cpu_ms_per_frame'], '8.2f')} {fmt(ratios['short_ate_m'], '9.2f')}")
+    stand_in_rows = _print_stand_ins(stand_ins) if stand_ins else []
     if args.json:
-        print(json.dumps({"sequence": str(args.rpy), "short": str(args.short), "repeats": args.repeats, "rows": rows, "best_open3d": best, "ratios": ratios}))
+        print(json.dumps({"sequence": str(args.rpy), "short": str(args.short), "repeats": args.repeats, "rows": rows, "best_open3d": best,
+                          "ratios": ratios, "stand_ins": stand_in_rows}))
+
+
+def _print_stand_ins(stand_ins: dict[str, dict[str, dict]]) -> list[dict]:
+    """Print ours, the best Open3D value and their ratio per figure for each stand-in; the rows."""
+    figures = (("ate_rmse_m", "ATE m"), ("rpe_trans_m_s", "RPE m/s"), ("rpe_rot_deg_s", "RPE °/s"))
+    print("\nstand-ins for the held-out frames (start:step of the frames; one run each): ours / best Open3D (ratio)")
+    rows = []
+    for key, by_method in stand_ins.items():
+        ours = by_method["dense-odometry"]
+        row = {"frames": key}
+        cells = []
+        for name, label in figures:
+            best = min(m[name] for method, m in by_method.items() if method.startswith("open3d") and m[name] is not None)
+            row[name], row[f"best_open3d_{name}"], row[f"ratio_{name}"] = ours[name], best, ours[name] / best
+            cells.append(f"{label} {ours[name]:.4f} / {best:.4f} ({ours[name] / best:.2f})")
+        rows.append(row)
+        print(f"  {key:5s} " + "   ".join(cells))
+    return rows
 
 
 if __name__ == "__main__":
