@@ -83,10 +83,10 @@ def _cell_valid_fraction(depth: np.ndarray, stride: int, shape: tuple[int, int],
     range limit, leaves its cell mostly valid; a speckle seen through an opening leaves it empty."""
     h, w = shape
     z = np.asarray(depth)[: h * stride, : w * stride]
-    ok = np.zeros((h * stride, w * stride), np.float32)
-    ok[: z.shape[0], : z.shape[1]] = np.isfinite(z) & (z > 0.05) & (z < max_depth)
-    # area interpolation by an integer factor is the exact block mean
-    return cv2.resize(ok, (w, h), interpolation=cv2.INTER_AREA).astype(np.float64)
+    ok = np.zeros((h * stride, w * stride), np.uint8)
+    ok[: z.shape[0], : z.shape[1]] = (z > 0.05) & (z < max_depth)  # False for NaN too
+    # area interpolation by an integer factor is the block mean (of 0/255, rounded to 1/255)
+    return cv2.resize(ok * np.uint8(255), (w, h), interpolation=cv2.INTER_AREA) / 255.0
 
 
 def _drop_edges(
