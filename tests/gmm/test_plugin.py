@@ -98,7 +98,7 @@ def test_gmm_eval_cli_prints_rates_as_json():
 @pytest.mark.slow
 def test_gmm_train_cli_writes_a_model(tmp_path):
     out = tmp_path / "m.json"
-    proc = run_navaid("gmm", "train", "--out", str(out), "--seeds", "0", "--scenes", "4", "--modes", "tof", "--threshold", "0.2", timeout=900)
+    proc = run_navaid("gmm", "train", "--out", str(out), "--seeds", "0", "--scenes", "6", "--modes", "tof", "--threshold", "0.2", timeout=900)
     assert proc.returncode == 0, proc.stderr[-2000:]
     meta = load_metadata(out)
     assert meta["command"].startswith("navaid gmm train --out")

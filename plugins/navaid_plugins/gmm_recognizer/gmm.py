@@ -104,7 +104,7 @@ def train_object_gmm(
     """Train the O_k-GMM of class ``cls`` on its vectors ``x`` (n, D), choosing M and p_min^k as
     in the module docstring (M at most ``max_components`` and at most n/10)."""
     x = np.asarray(x, float)
-    if len(x) < 2 * x.shape[1]:
+    if len(x) < x.shape[1] + 1:
         raise ValueError(f"{cls}: {len(x)} training vectors are too few for a {x.shape[1]}-D GMM")
     limit = max(1, min(max_components, len(x) // 10))
     current = _fit(x, 1, seed)

@@ -15,18 +15,22 @@ HLF-2, parallel and face-to-face with distance d (hallway): A and B vertical, pa
 HLF-3, step-shape with distance d (stairway): A and C parallel, of the same orientation, near
     each other (plane-distance below ``STEP_NEAR_M``: joined by the riser or tread B between
     them) and offset by one step: horizontal A, C differ in height by d (the riser); vertical
-    A, C face the same way and are d apart (the tread).
+    A, C face the same way, are d apart (the tread) and a horizontal B (the tread) is adjacent to
+    both.
 HLF-4, parallelepiped-shape (box): A adjacent and perpendicular to B, meeting at a convex edge
     (each lies behind the other's plane), both at least ``FACE_M`` across (a table top's 3 cm
-    edge is no box face). Vector [O, A, H]. Our addition for a box seen from below its top (a
-    cane's camera before a stack of boxes sees only their fronts): a vertical face at least
-    ``FACE_M`` across, standing on the ground (lowest point below ``STANDING_M``), lower than
-    ``DOOR_BAND_M``'s top, whose upper edge is free (:attr:`Patch.free_top`); Q_4[i, i].
+    edge, or a doorway jamb's 10–12 cm reveal, is no box face). Vector [O, A, H]. Our addition
+    for a box seen from below its top (a cane's camera before a stack of boxes sees only their
+    fronts): a vertical face at least ``FACE_M`` across, standing on the ground (lowest point
+    below ``STANDING_M``), lower than ``DOOR_BAND_M``'s top, whose upper edge is free
+    (:attr:`Patch.free_top`); Q_4[i, i].
 HLF-5, side-above with distances d1, d2 (monitor): vertical A entirely above horizontal B;
     d1 = A's projection-distance to B (m), d2 = the minimum horizontal distance between A's points
     projected onto B and B's points (m).
 HLF-6, above-with-distance d (table): horizontal A above a parallel horizontal B (the largest
-    one, usually the ground) onto whose hull it projects; d = parallel-distance (the height).
+    one below, preferring those onto whose hull A projects: projection-overlap-rate > 0; usually
+    the ground); d = parallel-distance (the height). When no lower patch is seen but the ground's
+    height was measured (``ground_index``), B is the ground plane and d = A's height above it.
 
 The paper calls the HLFs mutually exclusive; here a patch may have several HLFs with different
 partners, except that a step-shape explains a convex edge and a height above a lower tread
@@ -66,7 +70,7 @@ STEP_NEAR_M = 0.45
 STEP_RISE_M = (0.08, 0.30)
 STEP_RUN_M = (0.15, 0.50)
 CONVEX_M = 0.02
-FACE_M = 0.1
+FACE_M = 0.15
 STANDING_M = 0.15
 ABOVE_D1_M = (0.04, 0.6)
 ABOVE_D2_M = 0.6
@@ -123,8 +127,9 @@ def _overlap_along(a: Patch, b: Patch) -> float:
     return float(min(sa.max(), sb.max()) - max(sa.min(), sb.min()))
 
 
-def extract_hlf(patches: list[Patch], llf: LLF) -> HlfResult:
-    """Detect the six HLFs of every patch (see the module docstring)."""
+def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None = None) -> HlfResult:
+    """Detect the six HLFs of every patch (see the module docstring); ``ground_index`` is the
+    patch the ground height was measured on (None when it was assumed)."""
     n = len(patches)
     Q = np.zeros((6, n, n), bool)
     vectors: list[dict[int, np.ndarray]] = [{} for _ in range(n)]
@@ -189,7 +194,9 @@ def extract_hlf(patches: list[Patch], llf: LLF) -> HlfResult:
             elif vertical[i] and vertical[j]:
                 d = L[i, j]
                 rise = abs(a.centroid[2] - b.centroid[2])
-                ok = a.normal @ b.normal > 0.9 and STEP_RUN_M[0] <= d <= STEP_RUN_M[1] and STEP_RISE_M[0] <= rise <= 2 * STEP_RISE_M[1]
+                tread = any(horizontal[k] and llf.is_adjacent[i, k] and llf.is_adjacent[j, k] for k in range(n))
+                ok = (tread and a.normal @ b.normal > 0.9 and STEP_RUN_M[0] <= d <= STEP_RUN_M[1]
+                      and STEP_RISE_M[0] <= rise <= 2 * STEP_RISE_M[1])
             else:
                 ok = False
             if ok:
@@ -217,11 +224,15 @@ def extract_hlf(patches: list[Patch], llf: LLF) -> HlfResult:
                 if j == i or not horizontal[j]:
                     continue
                 d = a.centroid[2] - b.centroid[2]
-                if TABLE_D_M[0] <= d <= TABLE_D_M[1] and llf.projection_overlap_rate[i, j] > 0:
+                if TABLE_D_M[0] <= d <= TABLE_D_M[1]:
                     Q[5, i, j] = True
-                    if best is None or b.A > patches[best].A:
-                        best = j
+                    key = (llf.projection_overlap_rate[i, j] > 0, b.A)
+                    if best is None or key > best[0]:
+                        best = (key, j)
             if best is not None:
-                found[6] = (a.centroid[2] - patches[best].centroid[2],)
+                found[6] = (a.centroid[2] - patches[best[1]].centroid[2],)
+            elif ground_index is not None and ground_index != i and TABLE_D_M[0] <= a.centroid[2] <= TABLE_D_M[1]:
+                Q[5, i, ground_index] = True
+                found[6] = (a.centroid[2],)
         vectors[i] = {t: np.concatenate([bf, np.asarray(extra, float)]) for t, extra in found.items()}
     return HlfResult(vectors, Q, door_centres)

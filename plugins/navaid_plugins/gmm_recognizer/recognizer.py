@@ -2,6 +2,8 @@
 frame and ground → BFs, LLF matrices, HLFs and Q_1…Q_6 → GMM-PC → RPC objects.
 
 :func:`analyse` stops before the classifier (training uses it); :func:`recognise` runs all of it.
+Patches smaller than ``MIN_CLASSIFIED_AREA_M2`` are left unclassified (our choice: such fragments
+are range noise or the edges of larger planes).
 """
 
 from __future__ import annotations
@@ -22,7 +24,10 @@ from .ncc_ransac import NccRansacParams, PlaneSegment, segment_planes
 from .patches import Patch, make_patches
 from .up import LevelFrame, ground_height, level_frame, up_from_imu, up_from_planes
 
-__all__ = ["Analysis", "analyse", "recognise"]
+__all__ = ["Analysis", "analyse", "recognise", "MIN_CLASSIFIED_AREA_M2"]
+
+#: patches smaller than this (m²) are fragments (range noise, edges): not classified, not trained on.
+MIN_CLASSIFIED_AREA_M2 = 0.03
 
 
 @dataclass
@@ -76,7 +81,7 @@ def analyse(
     level = level_frame(up, height, source)
     patches = make_patches(cloud, segments, areas, level)
     llf = compute_llf(patches)
-    hlf = extract_hlf(patches, llf)
+    hlf = extract_hlf(patches, llf, ground)
     t.append(time.perf_counter())
     timings = {name: 1e3 * (b - a) for name, a, b in zip(("cloud", "segmentation", "features"), t, t[1:])}
     return Analysis(cloud, segments, level, ground, patches, llf, hlf, timings_ms=timings)
@@ -86,7 +91,7 @@ def recognise(frame: Frame, classifier: PlaneClassifier, **kwargs) -> Analysis:
     """:func:`analyse` then the GMM-PC and RPC; keyword arguments go to :func:`analyse`."""
     a = analyse(frame, **kwargs)
     t0 = time.perf_counter()
-    a.labels = [classifier.classify(p.bf, v) for p, v in zip(a.patches, a.hlf.vectors)]
+    a.labels = [classifier.classify(p.bf, v) if p.A >= MIN_CLASSIFIED_AREA_M2 else PlaneLabel(None) for p, v in zip(a.patches, a.hlf.vectors)]
     a.objects = cluster_planes(a.patches, a.labels, a.hlf)
     a.timings_ms["classification"] = 1e3 * (time.perf_counter() - t0)
     return a
