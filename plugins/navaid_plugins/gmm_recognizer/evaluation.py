@@ -9,6 +9,7 @@ correctly. The success rate of O_k is the fraction of its scenes that are succes
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,8 +54,6 @@ class EvalResult:
 
 def success_rates(classifier: PlaneClassifier, kind: str, seed: int, n_scenes: int, mode: str = "tof", progress: bool = True) -> EvalResult:
     """Table II's success rates on ``n_scenes`` scenes per class (see the module docstring)."""
-    import time
-
     specs = [s for cls in CLASSES for s in scenes.draw_specs(cls, n_scenes, seed=seed, kind=kind, mode=mode)]
     hits = {c: 0 for c in CLASSES}
     cpu = []
