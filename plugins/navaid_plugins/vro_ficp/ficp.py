@@ -15,7 +15,10 @@ samples.
 
 The ICP itself is point-to-plane (Chen & Medioni 1991): both views are sampled on a pixel grid
 with normals from the organised point image (:func:`surface_samples`, computed once per view); correspondences
-are nearest neighbours (k-d tree) closer than ``max_distance_m``, residuals are Huber-weighted, and
+are found by projecting the moved source points into the target's organised grid and taking the
+nearest target sample closer than ``max_distance_m`` in a small window around that pixel
+(:mod:`.projective`: it replaces a k-d tree nearest-neighbour search, which cost most of ICP's
+time, and runs compiled without the GIL), residuals are Huber-weighted, and
 each Gauss–Newton step is taken only along the directions the surfaces constrain: the Hessian
 (rotation scaled by the median range) is eigen-decomposed and directions whose eigenvalue is below
 ``min_conditioning`` × the largest (``icp_min_conditioning``) are left at the initial (VRO) estimate — the solution
@@ -30,9 +33,10 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.spatial import cKDTree
 
-from .geometry import adjoint, se3_exp_left, transform_points
+from .geometry import adjoint, se3_exp_left
+from .grid_normals import grid_normals
+from .projective import pinhole_fit, point_to_plane_system
 from .view import View
 
 __all__ = ["SurfaceSamples", "IcpResult", "surface_samples", "conditioning", "source_points", "point_to_plane_icp"]
@@ -41,13 +45,22 @@ __all__ = ["SurfaceSamples", "IcpResult", "surface_samples", "conditioning", "so
 @dataclass
 class SurfaceSamples:
     """A view's grid-subsampled valid points (M, 3) (m) with unit normals (M, 3) facing the
-    camera, their pixels (M, 2) (u, v), and a k-d tree of the points. A view's samples are the ICP
-    target when it is the reference and the ICP source when it is the current view."""
+    camera and their pixels (M, 2) (u, v); the same as an organised grid for projective
+    association: ``grid_points``/``grid_normals`` (rows × cols × 3, float64), ``grid_ok`` (rows ×
+    cols bool, the M valid ones), grid cell (i, j) at pixel (u, v) = (``first_px`` + ``step_px``·j,
+    ``first_px`` + ``step_px``·i), and ``projection`` (fx, fy, cx, cy) (px) fitted to the samples
+    (:func:`~.projective.pinhole_fit`; None with too few). A view's samples are the ICP target
+    when it is the reference and the ICP source when it is the current view."""
 
     points: np.ndarray
     normals: np.ndarray
     pixels: np.ndarray
-    tree: cKDTree
+    grid_points: np.ndarray
+    grid_normals: np.ndarray
+    grid_ok: np.ndarray
+    first_px: int
+    step_px: int
+    projection: np.ndarray | None
 
 
 @dataclass
@@ -93,43 +106,21 @@ def _grid_step(count: int, max_points: int) -> int:
 
 
 def surface_samples(view: View, max_points: int = 6000, edge_fraction: float = 0.05) -> SurfaceSamples:
-    """The :class:`SurfaceSamples` of ``view`` (cached on it): valid points on a pixel grid with
-    normals from the cross product of their grid neighbours' differences in the point image;
-    samples across depth edges or on creases (off the plane of their neighbours by more than
-    25 % of their spacing) are left out, their normals being meaningless."""
+    """The :class:`SurfaceSamples` of ``view`` (cached on it, so a view's normals are computed
+    once, whether it is the ICP source now or the target later): valid points on a pixel grid
+    (step chosen for about ``max_points`` samples) with normals from the cross product of their
+    grid neighbours' differences in the point image (:func:`~.grid_normals.grid_normals`);
+    samples across depth edges or on creases are left out, their normals being meaningless."""
     cached = view.cache.get("surface_samples")
     if cached is not None:
         return cached
     s = _grid_step(int(view.valid.sum()), max_points)
-    V = view.valid
-    h, w = view.shape
-    rows = np.arange(s, h - s, s)
-    cols = np.arange(s, w - s, s)
-    r, c = np.meshgrid(rows, cols, indexing="ij")
-    center = view.points_at(r, c)
-    neighbours = [view.points_at(r, c + s), view.points_at(r, c - s), view.points_at(r + s, c), view.points_at(r - s, c)]
-    du = neighbours[0] - neighbours[1]
-    dv = neighbours[2] - neighbours[3]
-    ok = V[r, c] & V[r, c + s] & V[r, c - s] & V[r + s, c] & V[r - s, c]
-    # a neighbour whose range jumps by more than edge_fraction·s of the centre's is across a
-    # depth edge: the normal there would be meaningless
-    rc = np.linalg.norm(center, axis=2)
-    for nb in neighbours:
-        ok &= np.abs(np.linalg.norm(nb, axis=2) - rc) <= edge_fraction * s * rc
-    n = np.cross(du, dv)
-    norm = np.linalg.norm(n, axis=2)
-    ok &= norm > 1e-9
-    # creases (room corners, box edges): the centre lies off the plane of its four neighbours
-    unit = n / np.maximum(norm, 1e-12)[..., None]
-    mid = (neighbours[0] + neighbours[1] + neighbours[2] + neighbours[3]) / 4.0
-    spacing = (np.linalg.norm(du, axis=2) + np.linalg.norm(dv, axis=2)) / 4.0
-    ok &= np.abs(np.einsum("ijk,ijk->ij", unit, center - mid)) <= 0.25 * spacing
-    points = center[ok].astype(np.float64)
-    normals = (n[ok] / norm[ok][:, None]).astype(np.float64)
-    flip = np.einsum("ij,ij->i", normals, points) > 0
-    normals[flip] *= -1.0
-    pixels = np.stack([c[ok], r[ok]], axis=1)
-    samples = SurfaceSamples(points, normals, pixels, cKDTree(points))
+    center, unit, ok = grid_normals(view.rays, view.scale, view.valid, s, edge_fraction)
+    r, c = np.nonzero(ok)
+    points = center[ok]
+    normals = unit[ok]
+    pixels = np.stack([s + s * c, s + s * r], axis=1)
+    samples = SurfaceSamples(points, normals, pixels, center, unit, ok, s, s, pinhole_fit(points, pixels))
     view.cache["surface_samples"] = samples
     return samples
 
@@ -203,42 +194,39 @@ def point_to_plane_icp(
     iterations: int = 15,
     min_conditioning: float = 3e-3,
     tolerance: float = 1e-5,
+    max_window: int = 8,
 ) -> IcpResult | None:
     """Refine T_ref_cur from ``T_init`` by aligning ``source`` (current-view points) to ``target``.
 
-    Returns None when fewer than 20 points find a correspondence.
+    Correspondences by projective association (:func:`~.projective.point_to_plane_system`): the
+    nearest target sample within ``max_distance_m`` among the grid cells around each moved
+    source point's projection (at most ``max_window`` cells each side). Returns None when fewer
+    than 20 points find a correspondence.
     """
+    if target.projection is None:
+        return None
     T = np.array(T_init, dtype=np.float64)
+    source = np.ascontiguousarray(source, dtype=np.float64)
     scale = float(np.median(np.linalg.norm(source, axis=1)))
     H = np.zeros((6, 6))
-    r = np.zeros(0)
-    w = np.zeros(0)
-    matched = 0
+    matched, swr2, sr2 = 0, 0.0, 0.0
     it = 0
     for it in range(1, iterations + 1):
-        moved = transform_points(T, source)
-        dist, idx = target.tree.query(moved, distance_upper_bound=max_distance_m)
-        ok = np.isfinite(dist)
-        matched = int(ok.sum())
+        H, g, matched, swr2, sr2 = point_to_plane_system(
+            source, T, target.grid_points, target.grid_normals, target.grid_ok, target.projection,
+            float(target.first_px), float(target.step_px), max_window, max_distance_m, huber_m,
+        )
         if matched < 20:
             return None
-        q = moved[ok]
-        n = target.normals[idx[ok]]
-        r = np.einsum("ij,ij->i", q - target.points[idx[ok]], n)
-        w = np.where(np.abs(r) <= huber_m, 1.0, huber_m / np.maximum(np.abs(r), 1e-12))
-        J = np.concatenate([_cross(q, n), n], axis=1)
-        Jw = J * w[:, None]
-        H = Jw.T @ J
-        g = Jw.T @ r
         xi = _constrained_step(H, g, scale, min_conditioning)
         T = se3_exp_left(xi) @ T
         if np.linalg.norm(xi[:3]) < tolerance and np.linalg.norm(xi[3:]) < tolerance:
             break
     dof = max(1, matched - 6)
-    sigma = float(np.sqrt(np.sum(w * r**2) / dof))
+    sigma = float(np.sqrt(swr2 / dof))
     return IcpResult(
         T=T,
-        rmse_m=float(np.sqrt(np.mean(r**2))),
+        rmse_m=float(np.sqrt(sr2 / matched)),
         overlap=matched / max(1, len(source)),
         hessian=H,
         sigma_m=sigma,

@@ -1,0 +1,130 @@
+"""Projective data association and the point-to-plane normal equations of one ICP step (numba).
+
+FICP's target is an organised point image (the grid samples of :func:`.ficp.surface_samples`,
+rows × cols × 3, with normals), so a source point's correspondence is found by projection
+instead of a nearest-neighbour search (the standard association for range images, e.g. Blais &
+Levine 1995, Newcombe et al. 2011): the source point, moved by the current estimate T_ref_cur,
+is projected with the target's pinhole model into the target grid, and its correspondence is
+the nearest valid target sample (Euclidean 3D distance, within ``max_distance_m``) among the
+grid cells around that pixel. The window is sized per point so that it holds every sample that
+can lie within ``max_distance_m`` of it: a sample at that distance projects at most
+f·d/(z − d) pixels away (z the point's depth, f the focal length, a bound exact up to the lens
+distortion the fitted pinhole leaves out), so the correspondences are those of an exhaustive
+nearest-neighbour search gated at ``max_distance_m`` (what a k-d tree gave before) while the
+search stays bounded (at most ``max_window`` cells each side). This replaces the k-d tree: no
+tree to build per view, and the whole step (association, Huber weights, JᵀWJ and JᵀWr) runs in
+one compiled pass that releases the GIL.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["pinhole_fit", "point_to_plane_system"]
+
+
+def pinhole_fit(points: np.ndarray, pixels: np.ndarray) -> np.ndarray | None:
+    """(fx, fy, cx, cy) (px) of the pinhole projection u = fx·X/Z + cx, v = fy·Y/Z + cy that best
+    fits (least squares) a view's camera-frame ``points`` (N, 3) (m) and their ``pixels`` (N, 2)
+    (u, v); None with fewer than 10 points in front of the camera.
+
+    Fitted on the view's own samples rather than read from the frame's intrinsics, so that it
+    matches the points exactly as the sensor delivered them (an SR4000's XYZ need not follow its
+    nominal intrinsics); lens distortion is left to the search window.
+    """
+    front = points[:, 2] > 1e-6
+    if front.sum() < 10:
+        return None
+    x = points[front, 0] / points[front, 2]
+    y = points[front, 1] / points[front, 2]
+    ones = np.ones_like(x)
+    (fx, cx), *_ = np.linalg.lstsq(np.stack([x, ones], axis=1), pixels[front, 0].astype(np.float64), rcond=None)
+    (fy, cy), *_ = np.linalg.lstsq(np.stack([y, ones], axis=1), pixels[front, 1].astype(np.float64), rcond=None)
+    return np.array([fx, fy, cx, cy], dtype=np.float64)
+
+
+@numba.njit(cache=True, nogil=True)
+def point_to_plane_system(
+    source: np.ndarray,
+    T: np.ndarray,
+    grid_points: np.ndarray,
+    grid_normals: np.ndarray,
+    grid_ok: np.ndarray,
+    projection: np.ndarray,
+    first_px: float,
+    step_px: float,
+    max_window: int,
+    max_distance_m: float,
+    huber_m: float,
+) -> tuple[np.ndarray, np.ndarray, int, float, float]:
+    """One point-to-plane Gauss–Newton system of ``source`` (N, 3) moved by ``T`` (4×4) against
+    the target grid (rows × cols samples at pixel ``first_px + step_px·index``, ``grid_ok`` the
+    valid ones), projected with ``projection`` = (fx, fy, cx, cy); the search window is
+    ⌈f·d/(z − d)/step⌉ cells each side (d = ``max_distance_m``), at most ``max_window``.
+
+    Returns (H = JᵀWJ (6×6), g = JᵀWr (6,), matched count, Σ w·r², Σ r²), with the left
+    perturbation in (ω, v) order: J = [(q × n)ᵀ, nᵀ] for the moved point q and the target normal
+    n, r = (q − p)·n, Huber weight w = min(1, huber_m / |r|).
+    """
+    H = np.zeros((6, 6))
+    g = np.zeros(6)
+    rows, cols = grid_ok.shape
+    fx, fy, cx, cy = projection[0], projection[1], projection[2], projection[3]
+    max_d2 = max_distance_m * max_distance_m
+    matched = 0
+    swr2 = 0.0
+    sr2 = 0.0
+    J = np.empty(6)
+    for k in range(source.shape[0]):
+        sx, sy, sz = source[k, 0], source[k, 1], source[k, 2]
+        qx = T[0, 0] * sx + T[0, 1] * sy + T[0, 2] * sz + T[0, 3]
+        qy = T[1, 0] * sx + T[1, 1] * sy + T[1, 2] * sz + T[1, 3]
+        qz = T[2, 0] * sx + T[2, 1] * sy + T[2, 2] * sz + T[2, 3]
+        if qz <= 1e-6:
+            continue
+        ci = int(np.floor((fx * qx / qz + cx - first_px) / step_px + 0.5))
+        ri = int(np.floor((fy * qy / qz + cy - first_px) / step_px + 0.5))
+        near = qz - max_distance_m
+        window = max_window if near <= 1e-6 else min(max_window, int(np.ceil(max(fx, fy) * max_distance_m / near / step_px)))
+        if ri < -window or ri >= rows + window or ci < -window or ci >= cols + window:
+            continue
+        best = max_d2
+        br = -1
+        bc = -1
+        for r in range(max(0, ri - window), min(rows, ri + window + 1)):
+            for c in range(max(0, ci - window), min(cols, ci + window + 1)):
+                if not grid_ok[r, c]:
+                    continue
+                dx = qx - grid_points[r, c, 0]
+                dy = qy - grid_points[r, c, 1]
+                dz = qz - grid_points[r, c, 2]
+                d2 = dx * dx + dy * dy + dz * dz
+                if d2 < best:
+                    best = d2
+                    br = r
+                    bc = c
+        if br < 0:
+            continue
+        nx, ny, nz = grid_normals[br, bc, 0], grid_normals[br, bc, 1], grid_normals[br, bc, 2]
+        res = (qx - grid_points[br, bc, 0]) * nx + (qy - grid_points[br, bc, 1]) * ny + (qz - grid_points[br, bc, 2]) * nz
+        a = abs(res)
+        w = 1.0 if a <= huber_m else huber_m / a
+        J[0] = qy * nz - qz * ny
+        J[1] = qz * nx - qx * nz
+        J[2] = qx * ny - qy * nx
+        J[3] = nx
+        J[4] = ny
+        J[5] = nz
+        for i in range(6):
+            wi = w * J[i]
+            g[i] += wi * res
+            for j in range(i, 6):
+                H[i, j] += wi * J[j]
+        matched += 1
+        swr2 += w * res * res
+        sr2 += res * res
+    for i in range(6):
+        for j in range(i):
+            H[i, j] = H[j, i]
+    return H, g, matched, swr2, sr2
