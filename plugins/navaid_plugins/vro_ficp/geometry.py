@@ -6,6 +6,7 @@ GTSAM's Pose3 orders them: rotation ω (rad) first, then translation v (m).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 __all__ = [
@@ -28,23 +29,41 @@ def arun_batch(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     ``p``, ``q``: (B, K, 3). Returns R (B, 3, 3) proper rotations (the SVD reflection case is
     corrected as Umeyama 1991 does) and T (B, 3). This minimises the CRC paper's eq. (1),
-    e² = Σ‖p_i − R q_i − T‖².
+    e² = Σ‖p_i − R q_i − T‖². Compiled (numba, GIL released): RANSAC and the bootstrap call it
+    on batches of tens of small sets, where NumPy's per-call overhead dominated.
     """
-    p = np.asarray(p, dtype=np.float64)
-    q = np.asarray(q, dtype=np.float64)
-    p_mean = p.mean(axis=1)
-    q_mean = q.mean(axis=1)
-    H = np.einsum("bki,bkj->bij", q - q_mean[:, None], p - p_mean[:, None])  # Σ q' p'ᵀ
-    U, _, Vt = np.linalg.svd(H)
-    V = np.swapaxes(Vt, 1, 2)
-    d = np.sign(np.linalg.det(V @ np.swapaxes(U, 1, 2)))
-    d[d == 0] = 1.0
-    D = np.zeros((len(p), 3, 3))
-    D[:, 0, 0] = 1.0
-    D[:, 1, 1] = 1.0
-    D[:, 2, 2] = d
-    R = V @ D @ np.swapaxes(U, 1, 2)
-    T = p_mean - np.einsum("bij,bj->bi", R, q_mean)
+    return _arun_batch(np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64))
+
+
+@numba.njit(cache=True, nogil=True)
+def _arun_batch(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    B, K = p.shape[0], p.shape[1]
+    R = np.empty((B, 3, 3))
+    T = np.empty((B, 3))
+    H = np.empty((3, 3))
+    D = np.eye(3)
+    for b in range(B):
+        pm = np.zeros(3)
+        qm = np.zeros(3)
+        for k in range(K):
+            for i in range(3):
+                pm[i] += p[b, k, i]
+                qm[i] += q[b, k, i]
+        pm /= K
+        qm /= K
+        H[:] = 0.0
+        for k in range(K):
+            for i in range(3):
+                qi = q[b, k, i] - qm[i]
+                for j in range(3):
+                    H[i, j] += qi * (p[b, k, j] - pm[j])  # Σ q' p'ᵀ
+        U, _, Vt = np.linalg.svd(H)
+        V = Vt.T
+        d = np.linalg.det(V @ U.T)
+        D[2, 2] = -1.0 if d < 0 else 1.0
+        Rb = V @ D @ U.T
+        R[b] = Rb
+        T[b] = pm - Rb @ qm
     return R, T
 
 
