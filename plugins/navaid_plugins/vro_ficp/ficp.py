@@ -34,9 +34,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .geometry import adjoint, se3_exp_left
+from .geometry import adjoint
 from .grid_normals import grid_normals
-from .projective import pinhole_fit, point_to_plane_system
+from .projective import gauss_newton, pinhole_fit
 from .view import View
 
 __all__ = ["SurfaceSamples", "IcpResult", "surface_samples", "conditioning", "source_points", "point_to_plane_icp"]
@@ -173,18 +173,6 @@ def _inside_convex(hull: np.ndarray, pixels: np.ndarray) -> np.ndarray:
     return inside_pos | inside_neg
 
 
-def _constrained_step(H: np.ndarray, g: np.ndarray, depth: float, min_conditioning: float) -> np.ndarray:
-    """Gauss–Newton step −H⁻¹g restricted to the well-constrained eigen-directions of H (rotation
-    scaled by ``depth`` so that eigenvalues compare in metres)."""
-    S = np.diag([1.0 / max(depth, 1e-6)] * 3 + [1.0] * 3)
-    Hs = S @ H @ S
-    lam, V = np.linalg.eigh(Hs)
-    keep = lam >= min_conditioning * lam[-1]
-    Vk = V[:, keep]
-    step_s = -Vk @ ((Vk.T @ (S @ g)) / lam[keep])
-    return S @ step_s
-
-
 def point_to_plane_icp(
     source: np.ndarray,
     target: SurfaceSamples,
@@ -198,30 +186,22 @@ def point_to_plane_icp(
 ) -> IcpResult | None:
     """Refine T_ref_cur from ``T_init`` by aligning ``source`` (current-view points) to ``target``.
 
-    Correspondences by projective association (:func:`~.projective.point_to_plane_system`): the
+    Compiled iterations (:func:`~.projective.gauss_newton`); correspondences by projective association: the
     nearest target sample within ``max_distance_m`` among the grid cells around each moved
     source point's projection (at most ``max_window`` cells each side). Returns None when fewer
     than 20 points find a correspondence.
     """
     if target.projection is None:
         return None
-    T = np.array(T_init, dtype=np.float64)
     source = np.ascontiguousarray(source, dtype=np.float64)
     scale = float(np.median(np.linalg.norm(source, axis=1)))
-    H = np.zeros((6, 6))
-    matched, swr2, sr2 = 0, 0.0, 0.0
-    it = 0
-    for it in range(1, iterations + 1):
-        H, g, matched, swr2, sr2 = point_to_plane_system(
-            source, T, target.grid_points, target.grid_normals, target.grid_ok, target.projection,
-            float(target.first_px), float(target.step_px), max_window, max_distance_m, huber_m,
-        )
-        if matched < 20:
-            return None
-        xi = _constrained_step(H, g, scale, min_conditioning)
-        T = se3_exp_left(xi) @ T
-        if np.linalg.norm(xi[:3]) < tolerance and np.linalg.norm(xi[3:]) < tolerance:
-            break
+    T, H, matched, swr2, sr2, it = gauss_newton(
+        source, np.array(T_init, dtype=np.float64), target.grid_points, target.grid_normals, target.grid_ok,
+        target.projection, float(target.first_px), float(target.step_px), max_window, max_distance_m, huber_m,
+        iterations, scale, min_conditioning, tolerance,
+    )
+    if matched < 20:
+        return None
     dof = max(1, matched - 6)
     sigma = float(np.sqrt(swr2 / dof))
     return IcpResult(

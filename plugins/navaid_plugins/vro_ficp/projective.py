@@ -128,3 +128,77 @@ def point_to_plane_system(
         for j in range(i):
             H[i, j] = H[j, i]
     return H, g, matched, swr2, sr2
+
+
+@numba.njit(cache=True, nogil=True)
+def _constrained_step(H: np.ndarray, g: np.ndarray, depth: float, min_conditioning: float) -> np.ndarray:
+    """Gauss–Newton step −H⁻¹g restricted to the well-constrained eigen-directions of H (rotation
+    scaled by ``depth`` so that eigenvalues compare in metres)."""
+    S = np.ones(6)
+    S[:3] = 1.0 / max(depth, 1e-6)
+    Hs = H * np.outer(S, S)
+    lam, V = np.linalg.eigh(Hs)
+    gs = S * g
+    step_s = np.zeros(6)
+    for k in range(6):
+        if lam[k] >= min_conditioning * lam[5]:
+            step_s -= V[:, k] * ((V[:, k] @ gs) / lam[k])
+    return S * step_s
+
+
+@numba.njit(cache=True, nogil=True)
+def _apply_left(xi: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """[exp(ω) | v] · T for the tangent ``xi`` = (ω, v) (Rodrigues; translation not coupled to
+    rotation, the first-order retraction of :func:`~.geometry.se3_exp_left`)."""
+    theta = np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2)
+    K = np.array([[0.0, -xi[2], xi[1]], [xi[2], 0.0, -xi[0]], [-xi[1], xi[0], 0.0]])
+    if theta < 1e-9:
+        R = np.eye(3) + K
+    else:
+        R = np.eye(3) + np.sin(theta) / theta * K + (1.0 - np.cos(theta)) / theta**2 * (K @ K)
+    D = np.eye(4)
+    D[:3, :3] = R
+    D[:3, 3] = xi[3:]
+    return D @ T
+
+
+@numba.njit(cache=True, nogil=True)
+def gauss_newton(
+    source: np.ndarray,
+    T_init: np.ndarray,
+    grid_points: np.ndarray,
+    grid_normals: np.ndarray,
+    grid_ok: np.ndarray,
+    projection: np.ndarray,
+    first_px: float,
+    step_px: float,
+    max_window: int,
+    max_distance_m: float,
+    huber_m: float,
+    iterations: int,
+    depth: float,
+    min_conditioning: float,
+    tolerance: float,
+) -> tuple[np.ndarray, np.ndarray, int, float, float, int]:
+    """Point-to-plane ICP iterations (:func:`point_to_plane_system` then a step along the
+    directions whose eigenvalue, rotation scaled by ``depth``, is at least ``min_conditioning``
+    × the largest) until both step parts are below ``tolerance`` or after ``iterations``.
+
+    Returns (T, H, matched, Σ w·r², Σ r², iterations taken) of the last system; matched < 20
+    means too few correspondences (the iterations stopped there).
+    """
+    T = T_init.copy()
+    H = np.zeros((6, 6))
+    matched, swr2, sr2 = 0, 0.0, 0.0
+    it = 0
+    for it in range(1, iterations + 1):
+        H, g, matched, swr2, sr2 = point_to_plane_system(
+            source, T, grid_points, grid_normals, grid_ok, projection, first_px, step_px, max_window, max_distance_m, huber_m
+        )
+        if matched < 20:
+            break
+        xi = _constrained_step(H, g, depth, min_conditioning)
+        T = _apply_left(xi, T)
+        if np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2) < tolerance and np.sqrt(xi[3] ** 2 + xi[4] ** 2 + xi[5] ** 2) < tolerance:
+            break
+    return T, H, matched, swr2, sr2, it
