@@ -36,12 +36,18 @@ def pinhole_fit(points: np.ndarray, pixels: np.ndarray) -> np.ndarray | None:
     front = points[:, 2] > 1e-6
     if front.sum() < 10:
         return None
-    x = points[front, 0] / points[front, 2]
-    y = points[front, 1] / points[front, 2]
-    ones = np.ones_like(x)
-    (fx, cx), *_ = np.linalg.lstsq(np.stack([x, ones], axis=1), pixels[front, 0].astype(np.float64), rcond=None)
-    (fy, cy), *_ = np.linalg.lstsq(np.stack([y, ones], axis=1), pixels[front, 1].astype(np.float64), rcond=None)
+    inv_z = 1.0 / points[front, 2]
+    fx, cx = _line_fit(points[front, 0] * inv_z, pixels[front, 0].astype(np.float64))
+    fy, cy = _line_fit(points[front, 1] * inv_z, pixels[front, 1].astype(np.float64))
     return np.array([fx, fy, cx, cy], dtype=np.float64)
+
+
+def _line_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Least-squares slope and intercept of y ≈ a·x + b."""
+    xm, ym = float(x.mean()), float(y.mean())
+    dx = x - xm
+    a = float(dx @ (y - ym)) / max(float(dx @ dx), 1e-300)
+    return a, ym - a * xm
 
 
 @numba.njit(cache=True, nogil=True)
