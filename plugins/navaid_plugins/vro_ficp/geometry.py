@@ -17,7 +17,6 @@ __all__ = [
     "so3_exp",
     "so3_log",
     "so3_log_batch",
-    "se3_exp_left",
     "pose_right_delta",
     "adjoint",
     "rotation_angle",
@@ -114,16 +113,6 @@ def so3_log_batch(R: np.ndarray) -> np.ndarray:
 def so3_log(R: np.ndarray) -> np.ndarray:
     """Rotation vector (rad) of a 3×3 rotation with angle below π."""
     return so3_log_batch(np.asarray(R)[None])[0]
-
-
-def se3_exp_left(xi: np.ndarray) -> np.ndarray:
-    """4×4 increment for the tangent ``xi`` = (ω, v): rotation exp(ω), translation v.
-
-    This first-order retraction (translation not coupled to rotation) is what the ICP's
-    Gauss–Newton steps use; for the small steps they take it equals the true exponential to
-    first order.
-    """
-    return make_pose(so3_exp(xi[:3]), xi[3:])
 
 
 def pose_right_delta(T_ref: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -154,8 +154,9 @@ def _constrained_step(H: np.ndarray, g: np.ndarray, depth: float, min_conditioni
 
 @numba.njit(cache=True, nogil=True)
 def _apply_left(xi: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """[exp(ω) | v] · T for the tangent ``xi`` = (ω, v) (Rodrigues; translation not coupled to
-    rotation, the first-order retraction of :func:`~.geometry.se3_exp_left`)."""
+    """[exp(ω) | v] · T for the tangent ``xi`` = (ω, v): rotation by Rodrigues' formula,
+    translation not coupled to rotation (a first-order retraction: for the small steps ICP takes
+    it equals the true exponential to first order)."""
     theta = np.sqrt(xi[0] ** 2 + xi[1] ** 2 + xi[2] ** 2)
     K = np.array([[0.0, -xi[2], xi[1]], [xi[2], 0.0, -xi[0]], [-xi[1], xi[0], 0.0]])
     if theta < 1e-9:
