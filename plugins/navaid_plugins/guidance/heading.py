@@ -134,28 +134,53 @@ def corridor_heading(
     footprints = [np.asarray(f, float) for f in footprints or [] if len(f) >= 3]
     if polygon is None and not footprints:
         return preferred, 0.0
-    best, best_len = preferred, -1.0
     n = int(max_deviation_deg // step_deg)
     n_all = int(180.0 // step_deg)
     step = 0.1
     # within ±max_deviation first; only when nothing there is clear, the rest of the circle
-    for k in [0] + [s * i for i in range(1, n + 1) for s in (1, -1)] + [s * i for i in range(n + 1, n_all + 1) for s in (1, -1)]:
-        heading = wrap(preferred + math.radians(k * step_deg))
-        samples = _corridor_samples(origin, heading, width_m, look_ahead_m, start_m, step)
-        flat = samples.reshape(-1, 2)
-        blocked = np.zeros(len(flat), bool)
-        if polygon is not None:
-            if view is None:  # the polygon's apex is the user's floor point: narrower than the user
-                observed = np.repeat(np.arange(start_m, look_ahead_m + 1e-9, step)[: samples.shape[0]] >= 0.5, samples.shape[1])
-            else:
-                observed = view.contains(flat, math.radians(1.0))
-            blocked |= observed & ~points_in_polygon(flat, polygon)
-        for fp in footprints:
-            blocked |= points_in_polygon(flat, fp)
-        row_clear = ~blocked.reshape(samples.shape[:2]).any(axis=1)
-        if row_clear.all():
-            return heading, look_ahead_m
+    order = [0] + [s * i for i in range(1, n + 1) for s in (1, -1)] + [s * i for i in range(n + 1, n_all + 1) for s in (1, -1)]
+    headings = [wrap(preferred + math.radians(k * step_deg)) for k in order]
+    # the preferred heading alone first (usually clear), then every other one in one batch
+    rows: list[np.ndarray] = []
+    for batch in (headings[:1], headings[1:]):
+        rows += list(_clear_rows(batch, polygon, footprints, origin, width_m, look_ahead_m, start_m, step, view))
+        for heading, row_clear in zip(batch, rows[-len(batch):]):
+            if row_clear.all():
+                return heading, look_ahead_m
+    best, best_len = preferred, -1.0
+    for heading, row_clear in zip(headings, rows):
         clear = start_m + step * int(np.argmin(row_clear))
         if clear > best_len + 1e-9:
             best, best_len = heading, clear
     return best, best_len
+
+
+def _clear_rows(
+    headings: list[float],
+    polygon: np.ndarray | None,
+    footprints: list[np.ndarray],
+    origin: np.ndarray,
+    width_m: float,
+    look_ahead_m: float,
+    start_m: float,
+    step: float,
+    view: View | None,
+) -> np.ndarray:
+    """(headings, rows) bool: which cross-rows of each heading's corridor are clear (see
+    :func:`corridor_heading`), every heading's samples tested in one inside test per polygon."""
+    samples = np.stack([_corridor_samples(origin, h, width_m, look_ahead_m, start_m, step) for h in headings])
+    flat = samples.reshape(-1, 2)
+    blocked = np.zeros(len(flat), bool)
+    if polygon is not None:
+        if view is None:  # the polygon's apex is the user's floor point: narrower than the user
+            ahead = np.arange(start_m, look_ahead_m + 1e-9, step)[: samples.shape[1]] >= 0.5
+            observed = np.broadcast_to(ahead[None, :, None], samples.shape[:3]).reshape(-1)
+        else:
+            observed = view.contains(flat, math.radians(1.0))
+        if observed.any():
+            blocked[observed] = ~points_in_polygon(flat[observed], polygon)
+    for fp in footprints:
+        near = np.all((flat >= fp.min(axis=0)) & (flat <= fp.max(axis=0)), axis=1)  # its bounding box
+        if near.any():
+            blocked[near] |= points_in_polygon(flat[near], fp)
+    return ~blocked.reshape(samples.shape[:3]).any(axis=2)
