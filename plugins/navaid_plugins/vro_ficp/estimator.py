@@ -53,9 +53,11 @@ from navaid import Estimator, PluginConfig, Tracking
 from navaid.tum import write_trajectory
 
 from .features import FeatureDetector
-from .geometry import rotation_angle
+from .geometry import arun_batch, rotation_angle
+from .grid_normals import grid_normals
 from .motion import Measurement, MotionSettings, estimate_motion
 from .pose_graph import PoseGraph
+from .projective import gauss_newton
 from .uncertainty import information_from_sigmas
 from .view import View, ViewSettings, build_view
 
@@ -136,6 +138,23 @@ class VroFicpConfig(PluginConfig):
 _BLAS = ThreadpoolController()
 
 
+def _load_kernels() -> None:
+    """Compile (or load from numba's on-disk cache) the numba kernels on tiny inputs of the types
+    the frames bring (ToF rays writable, RGB-D rays read-only), so that the first frames do not
+    pay for it."""
+    h = w = 8
+    scale = np.ones((h, w), np.float32)
+    valid = np.ones((h, w), bool)
+    u, v = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    rays = np.stack([(u - 3.5) / 8, (v - 3.5) / 8, np.ones_like(u)], axis=2)
+    read_only = rays.copy()
+    read_only.setflags(write=False)
+    for r in (rays, read_only):
+        points, normals, ok = grid_normals(r, scale, valid, 1, 0.03)
+    gauss_newton(points[ok], np.eye(4), points, normals, ok, np.array([8.0, 8.0, 2.5, 2.5]), 1.0, 1.0, 2, 0.05, 0.01, 1, 1.0, 3e-3, 1e-5)
+    arun_batch(points[ok][None, :3], points[ok][None, :3])
+
+
 @dataclass
 class _Keyframe:
     view: View
@@ -150,6 +169,7 @@ class VroFicpEstimator(Estimator):
     provides = ("pose", "pose_information", "tracking")
 
     def open(self) -> None:
+        _load_kernels()
         c = self.config
         self._view_settings = ViewSettings(c.intensity_sigma_px, c.range_sigma_px, c.edge_fraction, c.min_confidence, c.min_range_m, c.max_range_m)
         self._motion = MotionSettings(
