@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import shlex
-import sys
 
 import click
 import numpy as np
@@ -27,6 +26,15 @@ def _ints(text: str) -> list[int]:
         raise click.BadParameter(f"{text!r} is not a comma-separated list of integers") from None
 
 
+def train_command_line(out: str, seeds: list[int], n_scenes: int, modes: list[str], threshold: float, outliers: float) -> str:
+    """The ``navaid gmm train`` command that reproduces a model, every option spelled out (so it
+    does not depend on the defaults of the day); ``out`` as given (relative to the checkout root
+    for the shipped model)."""
+    args = ["--out", out, "--seeds", ",".join(map(str, seeds)), "--scenes", str(n_scenes),
+            "--modes", ",".join(modes), "--threshold", f"{threshold:g}", "--outliers", f"{outliers:g}"]
+    return "navaid gmm train " + " ".join(shlex.quote(a) for a in args)
+
+
 @click.group("gmm")
 def gmm_group() -> None:
     """The CRC's GMM object recogniser (Ye et al. 2016 §V): train and evaluate."""
@@ -47,7 +55,7 @@ def train_command(out: str, seeds: str, n_scenes: int, modes: str, threshold: fl
     mode_list = [m.strip() for m in modes.split(",") if m.strip()]
     data = collect(seed_list, n_scenes, mode_list)
     gmms = train(data, threshold, outlier_share=outliers)
-    command = "navaid gmm " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if len(sys.argv) > 2 else "navaid gmm train"
+    command = train_command_line(out, seed_list, n_scenes, mode_list, threshold, outliers)
     training = {
         "seeds": seed_list, "scenes_per_class": n_scenes, "modes": mode_list, "frames": data.frames,
         "threshold": threshold, "outlier_share": outliers, "vectors": {c: g.n_train for c, g in gmms.items()}, "components": {c: g.M for c, g in gmms.items()},
