@@ -1,5 +1,5 @@
 frames: 40
 plugin_errors: 0
-trajectory.ate_rmse_m: 0.004674337860300288
-trajectory.rpe_rot_deg_s: 0.18364030528254782
-trajectory.rpe_trans_m_s: 0.012009831642092851
+trajectory.ate_rmse_m: 0.007901670315894555
+trajectory.rpe_rot_deg_s: 0.3921187957635755
+trajectory.rpe_trans_m_s: 0.024655538413725895

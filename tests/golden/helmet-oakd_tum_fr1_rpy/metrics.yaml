@@ -1,3 +1,3 @@
 frames: 20
 plugin_errors: 0
-trajectory.ate_rmse_m: 0.009882913046758748
+trajectory.ate_rmse_m: 0.012279064519493014

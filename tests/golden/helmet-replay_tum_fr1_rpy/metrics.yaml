@@ -1,5 +1,5 @@
 frames: 40
 plugin_errors: 0
-trajectory.ate_rmse_m: 0.01121735069747073
-trajectory.rpe_rot_deg_s: 1.8858849147319414
-trajectory.rpe_trans_m_s: 0.028646983883243153
+trajectory.ate_rmse_m: 0.014082467854608847
+trajectory.rpe_rot_deg_s: 2.029674597248163
+trajectory.rpe_trans_m_s: 0.03817075857470071

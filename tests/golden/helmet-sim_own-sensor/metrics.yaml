@@ -1,8 +1,8 @@
 frames: 40
 plugin_errors: 0
-trajectory.ate_rmse_m: 0.00045247925322617255
-trajectory.rpe_rot_deg_s: 0.02864267938582719
-trajectory.rpe_trans_m_s: 0.0015231539028196528
+trajectory.ate_rmse_m: 0.00037076875304558894
+trajectory.rpe_rot_deg_s: 0.02900080818720541
+trajectory.rpe_trans_m_s: 0.0015233516043161475
 truth-metrics.classes_in_view:
 - ground
 - hallway
@@ -14,8 +14,8 @@ truth-metrics.collisions: 0
 truth-metrics.floor_err_deg_max: 0.06260857808998202
 truth-metrics.floor_err_deg_median: 0.031789888388096
 truth-metrics.frames_scored: 40
-truth-metrics.iou_median: 0.9720420723792518
-truth-metrics.iou_min: 0.9672407113055562
-truth-metrics.manhattan_err_deg_max: 0.8681039767279297
-truth-metrics.manhattan_err_deg_median: 0.23853239939024123
-truth-metrics.unsafe_p99: 0.0004335319525609692
+truth-metrics.iou_median: 0.9719643201684836
+truth-metrics.iou_min: 0.9672401462590676
+truth-metrics.manhattan_err_deg_max: 0.8703291356735074
+truth-metrics.manhattan_err_deg_median: 0.23911130988912552
+truth-metrics.unsafe_p99: 0.0005955779813943626
