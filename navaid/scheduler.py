@@ -4,7 +4,9 @@ Realtime: the sensor reads on its own thread into a keep-last-1 slot (a frame no
 next one arrives is dropped and counted); each estimator and scene plugin is a pipeline stage on
 its own thread: the first takes the latest frame, and each hands the state on to the next through
 a one-place queue (so odometry works on frame k+1 while the scene plugins work on frame k, and no
-frame is lost between stages); each output has its own thread and keep-last-1 slot, so a slow
+frame is lost between stages); at most :data:`IN_FLIGHT` frames are between the first stage and
+the outputs, so a frame never waits behind a queue of older ones (the first stage takes the newest
+frame when there is room); each output has its own thread and keep-last-1 slot, so a slow
 output (speech) never slows a fast one (phosphenes). The same plugin code runs in both modes, and
 every plugin is called from one thread only.
 
@@ -34,6 +36,11 @@ __all__ = ["Runner", "RunResult", "LatestSlot"]
 log = logging.getLogger("navaid")
 
 _END = object()
+
+#: realtime: frames at most between the first processing stage and the outputs. Two let the
+#: estimators work on frame k+1 while the scene plugins finish frame k; more would only make
+#: frames wait in the stage queues (latency) without more throughput on 2 cores.
+IN_FLIGHT = 2
 
 
 class LatestSlot:
@@ -308,7 +315,18 @@ class Runner:
         processing = (*self.pipeline.estimators, *self.pipeline.scene)
         stage_plugins = [(p,) for p in processing] or [()]
         queues: list[queue.Queue] = [queue.Queue(maxsize=1) for _ in stage_plugins]
-        takes: list[Callable[[], Any]] = [lambda: frames.take(0.1)] + [q.get for q in queues[:-1]]
+        in_flight = threading.Semaphore(IN_FLIGHT)
+
+        def take_newest() -> Any:
+            """The newest frame once fewer than IN_FLIGHT are being processed (None: try again)."""
+            if not in_flight.acquire(timeout=0.1):
+                return None
+            state = frames.take(0.1)
+            if state is None or state is _END:
+                in_flight.release()
+            return state
+
+        takes: list[Callable[[], Any]] = [take_newest] + [q.get for q in queues[:-1]]
         out_slots = [LatestSlot() for _ in self.pipeline.outputs]
         sensor_thread = threading.Thread(target=self._sensor_loop, args=(frames,), name="navaid-sensor", daemon=True)
         stage_threads = [
@@ -336,6 +354,7 @@ class Runner:
                 state = queues[-1].get()
                 if state is _END:
                     break
+                in_flight.release()
                 if self._enough():  # processed after a stop request: not counted
                     continue
                 for slot in out_slots:
