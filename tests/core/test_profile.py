@@ -43,7 +43,7 @@ def test_misspelt_plugin_names_file_line_column_and_choices(tmp_path, memory_reg
     )
     problems = errors_of(p, memory_registry)
     assert problems == [
-        f"{p}:4:13: unknown scene plugin 'failng-scene' (did you mean 'failing-scene'? valid: failing-scene, needs-floor, undeclared-scene)"
+        f"{p}:4:13: unknown scene plugin 'failng-scene' (did you mean 'failing-scene'? valid: failing-scene, needs-floor, sleeping-scene, undeclared-scene)"
     ]
 
 
