@@ -143,10 +143,11 @@ def corridor_heading(
     # the preferred heading alone first (usually clear), then every other one in one batch
     rows: list[np.ndarray] = []
     for batch in (headings[:1], headings[1:]):
-        rows += list(_clear_rows(batch, polygon, footprints, origin, width_m, look_ahead_m, start_m, step, view))
-        for heading, row_clear in zip(batch, rows[-len(batch):]):
+        batch_rows = _clear_rows(batch, polygon, footprints, origin, width_m, look_ahead_m, start_m, step, view)
+        for heading, row_clear in zip(batch, batch_rows):
             if row_clear.all():
                 return heading, look_ahead_m
+        rows.extend(batch_rows)
     best, best_len = preferred, -1.0
     for heading, row_clear in zip(headings, rows):
         clear = start_m + step * int(np.argmin(row_clear))
