@@ -36,6 +36,7 @@ from navaid import Guidance, PluginConfig, PluginError, Scene, hookimpl
 from .floorplan import FloorplanError, load_floorplan
 from .frame_guard import AbsoluteFrameGuard
 from .heading import ManhattanHeading, View, corridor_heading, wrap
+from .inside import load_kernels
 from .obstacle_memory import ObstacleMemory
 from .wayfinding import Navigator, spoken_distance
 
@@ -101,6 +102,7 @@ class GuidancePlugin(Scene):
 
     def open(self) -> None:
         c = self.config
+        load_kernels()
         self.manhattan = ManhattanHeading(c.hysteresis_deg, c.confirm_s)
         self.guard = AbsoluteFrameGuard(c.max_frame_jump_deg)
         self.memory = ObstacleMemory(c.obstacle_memory_s)

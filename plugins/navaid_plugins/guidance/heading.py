@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navaid.geometry import points_in_polygon
+from .inside import Polygons, inside_any
 
 __all__ = ["wrap", "ManhattanHeading", "View", "corridor_heading"]
 
@@ -97,14 +97,20 @@ class View:
         return (r >= self.near_m) & (r <= self.range_m) & (a <= self.left - margin_rad) & (a >= -self.right + margin_rad)
 
 
+def _corridor_grid(origin: np.ndarray, headings: np.ndarray, width: float, length: float, start: float, step: float) -> np.ndarray:
+    """(headings, along, across, 2) points of the corridors ``width`` wide from ``start`` to
+    ``length`` m ahead of ``origin`` along each of ``headings`` (rad); across every ≤ 0.1 m."""
+    headings = np.asarray(headings, float).reshape(-1)
+    u = np.stack([np.cos(headings), np.sin(headings)], axis=1)[:, None, None, :]
+    n = np.stack([-np.sin(headings), np.cos(headings)], axis=1)[:, None, None, :]
+    along = np.arange(start, length + 1e-9, step)[None, :, None, None]
+    across = np.linspace(-width / 2, width / 2, max(3, int(math.ceil(width / 0.1)) + 1))[None, None, :, None]
+    return origin + along * u + across * n
+
+
 def _corridor_samples(origin: np.ndarray, heading: float, width: float, length: float, start: float, step: float) -> np.ndarray:
-    """(along, across, 2) points of the corridor ``width`` wide from ``start`` to ``length`` m
-    ahead of ``origin`` along ``heading``; across every ≤ 0.1 m."""
-    u = np.array([math.cos(heading), math.sin(heading)])
-    n = np.array([-u[1], u[0]])
-    along = np.arange(start, length + 1e-9, step)
-    across = np.linspace(-width / 2, width / 2, max(3, int(math.ceil(width / 0.1)) + 1))
-    return origin + along[:, None, None] * u + across[None, :, None] * n
+    """(along, across, 2) points of the corridor of one ``heading`` (see :func:`_corridor_grid`)."""
+    return _corridor_grid(origin, np.array([heading]), width, length, start, step)[0]
 
 
 def corridor_heading(
@@ -129,24 +135,33 @@ def corridor_heading(
     where the polygon observes the floor (inside ``view``, 1° in from its edges) when a view is
     given; from 0.5 m ahead otherwise (the polygon's apex, the user's floor point, is narrower
     than the user). Outside the view the free space is unknown and only the footprints count.
+    Footprints farther from ``origin`` than the corridor reaches are left out of the test.
     """
     polygon = None if polygon is None or len(polygon) < 3 else np.asarray(polygon, float)
-    footprints = [np.asarray(f, float) for f in footprints or [] if len(f) >= 3]
-    if polygon is None and not footprints:
+    packed = Polygons(footprints or [])
+    if polygon is None and len(packed) == 0:
         return preferred, 0.0
+    # only a footprint whose bounding box comes within the corridor's reach can block it
+    footprints = packed.near(origin, math.hypot(look_ahead_m, width_m / 2) + 1e-6)
+    free = None if polygon is None else Polygons([polygon])
     n = int(max_deviation_deg // step_deg)
     n_all = int(180.0 // step_deg)
     step = 0.1
-    # within ±max_deviation first; only when nothing there is clear, the rest of the circle
-    order = [0] + [s * i for i in range(1, n + 1) for s in (1, -1)] + [s * i for i in range(n + 1, n_all + 1) for s in (1, -1)]
-    headings = [wrap(preferred + math.radians(k * step_deg)) for k in order]
-    # the preferred heading alone first (usually clear), then every other one in one batch
+    # the preferred heading alone first (usually clear), then the rest within ±max_deviation, and
+    # only when nothing there is clear, the rest of the circle
+    within = [s * i for i in range(1, n + 1) for s in (1, -1)]
+    beyond = [s * i for i in range(n + 1, n_all + 1) for s in (1, -1)]
+    headings: list[float] = []
     rows: list[np.ndarray] = []
-    for batch in (headings[:1], headings[1:]):
-        batch_rows = _clear_rows(batch, polygon, footprints, origin, width_m, look_ahead_m, start_m, step, view)
-        for heading, row_clear in zip(batch, batch_rows):
+    for batch in ([0], within, beyond):
+        batch_headings = [wrap(preferred + math.radians(k * step_deg)) for k in batch]
+        if not batch_headings:
+            continue
+        batch_rows = _clear_rows(batch_headings, free, footprints, origin, width_m, look_ahead_m, start_m, step, view)
+        for heading, row_clear in zip(batch_headings, batch_rows):
             if row_clear.all():
                 return heading, look_ahead_m
+        headings.extend(batch_headings)
         rows.extend(batch_rows)
     best, best_len = preferred, -1.0
     for heading, row_clear in zip(headings, rows):
@@ -158,8 +173,8 @@ def corridor_heading(
 
 def _clear_rows(
     headings: list[float],
-    polygon: np.ndarray | None,
-    footprints: list[np.ndarray],
+    polygon: Polygons | None,
+    footprints: Polygons,
     origin: np.ndarray,
     width_m: float,
     look_ahead_m: float,
@@ -168,8 +183,8 @@ def _clear_rows(
     view: View | None,
 ) -> np.ndarray:
     """(headings, rows) bool: which cross-rows of each heading's corridor are clear (see
-    :func:`corridor_heading`), every heading's samples tested in one inside test per polygon."""
-    samples = np.stack([_corridor_samples(origin, h, width_m, look_ahead_m, start_m, step) for h in headings])
+    :func:`corridor_heading`), every heading's samples tested in one compiled pass per test."""
+    samples = _corridor_grid(origin, np.asarray(headings), width_m, look_ahead_m, start_m, step)
     flat = samples.reshape(-1, 2)
     blocked = np.zeros(len(flat), bool)
     if polygon is not None:
@@ -178,10 +193,6 @@ def _clear_rows(
             observed = np.broadcast_to(ahead[None, :, None], samples.shape[:3]).reshape(-1)
         else:
             observed = view.contains(flat, math.radians(1.0))
-        if observed.any():
-            blocked[observed] = ~points_in_polygon(flat[observed], polygon)
-    for fp in footprints:
-        near = np.all((flat >= fp.min(axis=0)) & (flat <= fp.max(axis=0)), axis=1)  # its bounding box
-        if near.any():
-            blocked[near] |= points_in_polygon(flat[near], fp)
+        blocked = observed & ~inside_any(flat, polygon, observed)
+    blocked |= inside_any(flat, footprints)
     return ~blocked.reshape(samples.shape[:3]).any(axis=2)

@@ -22,24 +22,27 @@ __all__ = ["ObstacleMemory"]
 
 
 class ObstacleMemory:
-    """Footprints (M, 2) m, absolute frame, with the time (s) they were last seen."""
+    """Footprints (M, 2) m, absolute frame, with the time (s) they were last seen and their
+    centres (the mean of their vertices, m)."""
 
     def __init__(self, memory_s: float = 10.0, radius_m: float = 6.0):
         self.memory_s = memory_s
         self.radius_m = radius_m
-        self.items: list[tuple[float, np.ndarray]] = []
+        self.footprints: list[np.ndarray] = []
+        self.seen = np.zeros(0)
+        self.centres = np.zeros((0, 2))
 
     def update(self, t: float, footprints: list[np.ndarray] | None, view: View) -> list[np.ndarray]:
         """Forget what is old, far or observed again, add ``footprints`` (None: not measured this
         frame); the footprints to steer around."""
         if footprints is not None:
-            kept = []
-            for seen, fp in self.items:
-                centre = fp.mean(axis=0)
-                if t - seen > self.memory_s or np.linalg.norm(centre - view.origin) > self.radius_m:
-                    continue
-                if view.contains(centre[None])[0]:
-                    continue
-                kept.append((seen, fp))
-            self.items = kept + [(t, np.asarray(fp, float)) for fp in footprints if len(fp) >= 3]
-        return [fp for _, fp in self.items]
+            keep = (
+                (t - self.seen <= self.memory_s)
+                & (np.linalg.norm(self.centres - view.origin, axis=1) <= self.radius_m)
+                & ~view.contains(self.centres)
+            )
+            new = [np.asarray(fp, float) for fp in footprints if len(fp) >= 3]
+            self.footprints = [fp for fp, k in zip(self.footprints, keep) if k] + new
+            self.seen = np.concatenate([self.seen[keep], np.full(len(new), float(t))])
+            self.centres = np.concatenate([self.centres[keep], np.array([fp.mean(axis=0) for fp in new]).reshape(-1, 2)])
+        return list(self.footprints)

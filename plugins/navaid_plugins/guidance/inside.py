@@ -1,0 +1,78 @@
+"""Inside tests of many points against several polygons at once, compiled (numba, ``nogil``).
+
+The corridor search (:func:`.heading.corridor_heading`) tests some ten thousand corridor samples a
+frame against the free-space polygon and every remembered obstacle footprint; one compiled pass
+with a bounding-box rejection per polygon replaces a NumPy call per polygon and releases the GIL
+for the other pipeline stages meanwhile.
+
+The test is the even-odd crossing number (a horizontal ray to +x; an edge counts when it straddles
+the point's y, half-open in y so a vertex is counted once), as :func:`navaid.geometry.points_in_polygon`;
+points exactly on an edge may fall on either side.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["Polygons", "inside_any", "load_kernels"]
+
+
+class Polygons:
+    """Several polygons packed for :func:`inside_any`: vertices (V, 2) m, the start of each
+    polygon's vertices in them (P + 1,) and each polygon's bounding box (P, 2) lo / hi."""
+
+    def __init__(self, polygons: list[np.ndarray]):
+        polygons = [np.asarray(p, np.float64).reshape(-1, 2) for p in polygons if len(p) >= 3]
+        self.vertices = np.concatenate(polygons) if polygons else np.zeros((0, 2))
+        self.starts = np.cumsum([0] + [len(p) for p in polygons]).astype(np.int64)
+        first = self.starts[:-1]
+        self.lo = np.minimum.reduceat(self.vertices, first) if polygons else np.zeros((0, 2))
+        self.hi = np.maximum.reduceat(self.vertices, first) if polygons else np.zeros((0, 2))
+
+    def near(self, point: np.ndarray, reach: float) -> "Polygons":
+        """The polygons whose bounding box comes within ``reach`` (m) of ``point`` (2,)."""
+        gap = np.linalg.norm(np.clip(point, self.lo, self.hi) - point, axis=1)
+        keep = np.flatnonzero(gap <= reach)
+        return Polygons([self.vertices[self.starts[k] : self.starts[k + 1]] for k in keep])
+
+    def __len__(self) -> int:
+        return len(self.starts) - 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _inside_any(points, mask, vertices, starts, lo, hi):
+    out = np.zeros(len(points), np.bool_)
+    for i in range(len(points)):
+        if not mask[i]:
+            continue
+        x, y = points[i, 0], points[i, 1]
+        for f in range(len(starts) - 1):
+            if x < lo[f, 0] or x > hi[f, 0] or y < lo[f, 1] or y > hi[f, 1]:
+                continue
+            inside = False
+            j = starts[f + 1] - 1
+            for k in range(starts[f], starts[f + 1]):
+                xk, yk, xj, yj = vertices[k, 0], vertices[k, 1], vertices[j, 0], vertices[j, 1]
+                if (yk > y) != (yj > y) and x < xk + (xj - xk) * (y - yk) / (yj - yk):
+                    inside = not inside
+                j = k
+            if inside:
+                out[i] = True
+                break
+    return out
+
+
+def inside_any(points: np.ndarray, polygons: Polygons, mask: np.ndarray | None = None) -> np.ndarray:
+    """(N,) bool: which of the (N, 2) ``points`` (only where ``mask`` (N,) is True) lie inside at
+    least one of the ``polygons``."""
+    points = np.ascontiguousarray(points, np.float64).reshape(-1, 2)
+    mask = np.ones(len(points), np.bool_) if mask is None else np.ascontiguousarray(mask, np.bool_)
+    if len(polygons) == 0:
+        return np.zeros(len(points), np.bool_)
+    return _inside_any(points, mask, polygons.vertices, polygons.starts, polygons.lo, polygons.hi)
+
+
+def load_kernels() -> None:
+    """Compile the kernel (or load it from numba's on-disk cache) now, not on the first frame."""
+    inside_any(np.zeros((1, 2)), Polygons([np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])]))
