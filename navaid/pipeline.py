@@ -9,6 +9,7 @@ from typing import Iterator
 from .plugin import Estimator, Output, Plugin, RunContext, Scene, Sensor
 from .profile import Profile
 from .registry import Registry
+from .plugin_process import process_proxy
 from .state import ALL_FIELDS
 
 __all__ = ["Pipeline", "PipelineError", "check_dataflow"]
@@ -72,7 +73,33 @@ class Pipeline:
             profile=profile,
         )
         check_dataflow(pipeline, registry)
+        if profile.run.processes:
+            pipeline = pipeline._in_processes(profile.run.processes)
         return pipeline
+
+    def _in_processes(self, names: list[str]) -> Pipeline:
+        """The same pipeline with the plugins labelled ``names`` replaced by proxies that run
+        them in child processes (see :mod:`navaid.plugin_process`)."""
+        labels = [self.label(p) for p in self.plugins()]
+        unknown = [n for n in names if n not in labels]
+        if unknown:
+            raise PipelineError(
+                f"run.processes names {', '.join(map(repr, unknown))}, which "
+                f"{'is not a plugin' if len(unknown) == 1 else 'are not plugins'} of this profile "
+                f"(its plugins: {', '.join(labels)})"
+            )
+        chosen = {id(p) for p in self.plugins() if self.label(p) in names}
+
+        def swap(plugin: Plugin) -> Plugin:
+            return process_proxy(plugin) if id(plugin) in chosen else plugin
+
+        return Pipeline(
+            sensor=swap(self.sensor),
+            estimators=[swap(p) for p in self.estimators],
+            scene=[swap(p) for p in self.scene],
+            outputs=[swap(p) for p in self.outputs],
+            profile=self.profile,
+        )
 
 
 def check_dataflow(pipeline: Pipeline, registry: Registry | None = None) -> None:

@@ -78,6 +78,13 @@ class RunSettings(BaseModel):
     write_state: bool = Field(
         True, description="write state.jsonl (one JSON object per processed frame)"
     )
+    processes: list[str] = Field(
+        default_factory=list,
+        description="plugins (by name, as in report.json: `gmm-recognizer`, `free-space#2`) that "
+        "run in a child process of their own, so that their Python code does not compete with the "
+        "other stages for the interpreter lock; a sensor there also reads the next frame while "
+        "the pipeline works on the current one",
+    )
 
 
 class Profile(BaseModel):

@@ -28,6 +28,7 @@ from typing import Any, Callable
 
 from .pipeline import Pipeline
 from .plugin import Output, Plugin, SensorError
+from .plugin_process import spawn_children
 from .report import LatencyRecorder, RunWriter
 from .state import Frame, State
 
@@ -41,6 +42,12 @@ _END = object()
 #: estimators work on frame k+1 while the scene plugins finish frame k; more would only make
 #: frames wait in the stage queues (latency) without more throughput on 2 cores.
 IN_FLIGHT = 2
+
+
+def _cpu_ms(plugin: Plugin, thread_time_before: float) -> float:
+    """CPU time (ms) of the plugin call that began at ``thread_time_before`` on this thread, plus
+    what it took in the plugin's own process when it runs in one (``run.processes``)."""
+    return (time.thread_time() - thread_time_before) * 1e3 + getattr(plugin, "child_cpu_ms", 0.0)
 
 
 class LatestSlot:
@@ -175,7 +182,7 @@ class Runner:
             ms = (time.perf_counter() - t0) * 1e3
             state.timings_ms[label] = ms
             self.latency.add(label, ms)
-            self.cpu.add(label, (time.thread_time() - c0) * 1e3)
+            self.cpu.add(label, _cpu_ms(plugin, c0))
 
     def _store(self, plugin: Plugin, state: State, result: dict[str, Any]) -> None:
         for name, value in result.items():
@@ -201,7 +208,7 @@ class Runner:
             self._fault(output, state.frame.index, exc)
         t1 = time.perf_counter()
         self.latency.add(label, (t1 - t0) * 1e3)
-        self.cpu.add(label, (time.thread_time() - c0) * 1e3)
+        self.cpu.add(label, _cpu_ms(output, c0))
         self.latency.add(f"end_to_end:{label}", (t1 - state.t_received) * 1e3)
         if first:
             self.latency.add("end_to_end", (t1 - state.t_received) * 1e3)
@@ -389,6 +396,7 @@ class Runner:
         dropped_outputs: dict[str, int] = {}
         t_wall = time.time()
         try:
+            spawn_children(pipeline.plugins())  # plugins in child processes start in parallel
             for plugin in pipeline.plugins():
                 try:
                     plugin.open()

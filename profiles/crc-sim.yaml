@@ -10,3 +10,4 @@ sensor: {plugin: sim, scene: corridor, mode: tof, camera_height: 0.8, pitch_deg:
 outputs:
   - {plugin: rolling-tip, port: /dev/null, max_yaw_rate_deg_s: 30, slip_threshold_deg_s: 2}
   - {plugin: speech, wav_dir: speech}
+run: {mode: realtime, processes: [sim]}   # the renderer in its own process, as the SR4000 would be

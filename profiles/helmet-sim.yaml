@@ -10,4 +10,4 @@ sensor: {plugin: sim, scene: corridor, trajectory: straight, seed: 0}
 outputs:
   - {plugin: phosphene, mode: chess-floor, phosphenes: 1862, focal_px: 525, levels: 3, sinks: [mp4]}
   - {plugin: truth-metrics}
-run: {mode: realtime}
+run: {mode: realtime, processes: [sim]}   # the renderer in its own process, as a camera would be

@@ -8,7 +8,7 @@ import time
 import numpy as np
 from pydantic import Field
 
-from navaid import Estimator, Frame, Intrinsics, Output, PluginConfig, Scene, Sensor, hookimpl
+from navaid import Estimator, Frame, Guidance, Intrinsics, Output, PluginConfig, Scene, Sensor, hookimpl
 
 INTR = Intrinsics(width=8, height=6, fx=5.0, fy=5.0, cx=4.0, cy=3.0)
 
@@ -140,6 +140,21 @@ class CountingOutput(Output):
                 f.write(str(self.count))
 
 
+class HeadingConfig(PluginConfig):
+    heading_deg: float = Field(30.0, description="the heading given every frame (deg, absolute frame, + = left)")
+
+
+class SteeringScene(Scene):
+    """Provides a constant ``guidance`` heading (for sensors that follow guidance)."""
+
+    name = "steering-scene"
+    Config = HeadingConfig
+    provides = ("guidance",)
+
+    def process(self, state):
+        return {"guidance": Guidance(heading=float(np.radians(self.config.heading_deg)), source="manhattan")}
+
+
 class UndeclaredScene(Scene):
     """Returns a field it does not declare (a contract violation the core reports)."""
 
@@ -153,5 +168,5 @@ class UndeclaredScene(Scene):
 
 @hookimpl
 def navaid_register_plugins(register):
-    for cls in (MemorySensor, NullEstimator, FailingScene, NeedsFloor, SleepingScene, CountingOutput, UndeclaredScene):
+    for cls in (MemorySensor, NullEstimator, FailingScene, NeedsFloor, SleepingScene, SteeringScene, CountingOutput, UndeclaredScene):
         register(cls)

@@ -43,7 +43,7 @@ def test_misspelt_plugin_names_file_line_column_and_choices(tmp_path, memory_reg
     )
     problems = errors_of(p, memory_registry)
     assert problems == [
-        f"{p}:4:13: unknown scene plugin 'failng-scene' (did you mean 'failing-scene'? valid: failing-scene, needs-floor, sleeping-scene, undeclared-scene)"
+        f"{p}:4:13: unknown scene plugin 'failng-scene' (did you mean 'failing-scene'? valid: failing-scene, needs-floor, sleeping-scene, steering-scene, undeclared-scene)"
     ]
 
 
@@ -63,7 +63,7 @@ def test_bad_value_and_several_problems_one_line_each(tmp_path, memory_registry)
     assert len(problems) == 3
     assert problems[0].startswith(f"{p}:2:34: `sensor.frames` input should be greater than or equal to 0 (got -1)")
     assert any(f"{p}:3:13: `run.mode` must be 'offline' or 'realtime'" in x for x in problems)
-    assert f"{p}:3:19: unknown key 'speed' in `run` (valid: mode, max_frames, rate, write_state)" in problems
+    assert f"{p}:3:19: unknown key 'speed' in `run` (valid: mode, max_frames, rate, write_state, processes)" in problems
 
 
 def test_wrong_kind_and_missing_sensor(tmp_path, memory_registry):
