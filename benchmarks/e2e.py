@@ -8,7 +8,7 @@ profile, the median over the repeats of: frames processed per second, end-to-end
 time per call (ms), from each run's report.json. Issue 11's bars: helmet-sim >= 25 frames/s with
 end-to-end p95 <= 60 ms; crc-sim >= 30 frames/s.
 
-    .venv/bin/python benchmarks/e2e.py [--frames N] [--repeats R] [--profile NAME ...] [--json]
+    .venv/bin/python benchmarks/e2e.py [--frames N] [--repeats R] [--profile NAME ...] [--set K=V ...] [--json]
 """
 
 from __future__ import annotations
@@ -39,10 +39,12 @@ def _start_emulator(duration_s: float) -> tuple[subprocess.Popen, str]:
     return proc, line.split(" ", 1)[1]
 
 
-def _run(profile: str, frames: int, out: Path) -> dict:
-    """One realtime run; returns its report.json."""
+def _run(profile: str, frames: int, out: Path, settings: list[str]) -> dict:
+    """One realtime run (with ``settings``, ``--set`` overrides); returns its report.json."""
     args = [str(NAVAID), "-q", "run", str(ROOT / "profiles" / f"{profile}.yaml"), "--mode", "realtime",
             "--max-frames", str(frames), "--out", str(out), "--no-progress"]
+    for setting in settings:
+        args += ["--set", setting]
     emulator = None
     if profile.startswith("crc"):
         emulator, port = _start_emulator(frames / 30.0 + 60.0)
@@ -88,12 +90,15 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=300, help="frames per run (the sim runs at 30 Hz)")
     parser.add_argument("--repeats", type=int, default=3, help="runs per profile (medians reported)")
     parser.add_argument("--profile", action="append", choices=sorted(BARS), help="only these profiles (repeatable)")
+    parser.add_argument("--set", action="append", default=[], metavar="K=V",
+                        help="override a profile value in every run, as `navaid run --set` (e.g. "
+                        "'run.processes=[sim,gmm-recognizer]'; repeatable)")
     parser.add_argument("--json", action="store_true", help="print a JSON line last")
     args = parser.parse_args()
     results = {}
     with tempfile.TemporaryDirectory(prefix="navaid-e2e-") as tmp:
         for profile in args.profile or sorted(BARS, reverse=True):
-            runs = [_figures(_run(profile, args.frames, Path(tmp) / f"{profile}-{i}")) for i in range(args.repeats)]
+            runs = [_figures(_run(profile, args.frames, Path(tmp) / f"{profile}-{i}", args.set)) for i in range(args.repeats)]
             results[profile] = _median(runs)
     for profile, r in results.items():
         bar = BARS[profile]
