@@ -60,25 +60,43 @@ def _score(scene: str, seed: int, frames: int = 12) -> dict[str, list[float]]:
     return out
 
 
-KNOWN_FAILURE = pytest.mark.xfail(
-    strict=True,
-    reason="doorway seed 5, frames 8–9: a cluster of lines 1.5–4° off the Manhattan axes (within the "
-    "6° window around the previous frame's yaw) wins the yaw consensus (Manhattan error 2.4° and 3.4° > 2°) "
-    "without a pose; open issue, see the scene helper's report",
-)
+# seed 0 of every scene, and variants that missed the Manhattan bar before the plane-based estimate
+VARIANTS = [("office", 3), ("doorway", 5), ("stairs-down", 1), ("office", 2), ("wall-ahead", 2), ("stairs-up", 3)]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "scene,seed",
-    [(s, 0) for s in SCENES] + [("office", 3), pytest.param("doorway", 5, marks=KNOWN_FAILURE)],
-)
+@pytest.mark.parametrize("scene,seed", [(s, 0) for s in SCENES] + VARIANTS)
 def test_sim_scene_bars(scene, seed):
     r = _score(scene, seed)
     assert np.median(r["iou"]) >= 0.90, r["iou"]
     assert max(r["unsafe"]) <= 0.01, r["unsafe"]
     assert max(r["floor"]) <= 2.0, r["floor"]
     assert max(r["manhattan"]) <= 2.0, r["manhattan"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene,seed", [("doorway", 5), ("wall-ahead", 0), ("stairs-up", 3), ("stairs-down", 1), ("office", 2), ("cluttered", 2)])
+def test_manhattan_and_floor_over_whole_walks(scene, seed):
+    """manhattan-floor alone, without a pose, over the whole 60-frame straight walk of the variants
+    whose worst frames missed 2° before the plane-based estimate: every frame within 2° (the
+    bar is on the p99) for the Manhattan rotation and the floor normal."""
+    sensor = sim.SimSensor(sim.SimConfig(scene=scene, seed=seed, trajectory="straight", frames=60))
+    sensor.open()
+    plugin = ManhattanFloor()
+    manhattan, floor = [], []
+    try:
+        while (frame := sensor.read()) is not None:
+            state = State(frame)
+            for k, v in (plugin.process(state) or {}).items():
+                state.set(k, v)
+            assert state.floor is not None
+            manhattan.append(manhattan_error_deg(state.world_from_camera, frame.truth["world_from_camera"]))
+            floor.append(plane_normal_error_deg(state.floor.plane_camera, frame.truth["floor_plane_camera"]))
+    finally:
+        sensor.close()
+    assert len(manhattan) == 60
+    assert max(manhattan) <= 2.0, np.round(manhattan, 2).tolist()
+    assert max(floor) <= 2.0, np.round(floor, 2).tolist()
 
 
 def test_state_jsonl_fields(navaid_run, tmp_path):

@@ -1,21 +1,29 @@
 """Scene plugin ``manhattan-floor``: Manhattan orientation and floor plane (helmet paper §3.2–3.3).
 
-Per frame it builds an organised grid cloud with PCA normals (:mod:`.cloud`), measures the floor
-(:func:`.planes.fit_floor`), and, on a schedule or when the carried orientation drifts, re-estimates
-the Manhattan directions from normals and LSD lines (:mod:`.manhattan`). Between re-estimations
-the orientation is carried by the odometry as in the paper: R_{Abs,k} = R_{Abs,0}·R_{0,k} and
-t_{Abs,k} = t_{0,k}, i.e. T_abs_camera = T_abs_odom · pose, where T_abs_odom is a rotation fixed at
-the last re-estimation.
+Per frame it builds an organised grid cloud with local inverse-depth plane normals
+(:mod:`.cloud`), the rough up and yaw from their distribution, the dominant planes along the rough
+axes with their precision (:mod:`.planes`), and a planes-only Manhattan rotation
+(:func:`.manhattan.fit_manhattan` without lines, cheap). The floor is the lowest horizontal plane
+(:func:`.planes.choose_floor`); its normal is the z_Abs of that rotation, which every dominant
+plane constrains (a floor seen as a thin far band is ill-conditioned alone; the walls fix its
+pitch), and its offset the weighted mean over its inliers.
+
+The Manhattan directions are re-estimated (planes, and lines when the planes leave the rotation
+uncertain: :mod:`.manhattan`) on a schedule or when the carried orientation drifts from the
+frame's planes-only one; between re-estimations the orientation is carried by the odometry as in
+the paper: R_{Abs,k} = R_{Abs,0}·R_{0,k} and t_{Abs,k} = t_{0,k}, i.e. T_abs_camera = T_abs_odom ·
+pose, where T_abs_odom is a rotation fixed at the last re-estimation.
 
 Fallbacks (``uses: pose``): without a pose the Manhattan directions are re-estimated every frame
 with the previous frame's orientation as the prior (it picks the axes' labels), and the
-translation of ``world_from_camera`` is zero (a camera-centred absolute frame). The floor is
-measured every frame; when it is not visible, or a horizontal plane that disagrees with the carried
-floor is seen for fewer than ``floor_switch_frames`` frames, the carried floor
-(T_abs_cameraᵀ · plane_abs) is provided.
+translation of ``world_from_camera`` is zero (a camera-centred absolute frame). When the floor is
+not visible, or a horizontal plane that disagrees with the carried floor is seen for fewer than
+``floor_switch_frames`` frames, the carried floor (T_abs_cameraᵀ · plane_abs) is provided.
 """
 
 from __future__ import annotations
+
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -24,8 +32,8 @@ from pydantic import Field
 from navaid import Floor, PluginConfig, Scene, State, hookimpl
 
 from .cloud import grid_cloud
-from .manhattan import LineSet, detect_lines, fit_manhattan
-from .planes import find_walls, fit_floor, plane_inlier_mask, rough_up
+from .manhattan import LineSet, detect_lines, fit_manhattan, rough_axes
+from .planes import PlaneFit, choose_floor, plane_inlier_mask, rough_up, segment_planes, walls_abs
 from .so3 import angle_between_rotations
 
 __all__ = ["ManhattanFloor"]
@@ -33,21 +41,26 @@ __all__ = ["ManhattanFloor"]
 
 class ManhattanFloorConfig(PluginConfig):
     stride: int = Field(4, ge=1, le=16, description="sample every stride-th depth pixel for the cloud (px at a 640-px-wide image, scaled with the width; 1–16)")
-    normal_window: int = Field(5, ge=3, le=15, description="PCA normal window in grid points (odd, 3–15)")
+    normal_window: int = Field(5, ge=3, le=15, description="local plane window in grid points (odd, 3–15)")
     max_range_m: float = Field(8.0, gt=0.5, le=20.0, description="ignore depth beyond this (m, 0.5–20)")
+    planar_rms_m: float = Field(0.005, ge=0.0, le=0.1, description="a window is planar when its plane fit's residual RMS along the rays is at most this (m, 0–0.1) ...")
+    planar_rms_z2: float = Field(0.005, ge=0.0, le=0.05, description="... plus this times z² (m/m², 0–0.05; the depth noise grows with z²)")
     line_scale: float = Field(0.5, gt=0.1, le=1.0, description="resolution factor at which LSD runs (0.1–1)")
     min_line_px: float = Field(20.0, ge=5.0, description="shortest line segment kept (full-resolution px, ≥ 5)")
-    lines_every: int = Field(10, ge=1, description="with a pose, re-estimate the Manhattan directions from lines every N frames, carrying them by the pose in between (frames, ≥ 1; without a pose: every frame)")
-    drift_deg: float = Field(2.0, gt=0.0, le=20.0, description="re-estimate when the measured floor normal departs from the carried z_Abs by more than this (deg, 0–20)")
+    lines: Literal["auto", "always"] = Field("auto", description="auto: detect lines only when the planes leave a rotation direction with a standard deviation above line_gate_deg; always: every re-estimation (the paper's scheme)")
+    line_gate_deg: float = Field(0.5, gt=0.0, le=10.0, description="rotation standard deviation from the planes alone above which lines are detected (deg, 0–10)")
+    lines_every: int = Field(10, ge=1, description="with a pose, re-estimate the Manhattan directions every N frames, carrying them by the pose in between (frames, ≥ 1; without a pose: every frame)")
+    drift_deg: float = Field(2.0, gt=0.0, le=20.0, description="re-estimate when the frame's planes-only orientation (its z, or all of it when well determined) departs from the carried one by more than this (deg, 0–20)")
     assign_deg: float = Field(3.0, gt=0.1, le=10.0, description="line-to-vanishing-point assignment threshold on |d_opt| (deg, 0.1–10)")
-    wall_normal_range_m: float = Field(3.5, gt=0.5, le=20.0, description="vertical-plane normals vote for the yaw only from points nearer than this (m, 0.5–20)")
-    up_weight: float = Field(50.0, ge=0.0, description="weight of the floor normal in the so(3) optimisation, in 100-px lines (≥ 0)")
-    wall_weight: float = Field(10.0, ge=0.0, description="weight of the wall normals in the so(3) optimisation, in 100-px lines (≥ 0)")
-    floor_normal_deg: float = Field(15.0, gt=1.0, le=45.0, description="points whose PCA normal is within this of z_Abs are floor candidates (deg, 1–45)")
-    floor_inlier_m: float = Field(0.02, gt=0.0, le=0.2, description="RANSAC inlier distance at zero depth (m, 0–0.2)")
-    floor_inlier_z2: float = Field(0.004, ge=0.0, le=0.05, description="inlier distance growth with depth², (m/m², 0–0.05)")
+    plane_model_deg: float = Field(0.1, ge=0.0, le=10.0, description="model standard deviation of a plane's normal about its Manhattan axis, added to its fit's (deg, 0–10)")
+    line_model_deg: float = Field(0.2, ge=0.0, le=10.0, description="model standard deviation of a line's d_opt, added to its LSD precision (deg, 0–10)")
+    line_px: float = Field(0.5, gt=0.0, le=10.0, description="a line's d_opt standard deviation is this over its length (px, 0–10)")
+    plane_gap_m: float = Field(0.08, gt=0.0, le=1.0, description="planes along one axis are split where their offsets are more than this apart (m, 0–1)")
+    min_plane_points: int = Field(40, ge=10, description="grid points a plane needs (count, ≥ 10)")
+    floor_inlier_m: float = Field(0.02, gt=0.0, le=0.2, description="plane inlier distance at zero depth; also the depth noise model of the plane fits (m, 0–0.2)")
+    floor_inlier_z2: float = Field(0.004, ge=0.0, le=0.05, description="inlier distance growth with depth² (m/m², 0–0.05)")
     floor_switch_frames: int = Field(5, ge=1, description="frames a floor that disagrees with the carried one must persist before it replaces it (frames, ≥ 1)")
-    seed: int = Field(0, description="random seed of the RANSAC steps")
+    seed: int = Field(0, description="random seed of the normal clustering")
 
 
 class ManhattanFloor(Scene):
@@ -98,7 +111,7 @@ class ManhattanFloor(Scene):
             return None
         c = self.config
         stride = max(1, round(c.stride * frame.intrinsics.width / 640))
-        cloud = grid_cloud(frame, stride, c.normal_window, c.max_range_m)
+        cloud = grid_cloud(frame, stride, c.normal_window, c.max_range_m, c.planar_rms_m, c.planar_rms_z2)
         pts = cloud.points[cloud.valid]
         if len(pts) < 50:
             return None
@@ -109,26 +122,23 @@ class ManhattanFloor(Scene):
         carried = None if (T_pred is None or self.plane_abs is None) else T_pred.T @ self.plane_abs
 
         up = rough_up(N, self._reference_up(state), None if prior is None else prior[:, 2], self.rng)
-        fit = fit_floor(P, N, pts, up, self.rng, carried, c.floor_normal_deg, c.floor_inlier_m, c.floor_inlier_z2)
-        floor_plane, inlier_ratio = self._choose_floor(fit, carried, pts)
-        if floor_plane is not None:
-            up = floor_plane[:3]
-
-        drift = prior is not None and np.arccos(np.clip(up @ prior[:, 2], -1, 1)) > np.deg2rad(c.drift_deg)
+        R_rough, _ = rough_axes(up, N, prior)
+        planes = segment_planes(P, N, R_rough, c.floor_inlier_m, c.floor_inlier_z2, gap_m=c.plane_gap_m, min_points=c.min_plane_points)
         self.since_lines += 1
-        run_lines = pose is None or prior is None or self.since_lines >= c.lines_every or drift
-        if run_lines:
-            lines = LineSet(np.zeros((0, 3)), np.zeros(0))
-            gray = self._gray(state)
-            if gray is not None:
-                lines = detect_lines(gray, frame.intrinsics, c.line_scale, c.min_line_px)
-                self.since_lines = 0
-                self.stats["line_estimates"] += 1
-                self.stats["drift_reestimates"] += int(drift)
-            # vertical-plane normals; near ones only (the depth noise, along the rays, biases far ones)
-            walls_n = N[(np.abs(N @ up) < np.sin(np.deg2rad(10.0))) & (P[:, 2] < c.wall_normal_range_m)]
-            fitm = fit_manhattan(up, lines, walls_n, prior, c.up_weight, c.wall_weight, c.assign_deg)
-            R_abs_cam = fitm.R_cam_abs.T
+        reestimate = pose is None or prior is None or self.since_lines >= c.lines_every
+        fit = self._fit(up, R_rough, planes, prior, state if reestimate else None)
+        if not reestimate:  # carried: re-estimate when the frame's own planes disagree
+            R_carried = prior
+            drift = np.arccos(np.clip(fit.R_cam_abs[:, 2] @ R_carried[:, 2], -1, 1)) > np.deg2rad(c.drift_deg) or (
+                fit.sigma_deg <= c.line_gate_deg and angle_between_rotations(fit.R_cam_abs, R_carried) > np.deg2rad(c.drift_deg)
+            )
+            if drift:
+                self.stats["drift_reestimates"] += 1
+                fit = self._fit(up, R_rough, planes, prior, state)
+                reestimate = True
+        if reestimate:
+            self.since_lines = 0
+            R_abs_cam = fit.R_cam_abs.T
             if pose is not None:
                 self.T_abs_odom = np.eye(4)
                 self.T_abs_odom[:3, :3] = R_abs_cam @ pose[:3, :3].T
@@ -140,6 +150,10 @@ class ManhattanFloor(Scene):
             T = self.T_abs_odom @ pose
         self.last_T = T
 
+        floor = choose_floor(planes, fit.R_cam_abs[:, 2], carried)
+        floor_plane, inlier_ratio = self._choose_floor(
+            None if floor is None else self._floor_plane(floor, fit.R_cam_abs[:, 2]), carried, pts
+        )
         out = {"world_from_camera": T}
         if floor_plane is not None:
             self.plane_abs = np.linalg.inv(T).T @ floor_plane
@@ -147,30 +161,58 @@ class ManhattanFloor(Scene):
             out["floor"] = Floor(plane_camera=floor_plane, inlier_ratio=inlier_ratio, plane_abs=self.plane_abs.copy())
         else:
             self.stats["floor_missing"] += 1
-        walls = find_walls(P @ R_abs_cam.T + T[:3, 3], N @ R_abs_cam.T)
+        walls = walls_abs(planes, R_abs_cam, T[:3, 3])
         if walls:
             out["walls"] = walls
         return out
 
-    def _choose_floor(self, fit, carried: np.ndarray | None, pts: np.ndarray) -> tuple[np.ndarray | None, float]:
-        """The measured floor, or the carried one while a disagreeing plane has not persisted."""
+    def _fit(self, up: np.ndarray, R_rough: np.ndarray, planes: list[PlaneFit], prior: np.ndarray | None, state: State | None):
+        """The frame's Manhattan fit: planes only (``state`` None), or a re-estimation that may
+        detect lines in ``state``'s image."""
         c = self.config
-        agrees = fit is not None and (
-            carried is None
-            or (abs(fit.plane_camera[3] - carried[3]) < 0.15 and fit.plane_camera[:3] @ carried[:3] > np.cos(np.deg2rad(5.0)))
+        detect = None
+        if state is not None:
+            def detect() -> LineSet:
+                self.stats["line_estimates"] += 1
+                gray = self._gray(state)
+                if gray is None:
+                    return LineSet(np.zeros((0, 3)), np.zeros(0))
+                return detect_lines(gray, state.frame.intrinsics, c.line_scale, c.min_line_px)
+        return fit_manhattan(
+            up, R_rough, planes, detect, prior, lines=c.lines, line_gate_deg=c.line_gate_deg, assign_deg=c.assign_deg,
+            plane_model_deg=c.plane_model_deg, line_px=c.line_px, line_model_deg=c.line_model_deg,
         )
-        if agrees:
-            self.disagree = 0
-            return fit.plane_camera, fit.inlier_ratio
-        if fit is not None:
+
+    def _floor_plane(self, floor: PlaneFit, up: np.ndarray) -> np.ndarray:
+        """[n, d] of the chosen floor plane: n = ``up`` (the Manhattan z_Abs, constrained by every
+        dominant plane) unless the floor's own normal is more than 3° from it, d the mean of −n·X
+        over its inliers weighted 1/σ² (σ the depth-dependent inlier distance)."""
+        c = self.config
+        n = up if floor.normal @ up > np.cos(np.deg2rad(3.0)) else floor.normal
+        z = floor.points[:, 2]
+        w = 1.0 / (c.floor_inlier_m + c.floor_inlier_z2 * z * z) ** 2
+        d = -float(((floor.points @ n) * w).sum() / w.sum())
+        return np.array([*n, d])
+
+    def _choose_floor(self, plane: np.ndarray | None, carried: np.ndarray | None, pts: np.ndarray) -> tuple[np.ndarray | None, float]:
+        """The measured floor, or the carried one while a disagreeing plane has not persisted;
+        with its inlier ratio among the valid points."""
+        c = self.config
+        agrees = plane is not None and (
+            carried is None
+            or (abs(plane[3] - carried[3]) < 0.15 and plane[:3] @ carried[:3] > np.cos(np.deg2rad(5.0)))
+        )
+        if plane is not None and not agrees:
             self.disagree += 1
             if self.disagree >= c.floor_switch_frames:
-                self.disagree = 0
-                return fit.plane_camera, fit.inlier_ratio
-        if carried is None:
+                agrees = True
+        if agrees:
+            self.disagree = 0
+        elif carried is None:
             return None, 0.0
-        plane = carried / np.linalg.norm(carried[:3])
-        self.stats["floor_carried"] += 1
+        else:
+            plane = carried / np.linalg.norm(carried[:3])
+            self.stats["floor_carried"] += 1
         ratio = float(plane_inlier_mask(pts, plane, c.floor_inlier_m, c.floor_inlier_z2).mean())
         return plane, ratio
 

@@ -2,26 +2,36 @@
 
 Steps, with the paper's symbols:
 
-1. Rough candidates from the distribution of the point-cloud normals: the "up" direction is the
-   normal cluster nearest the camera's up (−y) or the accelerometer's; vertical-plane normals and
-   horizontal image lines vote for the two horizontal directions.
+1. Rough candidates from the distribution of the point-cloud normals (:func:`rough_axes`): "up" is
+   the normal cluster nearest the camera's up (−y) or the accelerometer's; the yaw of the
+   horizontal directions is the consensus of the vertical normals' yaws modulo 90°. The dominant
+   planes along these rough axes are segmented and fitted with their precision
+   (:mod:`.planes`).
 2. Image line segments (OpenCV's LSD) give projection-plane normals l̄_i = (K⁻¹p₁ × K⁻¹p₂)/‖·‖.
-   A horizontal line's 3D direction is up × l̄_i; these directions (and the wall normals) are
-   clustered by RANSAC on their yaw modulo 90° (exhaustive over the one parameter), which assigns every line to one of the three
-   vanishing points v_vp (x, y from the yaw, z from up).
+   A horizontal line's 3D direction is up × l̄_i; these directions are clustered by RANSAC on
+   their yaw modulo 90° (exhaustive over the one parameter), which assigns every line to one of
+   the three vanishing points v_vp (x, y from the yaw, z from up).
 3. Orthogonality is enforced by optimising ω ∈ so(3), R_{k,Abs} = exp([ω]×) R₀, under an L1 loss
    (iteratively reweighted least squares) on d_opt = v_vpᵀ l̄_i, then an L2 refinement on the
    well-conditioned lines only (long, clearly closer to one vanishing point than to the others,
    residual below a few degrees).
 
-Where the paper is vague we chose: the measured floor normal (a RANSAC + least-squares plane) enters
-the optimisation as two "pseudo-lines" (vectors orthogonal to it, which z must be orthogonal to),
-and so do the vertical-plane normal clusters when a frame has few lines; their weights are
-configuration values.
+Where the paper is vague we chose: the dominant planes enter both optimisations beside the lines,
+each as two "pseudo-lines" (the eigenvectors t₁, t₂ of its normal's covariance, which its Manhattan
+axis must be orthogonal to), every residual weighted by its precision 1/σ²: σ² of a plane the
+variance of its normal along tᵢ from its inverse-depth fit plus a model term
+(``plane_model_deg``²: real walls are not exactly Manhattan); σ of a line ``line_px``/length
+(its angle from the LSD support region) plus ``line_model_deg``. A fronto-parallel wall of a few
+thousand points has σ ≈ 0.02°, a 100-px line ≈ 0.3°, so where the planes determine the rotation
+the lines add nothing: LSD runs (``lines="auto"``) only when the planes leave some rotation
+direction with a standard deviation above ``line_gate_deg`` (typically: no wall in view, the yaw
+free), or always (``lines="always"``, the paper's scheme). The rough up enters weakly
+(``rough_up_deg``) so that a frame without horizontal planes stays defined.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -31,7 +41,7 @@ from navaid import Intrinsics
 
 from .so3 import exp_so3
 
-__all__ = ["LineSet", "detect_lines", "ManhattanFit", "fit_manhattan", "horizontal_basis"]
+__all__ = ["LineSet", "detect_lines", "ManhattanFit", "rough_axes", "fit_manhattan", "horizontal_basis", "consensus_yaw"]
 
 _LSD = None
 
@@ -117,14 +127,21 @@ def consensus_yaw(yaws: np.ndarray, weights: np.ndarray, tol: float) -> float | 
     return float(np.mod(best, np.pi / 2))
 
 
+
+
 @dataclass
 class ManhattanFit:
     """``R_cam_abs`` (3×3, columns the absolute x, y, z axes in camera coordinates, i.e.
-    R_{k,Abs}); ``lines_used`` lines in the final L2 step; ``residual_deg`` their median |d_opt| in
-    degrees (None without lines)."""
+    R_{k,Abs}); ``planes_used`` planes and ``lines_used`` lines in the final L2 step;
+    ``lines_detected`` whether LSD ran; ``sigma_deg`` the largest standard deviation of the
+    rotation (deg) implied by the final step's weights; ``residual_deg`` the lines' median
+    |d_opt| in degrees (None without lines)."""
 
     R_cam_abs: np.ndarray
+    planes_used: int
     lines_used: int
+    lines_detected: bool
+    sigma_deg: float
     residual_deg: float | None
 
 
@@ -135,148 +152,233 @@ def _pseudo_lines(normal: np.ndarray) -> np.ndarray:
     return np.stack([a, np.cross(normal, a)])
 
 
+def _labelled(up: np.ndarray, x: np.ndarray, prior: np.ndarray | None) -> np.ndarray:
+    """R_cam_abs with z = ``up`` and x the one of the four horizontal Manhattan directions
+    (``x`` turned by multiples of 90°) nearest the prior's x, else the camera's forward
+    (x_Abs: the user's front)."""
+    ref = horizontal_basis(up)[0] if prior is None else prior[:, 0]
+    quads = [x, np.cross(up, x), -x, -np.cross(up, x)]
+    x = max(quads, key=lambda q: float(q @ ref))
+    return np.stack([x, np.cross(up, x), up], axis=1)
+
+
+def _horizontal(v: np.ndarray, up: np.ndarray) -> np.ndarray | None:
+    h = v - up * (v @ up)
+    n = np.linalg.norm(h)
+    return None if n < 1e-6 else h / n
+
+
+def rough_axes(
+    up: np.ndarray, normals: np.ndarray, prior: np.ndarray | None, tol_deg: float = 3.0, min_normals: int = 30,
+    vertical_deg: float = 10.0,
+) -> tuple[np.ndarray, bool]:
+    """Rough R_cam_abs from the measured ``up`` and the local ``normals`` (m, 3): the yaw modulo 90°
+    with the most vertical-surface normals (those within ``vertical_deg`` of horizontal) within
+    ``tol_deg`` (:func:`consensus_yaw`), labelled by ``prior`` (:func:`_labelled`); without
+    ``min_normals`` such normals the prior's yaw (or the camera's forward). Also returns whether
+    the normals gave the yaw."""
+    e1, e2 = horizontal_basis(up)
+    vertical = normals[np.abs(normals @ up) < np.sin(np.deg2rad(vertical_deg))]
+    if len(vertical) >= min_normals:
+        yaw = consensus_yaw(_yaw_mod90(vertical, e1, e2), np.ones(len(vertical)), np.deg2rad(tol_deg))
+        if yaw is not None:
+            return _labelled(up, np.cos(yaw) * e1 + np.sin(yaw) * e2, prior), True
+    x = None if prior is None else _horizontal(prior[:, 0], up)
+    return _labelled(up, e1 if x is None else x, prior), False
+
+
 def _gauss_newton(R: np.ndarray, lbar: np.ndarray, axis: np.ndarray, weights: np.ndarray, l1: bool, iterations: int) -> np.ndarray:
     """Minimise Σ w_i ρ(v_{axis_i}ᵀ l̄_i) over ω, R ← exp([ω]×) R, with ρ = |·| (IRLS) or (·)²."""
     for _ in range(iterations):
         v = R[:, axis].T  # (n, 3) vanishing direction of each constraint
         r = np.einsum("ij,ij->i", v, lbar)
         J = np.cross(v, lbar)
-        w = weights / np.maximum(np.abs(r), 1e-3) if l1 else weights
-        H = (J * w[:, None]).T @ J + 1e-6 * np.eye(3) * max(w.sum(), 1.0)
-        g = (J * w[:, None]).T @ r
-        delta = -np.linalg.solve(H, g)
+        w = weights / np.maximum(np.abs(r), 1e-4) if l1 else weights
+        Jw = J * w[:, None]
+        H = Jw.T @ J + 1e-9 * np.eye(3) * max(w.sum(), 1.0)
+        delta = -np.linalg.solve(H, Jw.T @ r)
         R = exp_so3(delta) @ R
-        if np.linalg.norm(delta) < 1e-7:
+        if np.linalg.norm(delta) < 1e-8:
             break
     return R
 
 
-def fit_manhattan(
-    up: np.ndarray,
-    lines: LineSet,
-    wall_normals: np.ndarray,
-    prior: np.ndarray | None,
-    up_weight: float = 50.0,
-    wall_weight: float = 10.0,
-    assign_deg: float = 3.0,
-    good_length_px: float = 40.0,
-    min_lines: int = 10,
-    min_wall_normals: int = 30,
-    rough_window_deg: float = 6.0,
-    min_yaw_support: float = 1.0,
-) -> ManhattanFit:
-    """Manhattan rotation from the measured ``up`` (unit, camera frame), the image ``lines`` and
-    the normals of vertical planes ``wall_normals`` (m, 3).
+def _covariance(R: np.ndarray, lbar: np.ndarray, axis: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Covariance (rad², 3×3) of ω at ``R`` for the L2 problem with these weights (1/σ²); huge
+    along directions no constraint sees."""
+    J = np.cross(R[:, axis].T, lbar)
+    H = (J * weights[:, None]).T @ J
+    evals, evecs = np.linalg.eigh(H)
+    return (evecs / np.maximum(evals, 1e-12)) @ evecs.T
 
-    ``prior`` (R_cam_abs or None) picks the yaw's quadrant (the signed axis permutation nearest to
-    it); without it, x is the horizontal direction nearest the camera's forward. ``up_weight`` and
-    ``wall_weight`` weigh the pseudo-lines of the floor normal and of each wall-normal cluster
-    against one 100-px line; ``assign_deg`` is the line-to-vanishing-point threshold.
-    The yaw's rough candidate comes from the wall normals (at least ``min_wall_normals``), else
-    from the prior; when the lines' consensus (:func:`consensus_yaw`, votes weighted by length²) settles farther than
-    ``rough_window_deg`` from it, its winner is kept only on a first estimate (no ``prior``) with
-    at least five times the support of the best line cluster near the candidate; otherwise that
-    nearby cluster wins (so the many short texture segments of a feature-poor view cannot); without
-    lines the rough candidate is the yaw. The wall normals are biased towards the viewing rays by
-    the depth noise (it runs along the rays), so beyond that they only constrain the optimisation
-    when fewer than ``min_lines`` lines were assigned. With a ``prior`` and neither enough wall
-    normals nor a line cluster of at least ``min_yaw_support`` (in (100 px)² length² votes: one
-    100-px line) at the chosen yaw, the frame holds no yaw evidence: the prior's yaw is kept (x the
-    prior's x made orthogonal to ``up``) rather than letting a few short texture segments move it.
-    """
+
+@dataclass
+class _Rows:
+    """Constraints v_{axis}ᵀ l̄ = 0 with weights 1/σ²."""
+
+    lbar: np.ndarray
+    axis: np.ndarray
+    weight: np.ndarray
+
+    @staticmethod
+    def join(*rows: _Rows) -> _Rows:
+        return _Rows(np.concatenate([r.lbar for r in rows]).reshape(-1, 3), np.concatenate([r.axis for r in rows]).astype(np.intp),
+                     np.concatenate([r.weight for r in rows]))
+
+
+def _plane_rows(planes, R: np.ndarray, assign_cos: float, model_var: float) -> tuple[_Rows, list[int]]:
+    """Two rows per plane whose normal is within the assignment angle of an axis of ``R``: the
+    eigenvectors of its normal covariance across the normal, weighted 1/(variance + model_var);
+    also the indices of the planes used."""
+    lbar, axis, weight, used = [], [], [], []
+    for i, p in enumerate(planes):
+        c = np.abs(p.normal @ R)
+        k = int(np.argmax(c))
+        if c[k] < assign_cos:
+            continue
+        evals, evecs = np.linalg.eigh(p.cov)
+        lbar.append(evecs[:, 1:].T)
+        axis += [k, k]
+        weight.append(1.0 / (np.maximum(evals[1:], 0.0) + model_var))
+        used.append(i)
+    if not used:
+        return _Rows(np.zeros((0, 3)), np.zeros(0, np.intp), np.zeros(0)), used
+    return _Rows(np.concatenate(lbar), np.array(axis), np.concatenate(weight)), used
+
+
+def _plane_angle(p, R: np.ndarray) -> float:
+    return float(np.arccos(np.clip(np.max(np.abs(p.normal @ R)), -1.0, 1.0)))
+
+
+def _line_yaw(up: np.ndarray, lines: LineSet, rough: float | None, prior: np.ndarray | None, tol: float,
+              rough_window_deg: float, min_yaw_support: float) -> float | None:
+    """The yaw (mod 90°, rad, in :func:`horizontal_basis` of ``up``) of the horizontal lines'
+    directions up × l̄_i by consensus (votes weighted by (length/100 px)²), near ``rough`` (the
+    prior's yaw) unless a first estimate (no ``prior``) has a cluster with five times the support
+    of the best one near it; None when the chosen cluster has less than ``min_yaw_support``
+    (one 100-px line) with a prior (the frame holds no yaw evidence)."""
     e1, e2 = horizontal_basis(up)
-    tol = np.deg2rad(assign_deg)
-    # --- rough yaw candidate (modulo 90°): the vertical-plane normals, else the prior ---
-    rough = None
-    if len(wall_normals) >= min_wall_normals:
-        rough = consensus_yaw(_yaw_mod90(wall_normals, e1, e2), np.ones(len(wall_normals)), tol)
-    elif prior is not None:
-        px = prior[:, 0] - up * (prior[:, 0] @ up)
-        if np.linalg.norm(px) > 1e-6:
-            rough = float(_yaw_mod90(px[None, :] / np.linalg.norm(px), e1, e2)[0])
-    # --- RANSAC clustering of the horizontal lines' directions up × l̄_i near the candidate ---
     horiz = np.abs(lines.normals @ up) > 0.2
     line_dirs = np.cross(up, lines.normals[horiz])
     norms = np.linalg.norm(line_dirs, axis=1)
     ok = norms > 1e-6
     line_yaws = _yaw_mod90(line_dirs[ok] / norms[ok, None], e1, e2)
     line_w = (lines.lengths[horiz][ok] / 100.0) ** 2  # long structural lines outvote short texture
-    yaw = consensus_yaw(line_yaws, line_w, tol) if line_w.sum() >= 1.0 else rough
+
+    def support(y: float) -> float:
+        return float(line_w[_circ_diff90(line_yaws, y) < tol].sum())
+
+    yaw = consensus_yaw(line_yaws, line_w, tol) if line_w.sum() >= 1.0 else None
     if rough is not None and yaw is not None and _circ_diff90(np.array([yaw]), rough)[0] > np.deg2rad(rough_window_deg):
-        # the lines' winner disagrees with the rough candidate: keep it only on a first estimate
-        # (no prior) and when its consensus is at least five times that of the best line cluster
-        # near the candidate
         near = _circ_diff90(line_yaws, rough) < np.deg2rad(rough_window_deg)
-        near_yaw = consensus_yaw(line_yaws[near], line_w[near], tol) if line_w[near].sum() >= 1.0 else rough
-
-        def support(y: float) -> float:
-            return float(line_w[_circ_diff90(line_yaws, y) < tol].sum())
-
-        if prior is not None or support(yaw) < 5.0 * support(near_yaw):
+        near_yaw = consensus_yaw(line_yaws[near], line_w[near], tol) if line_w[near].sum() >= 1.0 else None
+        if prior is not None or near_yaw is None or support(yaw) < 5.0 * support(near_yaw):
             yaw = near_yaw
-    weak = (
-        prior is not None
-        and len(wall_normals) < min_wall_normals
-        and (yaw is None or float(line_w[_circ_diff90(line_yaws, yaw) < tol].sum()) < min_yaw_support)
-    )
-    if weak:
-        x = prior[:, 0] - up * (prior[:, 0] @ up)
-        if np.linalg.norm(x) > 1e-6:
-            x /= np.linalg.norm(x)
-            return ManhattanFit(R_cam_abs=np.stack([x, np.cross(up, x), up], axis=1), lines_used=0, residual_deg=None)
-    if yaw is None:
-        if prior is not None:
-            x = prior[:, 0] - up * (prior[:, 0] @ up)
-            x /= np.linalg.norm(x)
-        else:
-            x = e1
-    else:
-        x = np.cos(yaw) * e1 + np.sin(yaw) * e2
-    # quadrant: nearest to the prior's x, else to the camera's forward (x_Abs: the user's front)
-    ref = e1 if prior is None else prior[:, 0]
-    quads = [x, np.cross(up, x), -x, -np.cross(up, x)]
-    x = max(quads, key=lambda q: float(q @ ref))
-    R = np.stack([x, np.cross(up, x), up], axis=1)
-    # --- constraints: lines (assigned to their nearest vanishing point) + pseudo-lines ---
-    res = np.abs(lines.normals @ R)  # (n, 3) |d_opt| per axis
+    if yaw is None or (prior is not None and support(yaw) < min_yaw_support):
+        return None
+    return yaw
+
+
+def fit_manhattan(
+    up: np.ndarray,
+    R_rough: np.ndarray,
+    planes: list,
+    detect: Callable[[], LineSet] | None,
+    prior: np.ndarray | None,
+    lines: str = "auto",
+    line_gate_deg: float = 0.5,
+    assign_deg: float = 3.0,
+    plane_assign_deg: float = 5.0,
+    plane_inlier_deg: float = 1.0,
+    plane_model_deg: float = 0.1,
+    line_px: float = 0.5,
+    line_model_deg: float = 0.2,
+    rough_up_deg: float = 5.0,
+    good_length_px: float = 40.0,
+    rough_window_deg: float = 6.0,
+    min_yaw_support: float = 1.0,
+) -> ManhattanFit:
+    """Manhattan rotation from the rough ``up`` and axes ``R_rough`` (:func:`rough_axes`), the
+    dominant ``planes`` (:class:`.planes.PlaneFit`) and, when needed, the image lines returned by
+    ``detect`` (see the module docstring for the weights and ``lines`` / ``line_gate_deg``;
+    ``detect`` None: planes only).
+
+    ``prior`` (R_cam_abs or None) labels the axes (the quadrant nearest it); ``assign_deg`` is the
+    line-to-vanishing-point threshold on |d_opt|, ``plane_assign_deg`` the plane-to-axis one, and a
+    plane stays in the L2 step when within ``plane_inlier_deg`` (or 3σ) of its axis after the L1
+    step. When the planes leave the yaw free, the lines' yaw consensus (:func:`_line_yaw`) picks
+    it near the prior's; with a ``prior`` and no line cluster of at least ``min_yaw_support``
+    ((100 px)² length² votes) the prior's yaw is kept rather than letting a few short texture
+    segments move it."""
+    tol = np.deg2rad(assign_deg)
+    model_var = np.deg2rad(plane_model_deg) ** 2
+    up_rows = _Rows(_pseudo_lines(up), np.array([2, 2]), np.full(2, 1.0 / np.deg2rad(rough_up_deg) ** 2))
+    assign_cos = np.cos(np.deg2rad(plane_assign_deg))
+
+    def plane_step(R: np.ndarray, extra: _Rows | None, l1: bool) -> tuple[np.ndarray, _Rows, list[int]]:
+        rows, used = _plane_rows(planes, R, assign_cos, model_var)
+        allrows = _Rows.join(rows, up_rows, *([extra] if extra is not None else []))
+        return _gauss_newton(R, allrows.lbar, allrows.axis, allrows.weight, l1=l1, iterations=10 if l1 else 5), rows, used
+
+    def inliers(R: np.ndarray) -> list:
+        out = []
+        for p in planes:
+            s = np.sqrt(max(np.linalg.eigvalsh(p.cov)[-1], 0.0) + model_var)
+            if _plane_angle(p, R) < max(np.deg2rad(plane_inlier_deg), 3.0 * s):
+                out.append(p)
+        return out
+
+    # --- planes only: L1, then L2 on the planes that agree ---
+    R, _, _ = plane_step(R_rough, None, l1=True)
+    kept = inliers(R)
+    rows, _ = _plane_rows(kept, R, assign_cos, model_var)
+    allrows = _Rows.join(rows, up_rows)
+    R = _gauss_newton(R, allrows.lbar, allrows.axis, allrows.weight, l1=False, iterations=5)
+    cov = _covariance(R, allrows.lbar, allrows.axis, allrows.weight)
+    sigma = float(np.sqrt(np.linalg.eigvalsh(cov)[-1]))
+    gate = np.deg2rad(line_gate_deg)
+    if detect is None or (lines != "always" and sigma <= gate):
+        return ManhattanFit(R_cam_abs=_orthonormal(R), planes_used=len(rows.axis) // 2, lines_used=0, lines_detected=False,
+                            sigma_deg=float(np.rad2deg(sigma)), residual_deg=None)
+    ls = detect()
+    z = R[:, 2]
+    yaw_free = float(np.sqrt(z @ cov @ z)) > gate
+    if yaw_free:
+        e1, e2 = horizontal_basis(z)
+        x_prior = None if prior is None else _horizontal(prior[:, 0], z)
+        rough = None if x_prior is None else float(_yaw_mod90(x_prior[None, :], e1, e2)[0])
+        yaw = _line_yaw(z, ls, rough, prior, tol, rough_window_deg, min_yaw_support)
+        if yaw is None:  # no yaw evidence in this frame: the prior's (or the camera's front)
+            R = _labelled(z, e1 if x_prior is None else x_prior, prior)
+            return ManhattanFit(R_cam_abs=R, planes_used=len(rows.axis) // 2, lines_used=0, lines_detected=True,
+                                sigma_deg=float(np.rad2deg(sigma)), residual_deg=None)
+        R = _labelled(z, np.cos(yaw) * e1 + np.sin(yaw) * e2, prior)
+    # --- lines assigned to their nearest vanishing point, with the planes: L1 then L2 ---
+    res = np.abs(ls.normals @ R)  # (n, 3) |d_opt| per axis
     order = np.argsort(res, axis=1)
     best = order[:, 0]
     best_res = np.take_along_axis(res, best[:, None], axis=1)[:, 0]
     second_res = np.take_along_axis(res, order[:, 1:2], axis=1)[:, 0]
     inlier = best_res < np.sin(tol)
-    lbar = [lines.normals[inlier]]
-    axis = [best[inlier]]
-    wts = [lines.lengths[inlier] / 100.0]
-    lbar.append(_pseudo_lines(up))
-    axis.append(np.array([2, 2]))
-    wts.append(np.full(2, up_weight))
-    if len(wall_normals) and inlier.sum() < min_lines:
-        proj = wall_normals @ R[:, :2]  # (m, 2) cosines to the x and y axes
-        j_of = np.argmax(np.abs(proj), axis=1)
-        for j in (0, 1):
-            sel = (j_of == j) & (np.abs(proj[:, j]) > np.cos(np.deg2rad(10.0)))
-            if sel.sum() >= 10:
-                m = (wall_normals[sel] * np.sign(proj[sel, j])[:, None]).mean(axis=0)
-                lbar.append(_pseudo_lines(m / np.linalg.norm(m)))
-                axis.append(np.array([j, j]))
-                wts.append(np.full(2, wall_weight))
-    L, A, W = np.concatenate(lbar), np.concatenate(axis), np.concatenate(wts)
-    R = _gauss_newton(R, L, A, W, l1=True, iterations=10)
-    # --- L2 refinement on well-conditioned lines (+ the pseudo-lines) ---
-    res = np.abs(lines.normals @ R)
+    sig2 = (line_px / np.maximum(ls.lengths, 1.0)) ** 2 + np.deg2rad(line_model_deg) ** 2
+    line_rows = _Rows(ls.normals[inlier], best[inlier], 1.0 / sig2[inlier])
+    R, _, _ = plane_step(R, line_rows, l1=True)
+    res = np.abs(ls.normals @ R)
     best_res = res[np.arange(len(res)), best] if len(res) else np.zeros(0)
-    good = (
-        inlier
-        & (lines.lengths >= good_length_px)
-        & (best_res < np.sin(tol / 2))
-        & (second_res > 2.0 * np.sin(tol))
-    )
+    good = inlier & (ls.lengths >= good_length_px) & (best_res < np.sin(tol / 2)) & (second_res > 2.0 * np.sin(tol))
+    kept = inliers(R)
+    rows, _ = _plane_rows(kept, R, assign_cos, model_var)
+    allrows = _Rows.join(rows, up_rows, _Rows(ls.normals[good], best[good], 1.0 / sig2[good]))
+    R = _orthonormal(_gauss_newton(R, allrows.lbar, allrows.axis, allrows.weight, l1=False, iterations=5))
+    cov = _covariance(R, allrows.lbar, allrows.axis, allrows.weight)
     n_line = int(good.sum())
-    keep = np.concatenate([good[inlier], np.ones(len(A) - int(inlier.sum()), dtype=bool)])
-    R = _gauss_newton(R, L[keep], A[keep], W[keep], l1=False, iterations=5)
-    u, _, vt = np.linalg.svd(R)
-    R = u @ vt
     residual = None
     if n_line:
-        residual = float(np.rad2deg(np.median(np.arcsin(np.abs(np.einsum("ij,ij->i", R[:, best[good]].T, lines.normals[good]))))))
-    return ManhattanFit(R_cam_abs=R, lines_used=n_line, residual_deg=residual)
+        residual = float(np.rad2deg(np.median(np.arcsin(np.abs(np.einsum("ij,ij->i", R[:, best[good]].T, ls.normals[good]))))))
+    return ManhattanFit(R_cam_abs=R, planes_used=len(rows.axis) // 2, lines_used=n_line, lines_detected=True,
+                        sigma_deg=float(np.rad2deg(np.sqrt(np.linalg.eigvalsh(cov)[-1]))), residual_deg=residual)
+
+
+def _orthonormal(R: np.ndarray) -> np.ndarray:
+    u, _, vt = np.linalg.svd(R)
+    return u @ vt
