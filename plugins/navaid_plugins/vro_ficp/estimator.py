@@ -49,16 +49,16 @@ import numpy as np
 from pydantic import Field
 from threadpoolctl import ThreadpoolController
 
-from navaid import Estimator, PluginConfig, Tracking
+from navaid import Estimator, Frame, Intrinsics, PluginConfig, Tracking
 from navaid.tum import write_trajectory
 
-from .features import FeatureDetector
-from .geometry import arun_batch, rotation_angle
-from .grid_normals import grid_normals
+from .features import FeatureDetector, feature_points, ratio_matches
+from .ficp import point_to_plane_icp, source_points, surface_samples
+from .geometry import arun_batch, rotation_angle, so3_log
 from .motion import Measurement, MotionSettings, estimate_motion
 from .pose_graph import PoseGraph
-from .projective import gauss_newton
-from .uncertainty import information_from_sigmas
+from .uncertainty import bootstrap_sigmas, information_from_sigmas
+from .vro import ransac_arun
 from .view import View, ViewSettings, build_view
 
 __all__ = ["VroFicpEstimator", "VroFicpConfig"]
@@ -139,20 +139,29 @@ _BLAS = ThreadpoolController()
 
 
 def _load_kernels() -> None:
-    """Compile (or load from numba's on-disk cache) the numba kernels on tiny inputs of the types
-    the frames bring (ToF rays writable, RGB-D rays read-only), so that the first frames do not
-    pay for it."""
-    h = w = 8
-    scale = np.ones((h, w), np.float32)
-    valid = np.ones((h, w), bool)
+    """Compile (or load from numba's on-disk cache) every numba kernel on a tiny synthetic pair of
+    views of the types the frames bring (ToF: float32 points and confidence, writable rays;
+    RGB-D: read-only rays), so that the first frames do not pay for it."""
+    h = w = 16
     u, v = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-    rays = np.stack([(u - 3.5) / 8, (v - 3.5) / 8, np.ones_like(u)], axis=2)
-    read_only = rays.copy()
-    read_only.setflags(write=False)
-    for r in (rays, read_only):
-        points, normals, ok = grid_normals(r, scale, valid, 1, 0.03)
-    gauss_newton(points[ok], np.eye(4), points, normals, ok, np.array([8.0, 8.0, 2.5, 2.5]), 1.0, 1.0, 2, 0.05, 0.01, 1, 1.0, 3e-3, 1e-5)
-    arun_batch(points[ok][None, :3], points[ok][None, :3])
+    depth = (1.5 + 0.01 * u + 0.02 * v).astype(np.float32)  # a tilted plane
+    intrinsics = Intrinsics(w, h, 16.0, 16.0, 7.5, 7.5)
+    rays = np.stack([(u - 7.5) / 16, (v - 7.5) / 16, np.ones_like(u)], axis=2)
+    tof = Frame(index=0, timestamp=0.0, intrinsics=intrinsics, amplitude=np.ones((h, w), np.float32),
+                points=rays * depth[..., None], confidence=np.ones((h, w), np.float32))
+    rgbd = Frame(index=0, timestamp=0.0, intrinsics=intrinsics, color=np.zeros((h, w, 3), np.uint8), depth=depth)
+    for frame in (tof, rgbd):
+        view = build_view(frame, ViewSettings())
+        samples = surface_samples(view, 100, 0.05)
+        source, _ = source_points(samples, np.array([[0.0, 0.0], [15.0, 0.0], [8.0, 15.0]]), 50, 0.0, 0.0)
+        point_to_plane_icp(source, samples, np.eye(4), iterations=1)
+        feature_points(view, np.array([[4.5, 4.5]]), 0.03)
+    p = samples.points[:12]
+    T = ransac_arun(p, p, np.random.default_rng(0), iterations=32, min_inliers=4)
+    bootstrap_sigmas(p, p, np.random.default_rng(0), draws=5)
+    ratio_matches(np.eye(3, 128, dtype=np.float32), np.eye(4, 128, dtype=np.float32))
+    so3_log(T.T[:3, :3])
+    arun_batch(p[None, :3], p[None, :3])
 
 
 @dataclass

@@ -19,11 +19,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 from .view import View
 
-__all__ = ["Features", "FeatureDetector", "ratio_matches"]
+__all__ = ["Features", "FeatureDetector", "feature_points", "ratio_matches"]
 
 _CROSS = np.ones((3, 3), np.uint8)
 
@@ -67,31 +68,47 @@ class FeatureDetector:
             uv = np.array([k.pt for k in keypoints], dtype=np.float64)
             # pixel-centre convention: a small-image centre x maps to (x + 0.5)·factor − 0.5
             uv = (uv + 0.5) * factor - 0.5
-            points, keep = self._points_at(view, uv)
+            points, keep = feature_points(view, uv, self.edge_fraction)
             features = Features(uv[keep].astype(np.float32), points[keep], descriptors[keep].astype(np.float32))
         view.cache["features"] = features
         return features
 
-    def _points_at(self, view: View, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bilinear 3D points at sub-pixel ``uv`` and which of them are trustworthy."""
-        h, w = view.shape
-        u0 = np.floor(uv[:, 0]).astype(int)
-        v0 = np.floor(uv[:, 1]).astype(int)
-        inside = (u0 >= 0) & (v0 >= 0) & (u0 + 1 < w) & (v0 + 1 < h)
-        u0 = np.clip(u0, 0, w - 2)
-        v0 = np.clip(v0, 0, h - 2)
-        fu = (uv[:, 0] - u0)[:, None]
-        fv = (uv[:, 1] - v0)[:, None]
-        corners = [(v0, u0), (v0, u0 + 1), (v0 + 1, u0), (v0 + 1, u0 + 1)]
-        P = [view.points_at(r, c) for r, c in corners]
-        ok = inside.copy()
-        for r, c in corners:
-            ok &= view.valid[r, c]
-        ranges = np.stack([np.linalg.norm(p, axis=1) for p in P], axis=1)
-        spread = ranges.max(axis=1) - ranges.min(axis=1)
-        ok &= spread <= self.edge_fraction * ranges.max(axis=1)
-        points = (P[0] * (1 - fu) * (1 - fv) + P[1] * fu * (1 - fv) + P[2] * (1 - fu) * fv + P[3] * fu * fv)
-        return points, ok
+def feature_points(view: View, uv: np.ndarray, edge_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bilinear 3D points (N, 3) (m) of ``view`` at sub-pixel ``uv`` (N, 2) (u, v) and which of them
+    are trustworthy (see :func:`_points_at`)."""
+    return _points_at(view.rays, view.scale, view.valid, np.ascontiguousarray(uv, dtype=np.float64), float(edge_fraction))
+
+
+@numba.njit(cache=True, nogil=True)
+def _points_at(rays: np.ndarray, scale: np.ndarray, valid: np.ndarray, uv: np.ndarray, edge_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bilinear 3D points (N, 3) (m) at sub-pixel ``uv`` (N, 2) from a view's ``rays`` · ``scale``
+    and which of them are trustworthy: the 2×2 pixels around each are inside the image, valid,
+    and their ranges differ by at most ``edge_fraction`` of the largest (compiled)."""
+    h, w = valid.shape
+    n = uv.shape[0]
+    points = np.empty((n, 3))
+    ok = np.empty(n, dtype=np.bool_)
+    P = np.empty((4, 3))
+    ranges = np.empty(4)
+    for k in range(n):
+        u0 = int(np.floor(uv[k, 0]))
+        v0 = int(np.floor(uv[k, 1]))
+        good = u0 >= 0 and v0 >= 0 and u0 + 1 < w and v0 + 1 < h
+        u0 = min(max(u0, 0), w - 2)
+        v0 = min(max(v0, 0), h - 2)
+        fu = uv[k, 0] - u0
+        fv = uv[k, 1] - v0
+        for m in range(4):
+            r = v0 + m // 2
+            c = u0 + m % 2
+            good = good and valid[r, c]
+            for i in range(3):
+                P[m, i] = np.float64(rays[r, c, i]) * np.float64(scale[r, c])
+            ranges[m] = np.sqrt(P[m, 0] ** 2 + P[m, 1] ** 2 + P[m, 2] ** 2)
+        ok[k] = good and ranges.max() - ranges.min() <= edge_fraction * ranges.max()
+        for i in range(3):
+            points[k, i] = P[0, i] * (1 - fu) * (1 - fv) + P[1, i] * fu * (1 - fv) + P[2, i] * (1 - fu) * fv + P[3, i] * fu * fv
+    return points, ok
 
 
 def ratio_matches(desc_a: np.ndarray, desc_b: np.ndarray, ratio: float = 0.8) -> np.ndarray:
@@ -102,18 +119,45 @@ def ratio_matches(desc_a: np.ndarray, desc_b: np.ndarray, ratio: float = 0.8) ->
         return np.zeros((0, 2), dtype=int)
     # ‖a‖² is the same for every j of a row: it is added only to the two distances kept
     d2 = (desc_b * desc_b).sum(1)[None, :] - 2.0 * (desc_a @ desc_b.T)
-    rows = np.arange(len(desc_a))
-    nearest = d2.argmin(axis=1)
-    first = d2[rows, nearest]
-    d2[rows, nearest] = np.inf
-    second = d2.min(axis=1)
-    norm_a = (desc_a * desc_a).sum(1)
-    d1 = np.maximum(first + norm_a, 0.0)
-    dn2 = np.maximum(second + norm_a, 0.0)
-    good = d1 < (ratio * ratio) * dn2
-    i = rows[good]
-    j = nearest[good]
-    order = np.argsort(d1[good], kind="stable")
-    _, keep = np.unique(j[order], return_index=True)
-    sel = np.sort(order[keep])
-    return np.stack([i[sel], j[sel]], axis=1)
+    return _ratio_test(d2, (desc_a * desc_a).sum(1), np.float32(ratio * ratio))
+
+
+@numba.njit(cache=True, nogil=True)
+def _ratio_test(d2: np.ndarray, norm_a: np.ndarray, ratio2: np.float32) -> np.ndarray:
+    """The pairs of :func:`ratio_matches` from the squared distances less ‖a‖², ``d2`` (A, B)
+    float32, and ‖a‖² (A,) (compiled, GIL released; float32 as the distances are)."""
+    A, B = d2.shape
+    nearest = np.empty(A, dtype=np.int64)
+    d1 = np.empty(A, dtype=np.float32)
+    good = np.zeros(A, dtype=np.bool_)
+    zero = np.float32(0.0)
+    for i in range(A):
+        j1 = 0
+        for j in range(1, B):
+            if d2[i, j] < d2[i, j1]:
+                j1 = j
+        second = np.float32(np.inf)
+        for j in range(B):
+            if j != j1 and d2[i, j] < second:
+                second = d2[i, j]
+        nearest[i] = j1
+        d1[i] = max(d2[i, j1] + norm_a[i], zero)
+        good[i] = d1[i] < ratio2 * max(second + norm_a[i], zero)
+    # each j at most once: the closest match wins (the lowest i among equals)
+    owner = np.full(B, -1, dtype=np.int64)
+    for i in range(A):
+        if good[i]:
+            j = nearest[i]
+            if owner[j] < 0 or d1[i] < d1[owner[j]]:
+                owner[j] = i
+    count = 0
+    for i in range(A):
+        count += good[i] and owner[nearest[i]] == i
+    pairs = np.empty((count, 2), dtype=np.int64)
+    m = 0
+    for i in range(A):
+        if good[i] and owner[nearest[i]] == i:
+            pairs[m, 0] = i
+            pairs[m, 1] = nearest[i]
+            m += 1
+    return pairs

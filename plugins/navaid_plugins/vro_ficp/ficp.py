@@ -32,6 +32,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 from .geometry import adjoint
@@ -48,7 +49,7 @@ class SurfaceSamples:
     camera and their pixels (M, 2) (u, v); the same as an organised grid for projective
     association: ``grid_points``/``grid_normals`` (rows × cols × 3, float64), ``grid_ok`` (rows ×
     cols bool, the M valid ones), grid cell (i, j) at pixel (u, v) = (``first_px`` + ``step_px``·j,
-    ``first_px`` + ``step_px``·i), and ``projection`` (fx, fy, cx, cy) (px) fitted to the samples
+    ``first_px`` + ``step_px``·i), and ``projection`` (fx, fy, cx, cy, e) (px) fitted to the samples
     (:func:`~.projective.pinhole_fit`; None with too few). A view's samples are the ICP target
     when it is the reference and the ICP source when it is the current view."""
 
@@ -92,15 +93,6 @@ class IcpResult:
         return A.T @ omega_left @ A
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a × b of (N, 3) arrays (np.cross's axis handling costs more than the product)."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
-
-
 def _grid_step(count: int, max_points: int) -> int:
     return max(1, int(np.ceil(np.sqrt(count / max(1, max_points)))))
 
@@ -116,23 +108,62 @@ def surface_samples(view: View, max_points: int = 6000, edge_fraction: float = 0
         return cached
     s = _grid_step(int(view.valid.sum()), max_points)
     center, unit, ok = grid_normals(view.rays, view.scale, view.valid, s, edge_fraction)
-    r, c = np.nonzero(ok)
-    points = center[ok]
-    normals = unit[ok]
-    pixels = np.stack([s + s * c, s + s * r], axis=1)
+    points, normals, pixels = _compact(center, unit, ok, s)
     samples = SurfaceSamples(points, normals, pixels, center, unit, ok, s, s, pinhole_fit(points, pixels))
     view.cache["surface_samples"] = samples
     return samples
 
 
+@numba.njit(cache=True, nogil=True)
+def _compact(center: np.ndarray, unit: np.ndarray, ok: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``ok`` cells' points (M, 3), normals (M, 3) and pixels (M, 2) (u, v) = (step + step·j,
+    step + step·i), in row-major order (compiled)."""
+    m = 0
+    for i in range(ok.shape[0]):
+        for j in range(ok.shape[1]):
+            m += ok[i, j]
+    points = np.empty((m, 3))
+    normals = np.empty((m, 3))
+    pixels = np.empty((m, 2), dtype=np.int64)
+    k = 0
+    for i in range(ok.shape[0]):
+        for j in range(ok.shape[1]):
+            if ok[i, j]:
+                points[k] = center[i, j]
+                normals[k] = unit[i, j]
+                pixels[k, 0] = step + step * j
+                pixels[k, 1] = step + step * i
+                k += 1
+    return points, normals, pixels
+
+
+@numba.njit(cache=True, nogil=True)
 def conditioning(points: np.ndarray, normals: np.ndarray) -> float:
     """λ_min / λ_max of the point-to-plane Hessian Σ JᵀJ, J = [(p × n)ᵀ, nᵀ], with the rotation
     part scaled by the median range so that both parts are in metres: near 0 when the surfaces
-    leave a motion unconstrained (one plane leaves three)."""
-    d = float(np.median(np.linalg.norm(points, axis=1)))
-    J = np.concatenate([_cross(points, normals) / max(d, 1e-6), normals], axis=1)
-    ev = np.linalg.eigvalsh(J.T @ J)
-    return float(ev[0] / ev[-1]) if ev[-1] > 0 else 0.0
+    leave a motion unconstrained (one plane leaves three). Compiled (GIL released)."""
+    n = points.shape[0]
+    ranges = np.empty(n)
+    for k in range(n):
+        ranges[k] = np.sqrt(points[k, 0] ** 2 + points[k, 1] ** 2 + points[k, 2] ** 2)
+    inv_d = 1.0 / max(np.median(ranges), 1e-6)
+    H = np.zeros((6, 6))
+    J = np.empty(6)
+    for k in range(n):
+        px, py, pz = points[k, 0], points[k, 1], points[k, 2]
+        nx, ny, nz = normals[k, 0], normals[k, 1], normals[k, 2]
+        J[0] = (py * nz - pz * ny) * inv_d
+        J[1] = (pz * nx - px * nz) * inv_d
+        J[2] = (px * ny - py * nx) * inv_d
+        J[3], J[4], J[5] = nx, ny, nz
+        for i in range(6):
+            for j in range(i, 6):
+                H[i, j] += J[i] * J[j]
+    for i in range(6):
+        for j in range(i):
+            H[i, j] = H[j, i]
+    ev = np.linalg.eigvalsh(H)
+    return ev[0] / ev[-1] if ev[-1] > 0 else 0.0
 
 
 def source_points(
@@ -151,7 +182,7 @@ def source_points(
     """
     chosen = None
     if hull_pixels is not None and len(hull_pixels) >= 3:
-        hull = cv2.convexHull(np.round(hull_pixels).astype(np.float32)).reshape(-1, 2)
+        hull = cv2.convexHull(np.round(hull_pixels).astype(np.float32)).reshape(-1, 2).astype(np.float64)
         inside = _inside_convex(hull, samples.pixels)
         if inside.sum() >= max(20, min_hull_fraction * len(samples.points)) and conditioning(samples.points[inside], samples.normals[inside]) >= min_conditioning:
             chosen = inside
@@ -161,16 +192,24 @@ def source_points(
     return samples.points[idx[::step]], use_hull
 
 
+@numba.njit(cache=True, nogil=True)
 def _inside_convex(hull: np.ndarray, pixels: np.ndarray) -> np.ndarray:
     """Which ``pixels`` (M, 2) lie inside (or on) the convex polygon ``hull`` (K, 2), whatever
-    its orientation."""
-    inside_pos = np.ones(len(pixels), dtype=bool)
-    inside_neg = np.ones(len(pixels), dtype=bool)
-    for a, b in zip(hull, np.roll(hull, -1, axis=0)):
-        cross = (b[0] - a[0]) * (pixels[:, 1] - a[1]) - (b[1] - a[1]) * (pixels[:, 0] - a[0])
-        inside_pos &= cross >= 0
-        inside_neg &= cross <= 0
-    return inside_pos | inside_neg
+    its orientation (compiled, GIL released)."""
+    K = hull.shape[0]
+    inside = np.empty(pixels.shape[0], dtype=np.bool_)
+    for m in range(pixels.shape[0]):
+        u, v = pixels[m, 0], pixels[m, 1]
+        pos = True
+        neg = True
+        for k in range(K):
+            a0, a1 = hull[k, 0], hull[k, 1]
+            b0, b1 = hull[(k + 1) % K, 0], hull[(k + 1) % K, 1]
+            cross = (b0 - a0) * (v - a1) - (b1 - a1) * (u - a0)
+            pos = pos and cross >= 0
+            neg = neg and cross <= 0
+        inside[m] = pos or neg
+    return inside
 
 
 def point_to_plane_icp(

@@ -12,12 +12,11 @@ import numpy as np
 __all__ = [
     "arun",
     "arun_batch",
+    "arun_set",
     "make_pose",
     "transform_points",
     "so3_exp",
     "so3_log",
-    "so3_log_batch",
-    "pose_right_delta",
     "adjoint",
     "rotation_angle",
 ]
@@ -36,34 +35,39 @@ def arun_batch(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @numba.njit(cache=True, nogil=True)
 def _arun_batch(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    B, K = p.shape[0], p.shape[1]
+    B = p.shape[0]
     R = np.empty((B, 3, 3))
     T = np.empty((B, 3))
-    H = np.empty((3, 3))
-    D = np.eye(3)
     for b in range(B):
-        pm = np.zeros(3)
-        qm = np.zeros(3)
-        for k in range(K):
-            for i in range(3):
-                pm[i] += p[b, k, i]
-                qm[i] += q[b, k, i]
-        pm /= K
-        qm /= K
-        H[:] = 0.0
-        for k in range(K):
-            for i in range(3):
-                qi = q[b, k, i] - qm[i]
-                for j in range(3):
-                    H[i, j] += qi * (p[b, k, j] - pm[j])  # Σ q' p'ᵀ
-        U, _, Vt = np.linalg.svd(H)
-        V = Vt.T
-        d = np.linalg.det(V @ U.T)
-        D[2, 2] = -1.0 if d < 0 else 1.0
-        Rb = V @ D @ U.T
-        R[b] = Rb
-        T[b] = pm - Rb @ qm
+        R[b], T[b] = arun_set(p[b], q[b])
     return R, T
+
+
+@numba.njit(cache=True, nogil=True)
+def arun_set(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Arun's R (3×3), T (3,) with p_k ≈ R q_k + T for one set of (K, 3) float64 points (compiled,
+    for the kernels that fit inside their own loops)."""
+    K = p.shape[0]
+    pm = np.zeros(3)
+    qm = np.zeros(3)
+    for k in range(K):
+        for i in range(3):
+            pm[i] += p[k, i]
+            qm[i] += q[k, i]
+    pm /= K
+    qm /= K
+    H = np.zeros((3, 3))
+    for k in range(K):
+        for i in range(3):
+            qi = q[k, i] - qm[i]
+            for j in range(3):
+                H[i, j] += qi * (p[k, j] - pm[j])  # Σ q' p'ᵀ
+    U, _, Vt = np.linalg.svd(H)
+    V = Vt.T
+    D = np.eye(3)
+    D[2, 2] = -1.0 if np.linalg.det(V @ U.T) < 0 else 1.0
+    R = V @ D @ U.T
+    return R, pm - R @ qm
 
 
 def arun(p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -99,32 +103,15 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(theta) / theta * K + (1.0 - np.cos(theta)) / theta**2 * (K @ K)
 
 
-def so3_log_batch(R: np.ndarray) -> np.ndarray:
-    """Rotation vectors (B, 3) in rad of rotations (B, 3, 3) with angles below π."""
-    R = np.asarray(R, dtype=np.float64)
-    cos = np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-    theta = np.arccos(cos)
-    v = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
-    sin = np.sin(theta)
-    scale = np.where(sin > 1e-9, theta / (2.0 * np.where(sin > 1e-9, sin, 1.0)), 0.5)
-    return v * scale[:, None]
-
-
+@numba.njit(cache=True, nogil=True)
 def so3_log(R: np.ndarray) -> np.ndarray:
-    """Rotation vector (rad) of a 3×3 rotation with angle below π."""
-    return so3_log_batch(np.asarray(R)[None])[0]
-
-
-def pose_right_delta(T_ref: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Tangent vectors (B, 6) = (ω, v) of T_ref⁻¹·T_k for poses T_k = (R (B,3,3), t (B,3)).
-
-    The perturbation is on the right, in the body frame of T_ref, as GTSAM's
-    BetweenFactor<Pose3> error is; translation is R_refᵀ(t_k − t_ref) (first order).
-    """
-    R_ref = T_ref[:3, :3]
-    dR = np.einsum("ji,bjk->bik", R_ref, R)
-    dt = (t - T_ref[:3, 3]) @ R_ref
-    return np.concatenate([so3_log_batch(dR), dt], axis=1)
+    """Rotation vector (rad) of a 3×3 rotation with angle below π (compiled: the bootstrap
+    kernel calls it too)."""
+    cos = min(1.0, max(-1.0, (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0))
+    theta = np.arccos(cos)
+    sin = np.sin(theta)
+    scale = theta / (2.0 * sin) if sin > 1e-9 else 0.5
+    return np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) * scale
 
 
 def adjoint(T: np.ndarray) -> np.ndarray:

@@ -25,29 +25,38 @@ __all__ = ["pinhole_fit", "point_to_plane_system"]
 
 
 def pinhole_fit(points: np.ndarray, pixels: np.ndarray) -> np.ndarray | None:
-    """(fx, fy, cx, cy) (px) of the pinhole projection u = fx·X/Z + cx, v = fy·Y/Z + cy that best
+    """(fx, fy, cx, cy, e) of the pinhole projection u = fx·X/Z + cx, v = fy·Y/Z + cy (px) that best
     fits (least squares) a view's camera-frame ``points`` (N, 3) (m) and their ``pixels`` (N, 2)
-    (u, v); None with fewer than 10 points in front of the camera.
+    (u, v), and e (px) the largest pixel residual of that fit over the points (along either
+    axis); None with fewer than 10 points in front of the camera.
 
     Fitted on the view's own samples rather than read from the frame's intrinsics, so that it
     matches the points exactly as the sensor delivered them (an SR4000's XYZ need not follow its
-    nominal intrinsics); lens distortion is left to the search window.
+    nominal intrinsics); the lens distortion it leaves out is e, which widens the search.
     """
-    front = points[:, 2] > 1e-6
-    if front.sum() < 10:
-        return None
-    inv_z = 1.0 / points[front, 2]
-    fx, cx = _line_fit(points[front, 0] * inv_z, pixels[front, 0].astype(np.float64))
-    fy, cy = _line_fit(points[front, 1] * inv_z, pixels[front, 1].astype(np.float64))
-    return np.array([fx, fy, cx, cy], dtype=np.float64)
+    fit = _pinhole_fit(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(pixels, dtype=np.float64))
+    return None if np.isnan(fit[0]) else fit
 
 
-def _line_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
-    """Least-squares slope and intercept of y ≈ a·x + b."""
-    xm, ym = float(x.mean()), float(y.mean())
-    dx = x - xm
-    a = float(dx @ (y - ym)) / max(float(dx @ dx), 1e-300)
-    return a, ym - a * xm
+@numba.njit(cache=True, nogil=True)
+def _pinhole_fit(points: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+    """The fit of :func:`pinhole_fit` (NaN with fewer than 10 points in front): each axis a
+    least-squares line pixel ≈ f·(X or Y)/Z + c, then the largest residual."""
+    front = np.flatnonzero(points[:, 2] > 1e-6)
+    out = np.full(5, np.nan)
+    if front.size < 10:
+        return out
+    out[4] = 0.0
+    for axis in range(2):
+        x = points[front, axis] / points[front, 2]
+        y = pixels[front, axis]
+        xm, ym = x.mean(), y.mean()
+        dx = x - xm
+        a = np.sum(dx * (y - ym)) / max(np.sum(dx * dx), 1e-300)
+        out[axis] = a
+        out[2 + axis] = ym - a * xm
+        out[4] = max(out[4], np.max(np.abs(a * x + out[2 + axis] - y)))
+    return out
 
 
 @numba.njit(cache=True, nogil=True)
@@ -66,7 +75,7 @@ def point_to_plane_system(
 ) -> tuple[np.ndarray, np.ndarray, int, float, float]:
     """One point-to-plane Gauss–Newton system of ``source`` (N, 3) moved by ``T`` (4×4) against
     the target grid (rows × cols samples at pixel ``first_px + step_px·index``, ``grid_ok`` the
-    valid ones), projected with ``projection`` = (fx, fy, cx, cy); the search window is
+    valid ones), projected with ``projection`` = (fx, fy, cx, cy, e) (:func:`pinhole_fit`); the search window is
     ⌈f·d/(z − d)/step⌉ cells each side (d = ``max_distance_m``), at most ``max_window``.
 
     Returns (H = JᵀWJ (6×6), g = JᵀWr (6,), matched count, Σ w·r², Σ r²), with the left
@@ -76,7 +85,7 @@ def point_to_plane_system(
     H = np.zeros((6, 6))
     g = np.zeros(6)
     rows, cols = grid_ok.shape
-    fx, fy, cx, cy = projection[0], projection[1], projection[2], projection[3]
+    fx, fy, cx, cy, fit_error = projection[0], projection[1], projection[2], projection[3], projection[4]
     max_d2 = max_distance_m * max_distance_m
     matched = 0
     swr2 = 0.0
@@ -95,21 +104,36 @@ def point_to_plane_system(
         window = max_window if near <= 1e-6 else min(max_window, int(np.ceil(max(fx, fy) * max_distance_m / near / step_px)))
         if ri < -window or ri >= rows + window or ci < -window or ci >= cols + window:
             continue
+        # rings of cells at Chebyshev distance k around (ri, ci), nearest first; a sample in ring
+        # k + 1 sits at least (k + ½)·step px from the projection along one axis, so its own
+        # projection is at least p = (k + ½)·step − e px away (e: the fit's largest residual), and
+        # the sample at least p·z/(F + p) m from the point (F: the focal length times the ray's
+        # obliquity, |Δu| ≤ fx·δ·√(1 + (x/z)²)/(z − δ)): once that exceeds the best distance,
+        # no farther ring can hold a nearer sample
+        f_oblique = max(fx * np.sqrt(1.0 + (qx / qz) ** 2), fy * np.sqrt(1.0 + (qy / qz) ** 2))
         best = max_d2
         br = -1
         bc = -1
-        for r in range(max(0, ri - window), min(rows, ri + window + 1)):
-            for c in range(max(0, ci - window), min(cols, ci + window + 1)):
-                if not grid_ok[r, c]:
-                    continue
-                dx = qx - grid_points[r, c, 0]
-                dy = qy - grid_points[r, c, 1]
-                dz = qz - grid_points[r, c, 2]
-                d2 = dx * dx + dy * dy + dz * dz
-                if d2 < best:
-                    best = d2
-                    br = r
-                    bc = c
+        for k in range(window + 1):
+            for r in range(max(0, ri - k), min(rows, ri + k + 1)):
+                # the ring's first and last rows whole; in between only its two end columns
+                whole_row = r == ri - k or r == ri + k
+                for c in range(ci - k, ci + k + 1, 1 if whole_row else 2 * k):
+                    if c < 0 or c >= cols or not grid_ok[r, c]:
+                        continue
+                    dx = qx - grid_points[r, c, 0]
+                    dy = qy - grid_points[r, c, 1]
+                    dz = qz - grid_points[r, c, 2]
+                    d2 = dx * dx + dy * dy + dz * dz
+                    if d2 < best:
+                        best = d2
+                        br = r
+                        bc = c
+            p = (k + 0.5) * step_px - fit_error
+            if br >= 0 and p > 0:
+                gap = p * qz / (f_oblique + p)
+                if gap * gap >= best:
+                    break
         if br < 0:
             continue
         nx, ny, nz = grid_normals[br, bc, 0], grid_normals[br, bc, 1], grid_normals[br, bc, 2]

@@ -16,9 +16,10 @@ finite when the samples agree exactly.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-from .geometry import arun_batch, make_pose, pose_right_delta, so3_exp, so3_log
+from .geometry import arun_set, make_pose, so3_exp, so3_log
 
 __all__ = ["bootstrap_sample_size", "bootstrap_sigmas", "information_from_sigmas", "fuse"]
 
@@ -43,12 +44,36 @@ def bootstrap_sigmas(
     k = bootstrap_sample_size(n, fraction, cap)
     # K distinct indices per draw: the first K of a random permutation
     idx = np.argsort(rng.random((draws, n)), axis=1)[:, :k]
-    R, T = arun_batch(p[idx], q[idx])
-    # tangents relative to the first draw; the standard deviation removes their mean
-    xi = pose_right_delta(make_pose(R[0], T[0]), R, T)
-    sigma = xi.std(axis=0, ddof=1)
+    sigma = _draw_sigmas(np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64), idx)
     floor = np.array([min_sigma[0]] * 3 + [min_sigma[1]] * 3)
     return np.maximum(sigma, floor)
+
+
+@numba.njit(cache=True, nogil=True)
+def _draw_sigmas(p: np.ndarray, q: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """(6,) sample standard deviations of the Arun fits of the draws ``idx`` (D, K), as
+    right-perturbation tangents (ω, v) relative to the first draw's pose (the standard deviation
+    removes their mean); compiled, GIL released."""
+    D, K = idx.shape
+    P = np.empty((K, 3))
+    Q = np.empty((K, 3))
+    xi = np.empty((D, 6))
+    R0 = np.eye(3)
+    t0 = np.zeros(3)
+    for d in range(D):
+        for m in range(K):
+            P[m] = p[idx[d, m]]
+            Q[m] = q[idx[d, m]]
+        R, t = arun_set(P, Q)
+        if d == 0:
+            R0, t0 = R, t
+        xi[d, :3] = so3_log(R0.T @ R)
+        xi[d, 3:] = R0.T @ (t - t0)
+    sigma = np.empty(6)
+    for c in range(6):
+        m = xi[:, c].mean()
+        sigma[c] = np.sqrt(np.sum((xi[:, c] - m) ** 2) / (D - 1))
+    return sigma
 
 
 def information_from_sigmas(sigmas: np.ndarray) -> np.ndarray:

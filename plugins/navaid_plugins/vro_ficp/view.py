@@ -25,6 +25,7 @@ from functools import lru_cache
 from typing import Any
 
 import cv2
+import numba
 import numpy as np
 
 from navaid import Frame, Intrinsics, PluginError
@@ -57,7 +58,7 @@ class View:
     ``gray``: H×W uint8 filtered intensity; ``rays``: H×W×3 float32 pixel rays and ``scale``:
     H×W float32 filtered range along them (RGB-D: rays with z = 1 and the depth; ToF: unit rays
     and the radial range), so that a pixel's camera-frame point (m) is ``rays · scale``; only
-    the points a step needs are formed (:meth:`points_at`). ``valid``: H×W bool. ``cache`` holds
+    the points a step needs are formed (by the feature and surface-sample kernels). ``valid``: H×W bool. ``cache`` holds
     what later steps compute once per view (features, surface samples), so that a view reused as
     a keyframe is not recomputed.
     """
@@ -73,10 +74,6 @@ class View:
     @property
     def shape(self) -> tuple[int, int]:
         return self.gray.shape[:2]
-
-    def points_at(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """Camera-frame points (…, 3) float64 (m) of the pixels (rows, cols); 0 where invalid."""
-        return self.rays[rows, cols].astype(np.float64) * self.scale[rows, cols, None]
 
 
 @lru_cache(maxsize=8)
@@ -103,9 +100,46 @@ def _smooth_range(rng: np.ndarray, valid: np.ndarray, settings: ViewSettings) ->
     weight = valid.astype(np.float32)
     num = cv2.GaussianBlur(rng * weight, (0, 0), settings.range_sigma_px)
     den = cv2.GaussianBlur(weight, (0, 0), settings.range_sigma_px)
-    smooth = np.where(den > 1e-3, num / np.maximum(den, 1e-3), rng)
-    edge = np.abs(smooth - rng) > settings.edge_fraction * rng
-    return np.where(valid & ~edge, smooth, rng).astype(np.float32)
+    return _edge_preserving(rng, valid, num, den, np.float32(settings.edge_fraction))
+
+
+@numba.njit(cache=True, nogil=True)
+def _edge_preserving(rng: np.ndarray, valid: np.ndarray, num: np.ndarray, den: np.ndarray, edge_fraction: np.float32) -> np.ndarray:
+    """The smoothed range num/den where the pixel is valid and the smoothing moved it by at most
+    ``edge_fraction`` of its range, else the measured range (float32 throughout; compiled)."""
+    out = np.empty_like(rng)
+    floor = np.float32(1e-3)
+    for i in range(rng.shape[0]):
+        for j in range(rng.shape[1]):
+            r = rng[i, j]
+            smooth = num[i, j] / max(den[i, j], floor) if den[i, j] > floor else r
+            out[i, j] = smooth if valid[i, j] and not abs(smooth - r) > edge_fraction * r else r
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _tof_geometry(xyz: np.ndarray, confidence: np.ndarray, near: np.float32, far: np.float32, min_confidence):
+    """(range, valid, rays) of a ToF point image ``xyz`` (H×W×3 float32, m): the radial range
+    (0 where invalid), validity (range in [near, far] and confidence ≥ ``min_confidence``, of the
+    confidence's dtype; an empty ``confidence`` means none) and unit rays (float32; compiled, one
+    pass)."""
+    h, w = xyz.shape[0], xyz.shape[1]
+    rng = np.empty((h, w), np.float32)
+    valid = np.empty((h, w), np.bool_)
+    rays = np.empty((h, w, 3), np.float32)
+    has_confidence = confidence.size > 0
+    for i in range(h):
+        for j in range(w):
+            x, y, z = xyz[i, j, 0], xyz[i, j, 1], xyz[i, j, 2]
+            r = np.sqrt(x * x + y * y + z * z)
+            ok = r >= near and r <= far
+            if has_confidence:
+                ok = ok and confidence[i, j] >= min_confidence
+            d = r if r > 0 else np.float32(1.0)
+            rays[i, j, 0], rays[i, j, 1], rays[i, j, 2] = x / d, y / d, z / d
+            valid[i, j] = ok
+            rng[i, j] = r if ok else np.float32(0.0)
+    return rng, valid, rays
 
 
 def _intensity(frame: Frame, settings: ViewSettings) -> np.ndarray:
@@ -125,13 +159,12 @@ def build_view(frame: Frame, settings: ViewSettings) -> View:
     """The :class:`View` of a ToF frame (``points``) or of an RGB-D frame (``depth``)."""
     gray = _intensity(frame, settings)
     if frame.points is not None:
-        xyz = np.asarray(frame.points, dtype=np.float32)
-        rng = np.sqrt(np.einsum("ijk,ijk->ij", xyz, xyz))
         far = settings.max_range_m or DEFAULT_MAX_RANGE_M["tof"]
-        valid = (rng >= settings.min_range_m) & (rng <= far)
-        if frame.confidence is not None:
-            valid &= np.asarray(frame.confidence) >= settings.min_confidence
-        rays = xyz / np.where(rng > 0, rng, 1.0)[..., None]
+        confidence = np.zeros((0, 0), np.float32) if frame.confidence is None else np.asarray(frame.confidence)
+        rng, valid, rays = _tof_geometry(
+            np.ascontiguousarray(frame.points, dtype=np.float32), confidence,
+            np.float32(settings.min_range_m), np.float32(far), confidence.dtype.type(settings.min_confidence),
+        )
     elif frame.depth is not None:
         rng = np.asarray(frame.depth, dtype=np.float32)
         rays = pixel_rays(frame.intrinsics)
@@ -142,9 +175,10 @@ def build_view(frame: Frame, settings: ViewSettings) -> View:
             )
         far = settings.max_range_m or DEFAULT_MAX_RANGE_M["rgbd"]
         valid = (rng >= settings.min_range_m) & (rng <= far)
+        rng = np.where(valid, rng, 0.0).astype(np.float32)
     else:
         raise PluginError("vro-ficp needs 3D data: ToF points or a depth image")
     if gray.shape != valid.shape:
         raise PluginError(f"intensity {gray.shape} and range {valid.shape} images differ in size")
-    scale = _smooth_range(np.where(valid, rng, 0.0).astype(np.float32), valid, settings)
+    scale = _smooth_range(rng, valid, settings)
     return View(index=frame.index, timestamp=frame.timestamp, gray=gray, rays=rays, scale=scale, valid=valid)

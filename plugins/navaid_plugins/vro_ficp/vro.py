@@ -6,16 +6,18 @@ correspondences solved in batches of :data:`BATCH`; the one with most inliers (3
 ‖p − Rq − T‖ below ``threshold_m``) is refitted on its inliers and the inlier set recomputed,
 twice. Sampling stops early once the best inlier fraction w makes a clean sample all but certain:
 after n hypotheses with (1 − w³)ⁿ < 1 − ``confidence`` (Fischler & Bolles 1981), at most
-``iterations``.
+``iterations``. Scoring a batch and the refits are compiled (numba, GIL released); only the
+random draws stay in NumPy, one call per batch.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from .geometry import arun, arun_batch, make_pose
+from .geometry import arun_set, make_pose
 
 __all__ = ["VroResult", "ransac_arun", "BATCH"]
 
@@ -37,10 +39,6 @@ class VroResult:
         return int(self.inliers.sum())
 
 
-def _residuals(T: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(p - q @ T[:3, :3].T - T[:3, 3], axis=1)
-
-
 def _required_hypotheses(inlier_fraction: float, confidence: float) -> float:
     """Hypotheses needed to draw one all-inlier 3-point sample with probability ``confidence``."""
     w3 = inlier_fraction**3
@@ -51,19 +49,68 @@ def _required_hypotheses(inlier_fraction: float, confidence: float) -> float:
     return float(np.log(1.0 - confidence) / np.log(1.0 - w3))
 
 
-def _score(p: np.ndarray, q: np.ndarray, samples: np.ndarray, threshold_m: float):
-    """Arun fits of the non-degenerate ``samples`` (B, 3) and their inlier counts."""
-    P = p[samples]
-    Q = q[samples]
-    # reject degenerate (near-collinear) samples: the triangle area must be ≥ 1 cm²
-    area = np.linalg.norm(np.cross(Q[:, 1] - Q[:, 0], Q[:, 2] - Q[:, 0]), axis=1)
-    good = area > 2e-4
-    if not good.any():
-        return None
-    R, T = arun_batch(P[good], Q[good])
-    diff = np.matmul(q[None], np.swapaxes(R, 1, 2)) + (T[:, None, :] - p[None])
-    counts = (np.einsum("bni,bni->bn", diff, diff) < threshold_m**2).sum(axis=1)
-    return R, T, counts
+@numba.njit(cache=True, nogil=True)
+def _inlier_count(R: np.ndarray, T: np.ndarray, p: np.ndarray, q: np.ndarray, threshold2: float) -> int:
+    count = 0
+    for k in range(p.shape[0]):
+        d2 = 0.0
+        for i in range(3):
+            e = R[i, 0] * q[k, 0] + R[i, 1] * q[k, 1] + R[i, 2] * q[k, 2] + T[i] - p[k, i]
+            d2 += e * e
+        count += d2 < threshold2
+    return count
+
+
+@numba.njit(cache=True, nogil=True)
+def _best_of_batch(p: np.ndarray, q: np.ndarray, samples: np.ndarray, threshold_m: float) -> tuple[int, np.ndarray, np.ndarray]:
+    """(inlier count, R, T) of the Arun fit with most inliers (the first on ties) among the
+    ``samples`` (B, 3) whose three indices differ and whose current-view triangle has an area of
+    at least 1 cm² (near-collinear samples are degenerate); count −1 when none qualifies."""
+    best, best_R, best_T = -1, np.eye(3), np.zeros(3)
+    P = np.empty((3, 3))
+    Q = np.empty((3, 3))
+    for b in range(samples.shape[0]):
+        i, j, k = samples[b, 0], samples[b, 1], samples[b, 2]
+        if i == j or i == k or j == k:
+            continue
+        u = q[j] - q[i]
+        v = q[k] - q[i]
+        cx, cy, cz = u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]
+        if np.sqrt(cx * cx + cy * cy + cz * cz) <= 2e-4:
+            continue
+        for m, idx in enumerate((i, j, k)):
+            P[m] = p[idx]
+            Q[m] = q[idx]
+        R, T = arun_set(P, Q)
+        count = _inlier_count(R, T, p, q, threshold_m * threshold_m)
+        if count > best:
+            best, best_R, best_T = count, R, T
+    return best, best_R, best_T
+
+
+@numba.njit(cache=True, nogil=True)
+def _refine(p: np.ndarray, q: np.ndarray, R: np.ndarray, T: np.ndarray, threshold_m: float, min_inliers: int):
+    """The hypothesis refitted on its inliers twice: (ok, R, T, inliers, inliers' RMS residual m);
+    not ok when fewer than 3 inliers remain to refit on, or fewer than ``min_inliers`` at the end."""
+    n = p.shape[0]
+    inliers = np.zeros(n, dtype=np.bool_)
+    residual = np.empty(n)
+    for rnd in range(3):
+        if rnd > 0:
+            if inliers.sum() < 3:
+                return False, R, T, inliers, np.inf
+            R, T = arun_set(p[inliers], q[inliers])
+        for k in range(n):
+            d2 = 0.0
+            for i in range(3):
+                e = p[k, i] - (R[i, 0] * q[k, 0] + R[i, 1] * q[k, 1] + R[i, 2] * q[k, 2]) - T[i]
+                d2 += e * e
+            residual[k] = np.sqrt(d2)
+            inliers[k] = residual[k] < threshold_m
+    count = inliers.sum()
+    if count < min_inliers:
+        return False, R, T, inliers, np.inf
+    return True, R, T, inliers, np.sqrt(np.sum(residual[inliers] ** 2) / count)
 
 
 def ransac_arun(
@@ -80,30 +127,19 @@ def ransac_arun(
     none = VroResult(None, np.zeros(n, dtype=bool), float("inf"))
     if n < max(3, min_inliers):
         return none
+    p = np.ascontiguousarray(p, dtype=np.float64)
+    q = np.ascontiguousarray(q, dtype=np.float64)
     best_count, best_R, best_T = -1, None, None
     drawn = 0
     while drawn < min(iterations, _required_hypotheses(max(best_count, 0) / n, confidence)):
         batch = min(BATCH, iterations - drawn)
         drawn += batch
-        samples = rng.integers(0, n, size=(batch, 3))
-        samples = samples[(samples[:, 0] != samples[:, 1]) & (samples[:, 0] != samples[:, 2]) & (samples[:, 1] != samples[:, 2])]
-        scored = _score(p, q, samples, threshold_m) if len(samples) else None
-        if scored is None:
-            continue
-        R, T, counts = scored
-        k = int(np.argmax(counts))
-        if counts[k] > best_count:
-            best_count, best_R, best_T = int(counts[k]), R[k], T[k]
+        count, R, T = _best_of_batch(p, q, rng.integers(0, n, size=(batch, 3)), threshold_m)
+        if count > best_count:
+            best_count, best_R, best_T = count, R, T
     if best_count < max(3, min_inliers):
         return none
-    model = make_pose(best_R, best_T)
-    inliers = _residuals(model, p, q) < threshold_m
-    for _ in range(2):
-        if inliers.sum() < 3:
-            return none
-        model = arun(p[inliers], q[inliers])
-        inliers = _residuals(model, p, q) < threshold_m
-    if inliers.sum() < min_inliers:
+    ok, R, T, inliers, rmse = _refine(p, q, best_R, best_T, threshold_m, min_inliers)
+    if not ok:
         return none
-    res = _residuals(model, p[inliers], q[inliers])
-    return VroResult(model, inliers, float(np.sqrt(np.mean(res**2))))
+    return VroResult(make_pose(R, T), inliers, float(rmse))
