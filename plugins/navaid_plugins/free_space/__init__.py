@@ -36,6 +36,7 @@ from pydantic import Field
 
 from navaid import FreeSpace, Obstacle, PluginConfig, Scene, State, hookimpl
 
+from .kernels import drop_edge_mask, grid_rays, group_extents, group_means, load_kernels, percentile75_exceeds, valid_mask_u8
 from .obstacles import classify_heights, group_obstacles, voxel_downsample
 from .polygon import box_corners, free_space_polygon
 
@@ -45,6 +46,7 @@ __all__ = ["FreeSpacePlugin"]
 class FreeSpaceConfig(PluginConfig):
     stride: int = Field(6, ge=1, le=16, description="back-project every stride-th depth pixel (px at a 640-px-wide image, scaled with the width: 176-px ToF → 2; 1–16)")
     voxel_m: float = Field(0.10, gt=0.01, le=0.5, description="voxel-grid filter edge (m, 0.01–0.5)")
+    min_confidence: float = Field(0.0, ge=0.0, le=1.0, description="ToF frames: a pixel whose confidence (0–1) is below this is invalid (0–1; 0 keeps every pixel, as the sensor's own threshold is usually the place: an SR4000's phase-wrapped far ranges come back near with a low confidence, 0.3 drops them in the sim's ToF mode)")
     max_depth_m: float = Field(8.0, gt=0.5, le=20.0, description="ignore depth beyond this (m, 0.5–20)")
     floor_tol_m: float = Field(0.05, gt=0.0, le=0.3, description="a point within this height of the floor is floor (m at zero depth, 0–0.3)")
     floor_tol_z2: float = Field(0.003, ge=0.0, le=0.05, description="growth of the floor tolerance with depth² (m/m², 0–0.05)")
@@ -58,23 +60,24 @@ class FreeSpaceConfig(PluginConfig):
     wall_height_m: float = Field(1.5, gt=0.0, description="height above the floor (m, > 0) the top of a vertical plane must reach to be a wall")
 
 
-def _grid_points(state: State, stride: int, max_depth: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Camera-frame points (h, w, 3) of the frame on a pixel grid (m), their validity (h, w) and
-    the viewing ray (h, w, 3; z = 1) of every grid pixel, valid or not."""
+def _depth_map(frame, min_confidence: float) -> np.ndarray:
+    """Depth along the optical axis (H, W, m; 0 = invalid) of the frame: ``depth``, or the z of
+    ``points``; a ToF pixel whose ``confidence`` is below ``min_confidence`` is invalid."""
+    depth = frame.depth if frame.depth is not None else np.asarray(frame.points)[..., 2]
+    if frame.confidence is not None and min_confidence > 0:
+        depth = np.where(np.asarray(frame.confidence) >= min_confidence, depth, 0.0)
+    return depth
+
+
+def _grid_points(state: State, depth: np.ndarray, stride: int, max_depth: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Camera-frame points (h, w, 3) of the frame on a pixel grid (m), their validity (h, w; from
+    the ``depth`` map of :func:`_depth_map`) and the viewing ray (h, w, 3; z = 1) of every grid
+    pixel, valid or not."""
     frame = state.frame
     k = frame.intrinsics
-    if frame.points is not None:
-        pts = np.asarray(frame.points, dtype=np.float64)[::stride, ::stride]
-        shape = pts.shape[:2]
-    else:
-        z = np.asarray(frame.depth)[::stride, ::stride].astype(np.float64)
-        shape = z.shape
-    v, u = np.mgrid[0 : shape[0], 0 : shape[1]] * stride
-    rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(shape)], axis=-1)
-    if frame.points is None:
-        pts = rays * z[..., None]
-    z = pts[..., 2]
-    return pts, np.isfinite(z) & (z > 0.05) & (z < max_depth), rays
+    z, valid, rays = grid_rays(np.ascontiguousarray(depth), stride, float(k.fx), float(k.fy), float(k.cx), float(k.cy), float(max_depth))
+    pts = np.asarray(frame.points, dtype=np.float64)[::stride, ::stride] if frame.points is not None else rays * z[..., None]
+    return pts, valid, rays
 
 
 def _cell_valid_fraction(depth: np.ndarray, stride: int, shape: tuple[int, int], max_depth: float) -> np.ndarray:
@@ -82,11 +85,11 @@ def _cell_valid_fraction(depth: np.ndarray, stride: int, shape: tuple[int, int],
     point (the grid point at its top left). A random dropout of the grid pixel, frequent near the
     range limit, leaves its cell mostly valid; a speckle seen through an opening leaves it empty."""
     h, w = shape
-    z = np.asarray(depth)[: h * stride, : w * stride]
-    ok = np.zeros((h * stride, w * stride), np.uint8)
-    ok[: z.shape[0], : z.shape[1]] = (z > 0.05) & (z < max_depth)  # False for NaN too
+    depth = np.ascontiguousarray(depth)
+    lo, hi = depth.dtype.type(0.05), depth.dtype.type(max_depth)  # compared in the depth's dtype
+    ok = valid_mask_u8(depth, lo, hi, h * stride, w * stride)
     # area interpolation by an integer factor is the block mean (of 0/255, rounded to 1/255)
-    return cv2.resize(ok * np.uint8(255), (w, h), interpolation=cv2.INTER_AREA) / 255.0
+    return cv2.resize(ok, (w, h), interpolation=cv2.INTER_AREA) / 255.0
 
 
 def _drop_edges(
@@ -113,36 +116,9 @@ def _drop_edges(
     ``bridge_m`` are joined by points every ``step_m`` (m), so the edge is one obstacle without
     gaps for the rays to slip through."""
     n, d = plane[:3], plane[3]
-    h = grid @ n + d
-    z = grid[..., 2]
-    ground = valid & (np.abs(h) <= 2.0 * (tol + tol_z2 * z * z))
-    rows = np.arange(valid.shape[0])[:, None]
-    # for each grid point, the row of the nearest valid point at or above it (−1: none); isolated
-    # valid points (no valid neighbour above or below: speckle seen through an opening) are skipped
-    neighbour = np.zeros_like(valid)
-    neighbour[1:] |= valid[:-1]
-    neighbour[:-1] |= valid[1:]
-    solid = valid & neighbour
-    nearest_valid = np.maximum.accumulate(np.where(solid, rows, -1), axis=0)
-    cols = np.arange(valid.shape[1])[None, :]
-    above = nearest_valid[:-1]  # for the points of rows 1.., the nearest valid row above them
-    seen = above >= 0
-    a = np.maximum(above, 0)
-    z_above, ground_above, h_above = z[a, cols], ground[a, cols], h[a, cols]
-    z_here = z[1:]
-    jump = seen & ~ground_above & ((z_above > z_here + 0.25 + 0.02 * z_here**2) | (h_above < 0))
-    # rays that meet the floor plane nearer than the sensing limit
-    down = rays @ n
-    in_range = (down < 0) & (-d / np.where(down < 0, down, -1.0) < z_limit - range_margin)
-    seen_in_range = np.maximum.accumulate(in_range & (cell_valid >= seen_fraction), axis=0)
-    # for the point of row r: cells of rows ≤ r − 2 (index r − 1 of the shifted arrays)
-    clear = np.ones_like(valid[:-1])
-    clear[1:] = ~seen_in_range[:-2]
-    only_neighbour = np.ones_like(valid[:-1])
-    only_neighbour[1:] = ~in_range[:-2]
-    clear &= ~only_neighbour | (cell_valid[:-1] < 0.5)
-    unseen_floor = ~valid[:-1] & in_range[:-1] & clear
-    edge = ground[1:] & ~ground[:-1] & (jump | unseen_floor)
+    grid = np.ascontiguousarray(grid)
+    edge = drop_edge_mask(grid, grid @ n + d, valid, np.ascontiguousarray(cell_valid), rays @ n, float(d), float(tol),
+                          float(tol_z2), float(z_limit), float(range_margin), float(seen_fraction))
     _, c = np.nonzero(edge)
     # the edge points, dropped onto the floor plane along n
     pts = grid[1:][edge]
@@ -174,6 +150,25 @@ def _bridge(points: np.ndarray, cols: np.ndarray, max_gap: float, step: float) -
     return np.concatenate([points, fill])
 
 
+def _median_and_spread(x: np.ndarray) -> tuple[float, float, float]:
+    """(median, 2nd, 98th percentile) of the values ``x`` (n ≥ 1), as ``np.median`` and
+    ``np.percentile(x, [2, 98])`` (linear) give them, from one partition."""
+    n = len(x)
+    q = np.true_divide([2.0, 98.0], 100)
+    at = (n - 1) * q  # NumPy's virtual indices of the linear method
+    below = np.minimum(np.floor(at).astype(int), n - 1)
+    above = np.where(at >= n - 1, n - 1, below + 1)
+    mid = [(n - 1) // 2, n // 2]
+    s = np.partition(x, np.unique(np.concatenate([mid, below, above])))
+    median = float(s[mid[0]]) if n % 2 else float((s[mid[0]] + s[mid[1]]) / 2.0)
+    spread = []
+    for i, t in enumerate(at - np.floor(at)):
+        a, b = float(s[below[i]]), float(s[above[i]])
+        t = 0.0 if at[i] >= n - 1 else float(t)
+        spread.append(b - (b - a) * (1.0 - t) if t >= 0.5 else a + (b - a) * t)  # NumPy's _lerp
+    return median, spread[0], spread[1]
+
+
 def camera_heading(R_abs_cam: np.ndarray) -> float:
     """Horizontal viewing direction (rad, absolute frame) of the camera: its optical axis projected
     on the floor, or its image-up direction (−y) when it looks straight down."""
@@ -186,10 +181,9 @@ def camera_heading(R_abs_cam: np.ndarray) -> float:
 class _View:
     """What the camera saw: answers whether a point (absolute frame) is seen through."""
 
-    def __init__(self, state: State, T_abs_cam: np.ndarray, plane_cam: np.ndarray, z_limit: float):
-        frame = state.frame
-        self.depth = frame.depth if frame.depth is not None else np.asarray(frame.points)[..., 2]
-        self.k = frame.intrinsics
+    def __init__(self, state: State, depth: np.ndarray, T_abs_cam: np.ndarray, plane_cam: np.ndarray, z_limit: float):
+        self.depth = np.ascontiguousarray(depth)
+        self.k = state.frame.intrinsics
         self.T_cam_abs = np.linalg.inv(T_abs_cam)
         self.plane_abs = self.T_cam_abs.T @ plane_cam
         self.z_limit = z_limit
@@ -211,9 +205,7 @@ class _View:
         h, w = self.depth.shape[:2]
         if not (0 <= u < w and 0 <= v < h):
             return False
-        patch = np.asarray(self.depth[max(v - window, 0) : v + window + 1, max(u - window, 0) : u + window + 1])
-        patch = patch[np.isfinite(patch) & (patch > 0)]
-        return bool(len(patch) >= 3 and np.percentile(patch, 75) > q[2] + margin)
+        return bool(percentile75_exceeds(self.depth, u, v, window, float(q[2] + margin)))
 
 
 class FreeSpacePlugin(Scene):
@@ -224,6 +216,9 @@ class FreeSpacePlugin(Scene):
     needs = ("depth", "floor", "world_from_camera")
     provides = ("free_space", "obstacles")
 
+    def open(self) -> None:
+        load_kernels()
+
     def process(self, state: State):
         c = self.config
         if state.world_from_camera is None or state.floor is None:
@@ -233,7 +228,8 @@ class FreeSpacePlugin(Scene):
         plane = np.asarray(state.floor.plane_camera, dtype=np.float64)
         plane = plane / np.linalg.norm(plane[:3])
         stride = max(1, round(c.stride * state.frame.intrinsics.width / 640))
-        grid, valid, rays = _grid_points(state, stride, c.max_depth_m)
+        depth = _depth_map(state.frame, c.min_confidence)
+        grid, valid, rays = _grid_points(state, depth, stride, c.max_depth_m)
         pts = grid[valid]
         if len(pts) == 0:
             return None
@@ -248,7 +244,6 @@ class FreeSpacePlugin(Scene):
         below = obstacle & (h_raw < 0)
         # the sensing limit as far as this frame shows it (edges; the view's test keeps a margin)
         z_view, z_limit = np.percentile(pts[:, 2], [99.5, 99.9])
-        depth = state.frame.depth if state.frame.depth is not None else np.asarray(state.frame.points)[..., 2]
         cells = _cell_valid_fraction(depth, stride, valid.shape, c.max_depth_m)
         edges = _drop_edges(grid, valid, cells, rays, plane, c.floor_tol_m, c.floor_tol_z2, float(z_limit))
         obs_pts = np.concatenate([pts[obstacle], pts[below] * (plane[3] / (plane[3] - h_raw[below]))[:, None], edges])
@@ -261,56 +256,13 @@ class FreeSpacePlugin(Scene):
         obs_h = np.bincount(voxel_of, weights=obs_pts_h, minlength=len(obs_abs)) / np.maximum(
             np.bincount(voxel_of, minlength=len(obs_abs)), 1
         )
-        groups = group_obstacles(obs_abs, c.voxel_m, min_cluster_points=c.min_cluster_voxels)
-        # the boxes come from the points themselves, not the voxel centroids: group of each point
-        group_of_voxel = np.full(len(obs_abs), -1)
-        for gi, g in enumerate(groups):
-            group_of_voxel[g.indices] = gi
-        group_of_point = group_of_voxel[voxel_of]
-        order = np.argsort(group_of_point, kind="stable")
-        bounds = np.searchsorted(group_of_point[order], np.arange(len(groups) + 1))
-
-        view = _View(state, T, plane, float(z_view))
+        group_of_voxel, plane_axis = group_obstacles(obs_abs, c.voxel_m, min_cluster_points=c.min_cluster_voxels)
+        view = _View(state, depth, T, plane, float(z_view))
         origin_cam = -plane[3] * plane[:3]  # camera centre projected on the floor
         origin = (R @ origin_cam + t)[:2]
         boxes, obstacles = [], []
-        for gi, g in enumerate(groups):
-            xy = pts_abs[order[bounds[gi] : bounds[gi + 1]], :2]
-            lo, hi = xy.min(axis=0) - c.box_margin_m, xy.max(axis=0) + c.box_margin_m
-            if g.plane_axis is not None:
-                # a plane's box across it: its surface (median) ± the margin, not the noise's spread
-                a = g.plane_axis
-                surface = float(np.median(xy[:, a]))
-                p2, p98 = np.percentile(xy[:, a], [2.0, 98.0])
-                lo[a] = min(surface - c.box_margin_m, p2)
-                hi[a] = max(surface + c.box_margin_m, p98)
-                if c.extend_walls and np.ptp(xy[:, 1 - a]) >= c.wall_length_m:
-                    self._extend_cut_ends(lo, hi, 1 - a, a, surface, xy[:, 1 - a], view)
-            corners = box_corners(lo, hi)
-            contains_origin = bool(np.all(origin > lo) and np.all(origin < hi))
-            if not contains_origin:
-                boxes.append(corners)
-            h = obs_h[g.indices]
-            top = float(h.max()) if h.max() > 0 else float(h.min())
-            is_wall = (
-                g.plane_axis is not None
-                and np.ptp(xy[:, 1 - g.plane_axis]) >= c.wall_length_m
-                and top >= c.wall_height_m
-            )
-            if is_wall:
-                continue
-            centroid_abs = obs_abs[g.indices].mean(axis=0)
-            nearest = np.clip(origin, lo, hi)
-            rel = centroid_abs[:2] - origin
-            obstacles.append(
-                Obstacle(
-                    centroid_camera=obs_cam[g.indices].mean(axis=0),
-                    footprint_abs=corners,
-                    height=top,
-                    distance=float(np.linalg.norm(nearest - origin)),
-                    bearing=float(np.arctan2(rel[1], rel[0])),
-                )
-            )
+        if len(plane_axis):
+            boxes, obstacles = self._boxes(plane_axis, group_of_voxel, voxel_of, pts_abs, obs_abs, obs_cam, obs_h, origin, view)
         k = state.frame.intrinsics
         # the image's left and right edges (pixel borders) seen from the optical axis
         left, right = np.arctan((k.cx + 0.5) / k.fx), np.arctan((k.width - 0.5 - k.cx) / k.fx)
@@ -319,6 +271,47 @@ class FreeSpacePlugin(Scene):
         poly_cam = self._on_floor_camera(poly, plane, T)
         obstacles.sort(key=lambda o: o.distance)
         return {"free_space": FreeSpace(polygon_abs=poly, polygon_camera=poly_cam), "obstacles": obstacles}
+
+    def _boxes(self, plane_axis, group_of_voxel, voxel_of, pts_abs, obs_abs, obs_cam, obs_h, origin, view):
+        """The floor boxes (4, 2 corners, absolute frame) that bound the polygon and the
+        obstacles (walls left out) of the groups of :func:`.obstacles.group_obstacles`; see the
+        module docstring. The per-group extremes, heights and centroids are compiled reductions
+        (:mod:`.kernels`)."""
+        c = self.config
+        n = len(plane_axis)
+        # the boxes come from the points themselves, not the voxel centroids: group of each point
+        group_of_point = group_of_voxel[voxel_of]
+        xy_min, xy_max = group_extents(np.ascontiguousarray(pts_abs[:, :2]), group_of_point, n)
+        lo, hi = xy_min - c.box_margin_m, xy_max + c.box_margin_m
+        h_min, h_max = group_extents(obs_h[:, None], group_of_voxel, n)
+        top = np.where(h_max[:, 0] > 0, h_max[:, 0], h_min[:, 0])
+        centroids = group_means(np.hstack([obs_abs, obs_cam]), group_of_voxel, n)
+        centroid_abs, centroid_cam = centroids[:, :3], centroids[:, 3:]
+        is_wall = np.zeros(n, bool)
+        for gi in np.flatnonzero(plane_axis >= 0):
+            # a plane's box across it: its surface (median) ± the margin, not the noise's spread
+            a = int(plane_axis[gi])
+            xy = pts_abs[group_of_point == gi, :2]
+            surface, p2, p98 = _median_and_spread(xy[:, a])
+            lo[gi, a] = min(surface - c.box_margin_m, p2)
+            hi[gi, a] = max(surface + c.box_margin_m, p98)
+            length = xy_max[gi, 1 - a] - xy_min[gi, 1 - a]
+            if c.extend_walls and length >= c.wall_length_m:
+                self._extend_cut_ends(lo[gi], hi[gi], 1 - a, a, surface, xy[:, 1 - a], view)
+            is_wall[gi] = length >= c.wall_length_m and top[gi] >= c.wall_height_m
+        corners = [box_corners(lo[gi], hi[gi]) for gi in range(n)]
+        # a box that contains the origin (the user's feet or body) does not bound the polygon
+        contains_origin = np.all(origin > lo, axis=1) & np.all(origin < hi, axis=1)
+        boxes = [corners[gi] for gi in np.flatnonzero(~contains_origin)]
+        distance = np.linalg.norm(np.clip(origin, lo, hi) - origin, axis=1)
+        rel = centroid_abs[:, :2] - origin
+        bearing = np.arctan2(rel[:, 1], rel[:, 0])
+        obstacles = [
+            Obstacle(centroid_camera=centroid_cam[gi], footprint_abs=corners[gi], height=float(top[gi]),
+                     distance=float(distance[gi]), bearing=float(bearing[gi]))
+            for gi in np.flatnonzero(~is_wall)
+        ]
+        return boxes, obstacles
 
     def _extend_cut_ends(self, lo, hi, axis: int, wall_axis: int, surface: float, along: np.ndarray,
                          view: "_View") -> None:

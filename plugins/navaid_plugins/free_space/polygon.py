@@ -20,12 +20,15 @@ vertex is the hit of the ray at α, its extension the hit on the side where the 
 and the clockwise order of (α + ε, α, α − ε) is the order (d) asks for. Where the paper joins two
 vertices at the maximum range by a chord, we add a vertex every ``arc_step`` on the range circle
 (so the polygon follows the circle of radius ``max_range``). Collinear and duplicate vertices are
-dropped.
+dropped. The ray casting, the box-edge crossings and the vertex dropping are compiled loops
+(:mod:`.kernels`).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from .kernels import ray_distances, segment_crossings, simplify_ring
 
 __all__ = ["box_corners", "cast_rays", "free_space_polygon"]
 
@@ -48,64 +51,13 @@ def _edges(boxes: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
 def cast_rays(origin: np.ndarray, angles: np.ndarray, starts: np.ndarray, ends: np.ndarray, max_range: float) -> np.ndarray:
     """Distance (m) from ``origin`` along each ray at ``angles`` (rad) to the nearest segment
     (``starts``→``ends``), capped at ``max_range``."""
-    dist = np.full(len(angles), float(max_range))
-    if len(starts) == 0 or len(angles) == 0:
-        return dist
-    d = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (r, 2)
-    e = ends - starts  # (s, 2)
-    w = starts - origin  # (s, 2)
-    denom = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]  # d × e
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (w[None, :, 0] * e[None, :, 1] - w[None, :, 1] * e[None, :, 0]) / denom  # (w × e)/(d × e)
-        s = (w[None, :, 0] * d[:, None, 1] - w[None, :, 1] * d[:, None, 0]) / denom  # (w × d)/(d × e)
-    hit = (np.abs(denom) > 1e-12) & (t > 1e-9) & (s >= -1e-9) & (s <= 1 + 1e-9)
-    t = np.where(hit, t, np.inf)
-    return np.minimum(dist, t.min(axis=1))
-
-
-def _edge_intersections(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """Points (k, 2) where two segments cross (step (a): intersections between boxes)."""
-    if len(starts) < 2:
-        return np.zeros((0, 2))
-    e = ends - starts
-    w = starts[None, :, :] - starts[:, None, :]  # w[i, j] = s_j − s_i
-    denom = e[:, None, 0] * e[None, :, 1] - e[:, None, 1] * e[None, :, 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / denom
-        u = (w[..., 0] * e[:, None, 1] - w[..., 1] * e[:, None, 0]) / denom
-    ok = (np.abs(denom) > 1e-12) & (t > 0) & (t < 1) & (u > 0) & (u < 1)
-    i, _ = np.nonzero(np.triu(ok, 1))
-    tt = t[np.triu(ok, 1)]
-    return starts[i] + tt[:, None] * e[i]
+    directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    return ray_distances(np.asarray(origin, np.float64), directions, starts, ends, float(max_range))
 
 
 def _inside_wedge(angles: np.ndarray, heading: float, half_fov: float) -> np.ndarray:
     rel = np.angle(np.exp(1j * (angles - heading)))
     return np.abs(rel) < half_fov
-
-
-def _simplify(poly: np.ndarray, tol: float = 1e-4) -> np.ndarray:
-    """Drop vertices closer than ``tol`` (m) to the previous kept one and vertices on the straight
-    segment between their neighbours (the first vertex, the origin, is always kept)."""
-    step = np.linalg.norm(np.diff(poly, axis=0), axis=1)
-    pts = poly[np.r_[True, step > tol]]
-    if len(pts) > 1 and np.linalg.norm(pts[-1] - pts[0]) <= tol:
-        pts = pts[:-1]
-    for _ in range(64):
-        if len(pts) <= 3:
-            break
-        prev, nxt = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
-        a, b = pts - prev, nxt - pts
-        cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-        scale = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1) + 1e-12
-        collinear = (np.abs(cross) / scale < 1e-9) & (np.einsum("ij,ij->i", a, b) > 0)
-        collinear[0] = False
-        # never drop two neighbours in one pass (their test used each other)
-        collinear[1:] &= ~collinear[:-1]
-        if not collinear.any():
-            break
-        pts = pts[~collinear]
-    return pts
 
 
 def free_space_polygon(
@@ -125,7 +77,7 @@ def free_space_polygon(
     origin = np.asarray(origin, dtype=np.float64)
     starts, ends = _edges(boxes)
     corners = np.concatenate(boxes) if boxes else np.zeros((0, 2))
-    crossings = _edge_intersections(starts, ends)
+    crossings = segment_crossings(starts, ends)  # step (a): intersections between boxes
     vertices = np.concatenate([corners, crossings])  # step (a) candidates
     rel = vertices - origin
     alphas = np.arctan2(rel[:, 1], rel[:, 0])
@@ -141,6 +93,6 @@ def free_space_polygon(
     triple = np.stack([offsets - _EPS_ANGLE, offsets, offsets + _EPS_ANGLE], axis=1).ravel()
     all_offsets = np.concatenate([[0.0], triple, [2 * half_fov]])
     angles = left - all_offsets
-    dist = cast_rays(origin, angles, starts, ends, max_range)
-    ring = origin + dist[:, None] * np.stack([np.cos(angles), np.sin(angles)], axis=1)
-    return _simplify(np.concatenate([origin[None, :], ring]))
+    directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    ring = origin + ray_distances(origin, directions, starts, ends, float(max_range))[:, None] * directions
+    return simplify_ring(np.concatenate([origin[None, :], ring]), 1e-4, 64)  # collinear and duplicate vertices dropped
