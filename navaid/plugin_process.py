@@ -14,7 +14,9 @@ config, opens it and answers requests in order:
 
 * ``process`` / ``emit`` (a :class:`~navaid.state.State`) → the fields the plugin returns and the
   CPU time the call took in the child (reported in report.json's ``cpu_ms``, plus the hand-over's
-  cost in this process);
+  cost in this process). Each frame is pickled once for all children; its ``truth`` (the
+  simulator's ground truth, a few MB a frame) goes only to plugins that declare ``truth`` in
+  ``needs`` or ``uses``;
 * ``read`` (sensors) → the next frame or the end of the stream. A sensor that ``uses`` no state
   fields has its next frame read while the parent works on the current one (one frame ahead); one
   that uses fields (``sim``'s follow-guidance walker) reads on request, after the feedback of the
@@ -31,6 +33,7 @@ the run cleanly, for another plugin every later frame counts it as a fault of th
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import multiprocessing.connection
 import pickle
@@ -40,7 +43,7 @@ import traceback
 from typing import Any, Mapping
 
 from .plugin import Estimator, Output, Plugin, RunContext, Scene, Sensor, SensorError
-from .state import Frame, State
+from .state import STATE_FIELDS, Frame, State
 
 __all__ = ["process_proxy", "spawn_children", "PluginProcessEnded", "ProcessSensor", "ProcessEstimator", "ProcessScene", "ProcessOutput"]
 
@@ -50,6 +53,53 @@ CONTROL_TIMEOUT_S = 120.0
 
 class PluginProcessEnded(RuntimeError):
     """The child process of a (non-sensor) plugin is gone; every later call raises it."""
+
+
+class _Handed:
+    """A state as a child gets it: its frame pickled once per frame and shared by every child
+    (``frame_bytes``), and the fields provided so far (small, pickled per hand-over)."""
+
+    def __init__(self, state: State, frame_bytes: bytes):
+        self.frame_bytes = frame_bytes
+        self.fields = {name: state.get(name) for name in STATE_FIELDS if getattr(state, name) is not None}
+        self.extra = dict(state.extra)
+        self.t_received = state.t_received
+
+    def state(self) -> State:
+        state = State(pickle.loads(self.frame_bytes), self.t_received)
+        for name, value in self.fields.items():
+            state.set(name, value)
+        state.extra.update(self.extra)
+        return state
+
+
+class _FrameBytes:
+    """The pickled frame of each state in flight, made once however many children get it: with
+    its ``truth`` (for plugins that declare the field) or without (the simulator's truth is a few
+    MB a frame and only plugins that declare it read it)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._cache: dict[tuple[int, bool], tuple[Frame, bytes]] = {}
+
+    def get(self, frame: Frame, with_truth: bool) -> bytes:
+        key = (id(frame), with_truth)
+        with self._lock:
+            hit = self._cache.get(key)
+            if hit is not None and hit[0] is frame:
+                return hit[1]
+        shipped = frame if with_truth or frame.truth is None else dataclasses.replace(frame, truth=None)
+        data = pickle.dumps(shipped, protocol=pickle.HIGHEST_PROTOCOL)
+        with self._lock:
+            self._cache[key] = (frame, data)
+            while len(self._cache) > _FRAMES_KEPT:
+                self._cache.pop(next(iter(self._cache)))
+        return data
+
+
+#: pickled frames kept (a few frames are in flight at once in a realtime run)
+_FRAMES_KEPT = 8
+_FRAME_BYTES = _FrameBytes()
 
 
 class _FedBack:
@@ -116,10 +166,8 @@ def _serve(conn: multiprocessing.connection.Connection, plugin: Plugin) -> None:
         elif request in ("process", "emit", "feedback"):
             c0 = time.thread_time()
             try:
-                if request == "feedback":
-                    result = plugin.feedback(payload.state())
-                else:
-                    result = getattr(plugin, request)(payload)
+                state = payload.state()
+                result = plugin.feedback(state) if request == "feedback" else getattr(plugin, request)(state)
                 conn.send(("ok", (dict(result) if result else None, (time.thread_time() - c0) * 1e3)))
             except Exception as exc:  # noqa: BLE001 - raised again in the parent, which counts it
                 conn.send(("fault", _picklable(exc)))
@@ -266,10 +314,14 @@ class _Proxy:
         self.spawn()
         self._child.call("open", timeout=CONTROL_TIMEOUT_S)
 
-    def _call(self, request: str, state: Any) -> Mapping[str, Any] | None:
+    def _call(self, request: str, payload: Any) -> Mapping[str, Any] | None:
         self.child_cpu_ms = 0.0
-        result, self.child_cpu_ms = self._child.call(request, state)
+        result, self.child_cpu_ms = self._child.call(request, payload)
         return result
+
+    def _hand(self, state: State) -> _Handed:
+        wants_truth = "truth" in self.needs or "truth" in self.uses
+        return _Handed(state, _FRAME_BYTES.get(state.frame, wants_truth))
 
     def finish(self) -> Mapping[str, Any] | None:
         if not self._child.alive():
@@ -290,7 +342,7 @@ class ProcessEstimator(_Proxy, Estimator):
         self._adopt(inner)
 
     def process(self, state: State) -> Mapping[str, Any] | None:
-        return self._call("process", state)
+        return self._call("process", self._hand(state))
 
 
 class ProcessScene(_Proxy, Scene):
@@ -301,7 +353,7 @@ class ProcessScene(_Proxy, Scene):
         self._adopt(inner)
 
     def process(self, state: State) -> Mapping[str, Any] | None:
-        return self._call("process", state)
+        return self._call("process", self._hand(state))
 
 
 class ProcessOutput(_Proxy, Output):
@@ -312,7 +364,7 @@ class ProcessOutput(_Proxy, Output):
         self._adopt(inner)
 
     def emit(self, state: State) -> Mapping[str, Any] | None:
-        return self._call("emit", state)
+        return self._call("emit", self._hand(state))
 
 
 class ProcessSensor(_Proxy, Sensor):

@@ -78,6 +78,14 @@ class RunSettings(BaseModel):
     write_state: bool = Field(
         True, description="write state.jsonl (one JSON object per processed frame)"
     )
+    in_flight: int = Field(
+        2,
+        ge=1,
+        le=16,
+        description="realtime: frames at most between the first processing stage and the outputs "
+        "(1: one frame at a time; 2: the estimators work on frame k+1 while the scene plugins "
+        "finish frame k; more: more stages overlap, for throughput at the cost of latency)",
+    )
     processes: list[str] = Field(
         default_factory=list,
         description="plugins (by name, as in report.json: `gmm-recognizer`, `free-space#2`) that "

@@ -6,7 +6,7 @@ its own thread: the first takes the latest frame, and each hands the state on to
 a one-place queue (so odometry works on frame k+1 while the scene plugins work on frame k, and no
 frame is lost between stages); at most :data:`IN_FLIGHT` frames are between the first stage and
 the outputs, so a frame never waits behind a queue of older ones (the first stage takes the newest
-frame when there is room); each output has its own thread and keep-last-1 slot, so a slow
+frame when there is room; ``run.in_flight`` changes the number); each output has its own thread and keep-last-1 slot, so a slow
 output (speech) never slows a fast one (phosphenes). The same plugin code runs in both modes, and
 every plugin is called from one thread only.
 
@@ -38,9 +38,9 @@ log = logging.getLogger("navaid")
 
 _END = object()
 
-#: realtime: frames at most between the first processing stage and the outputs. Two let the
-#: estimators work on frame k+1 while the scene plugins finish frame k; more would only make
-#: frames wait in the stage queues (latency) without more throughput on 2 cores.
+#: realtime: frames at most between the first processing stage and the outputs, unless the
+#: profile says otherwise (``run.in_flight``). Two let the estimators work on frame k+1 while the
+#: scene plugins finish frame k; more overlap more stages (throughput) at the cost of latency.
 IN_FLIGHT = 2
 
 
@@ -322,10 +322,11 @@ class Runner:
         processing = (*self.pipeline.estimators, *self.pipeline.scene)
         stage_plugins = [(p,) for p in processing] or [()]
         queues: list[queue.Queue] = [queue.Queue(maxsize=1) for _ in stage_plugins]
-        in_flight = threading.Semaphore(IN_FLIGHT)
+        profile = self.pipeline.profile
+        in_flight = threading.Semaphore(profile.run.in_flight if profile is not None else IN_FLIGHT)
 
         def take_newest() -> Any:
-            """The newest frame once fewer than IN_FLIGHT are being processed (None: try again)."""
+            """The newest frame once fewer than in_flight are being processed (None: try again)."""
             if not in_flight.acquire(timeout=0.1):
                 return None
             state = frames.take(0.1)

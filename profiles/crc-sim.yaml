@@ -6,8 +6,11 @@
 extends: crc.yaml
 name: crc-sim
 description: the CRC pipeline on the simulated corridor in ToF mode, tip against the cane emulator
-sensor: {plugin: sim, scene: corridor, mode: tof, camera_height: 0.8, pitch_deg: 25, fps: 30}
+sensor: {plugin: sim, scene: corridor, mode: tof, camera_height: 0.8, pitch_deg: 25, fps: 30, prerender: true}
 outputs:
   - {plugin: rolling-tip, port: /dev/null, max_yaw_rate_deg_s: 30, slip_threshold_deg_s: 2}
   - {plugin: speech, wav_dir: speech}
-run: {mode: realtime, processes: [sim]}   # the renderer in its own process, as the SR4000 would be
+# Realtime on 2 cores: the walk is rendered when the sensor opens (the SR4000 costs the host nothing);
+# VRO-FICP, the Manhattan frame and the recogniser each run in a process of their own, and three
+# frames may be in flight so that all stages overlap (crc-sim has a throughput bar, no latency bar).
+run: {mode: realtime, processes: [vro-ficp, manhattan-floor, gmm-recognizer], in_flight: 3}

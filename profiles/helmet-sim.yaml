@@ -6,8 +6,10 @@
 extends: helmet-prosthesis.yaml
 name: helmet-sim
 description: the helmet pipeline on the simulated corridor walk, scored against ground truth
-sensor: {plugin: sim, scene: corridor, trajectory: straight, seed: 0}
+sensor: {plugin: sim, scene: corridor, trajectory: straight, seed: 0, prerender: true}
 outputs:
   - {plugin: phosphene, mode: chess-floor, phosphenes: 1862, focal_px: 525, levels: 3, sinks: [mp4]}
   - {plugin: truth-metrics}
-run: {mode: realtime, processes: [sim]}   # the renderer in its own process, as a camera would be
+# Realtime on 2 cores: the walk is rendered when the sensor opens (a camera costs the host nothing),
+# and the two scene plugins that spend most of their time in Python run in processes of their own.
+run: {mode: realtime, processes: [manhattan-floor, free-space]}

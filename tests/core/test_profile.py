@@ -63,7 +63,7 @@ def test_bad_value_and_several_problems_one_line_each(tmp_path, memory_registry)
     assert len(problems) == 3
     assert problems[0].startswith(f"{p}:2:34: `sensor.frames` input should be greater than or equal to 0 (got -1)")
     assert any(f"{p}:3:13: `run.mode` must be 'offline' or 'realtime'" in x for x in problems)
-    assert f"{p}:3:19: unknown key 'speed' in `run` (valid: mode, max_frames, rate, write_state, processes)" in problems
+    assert f"{p}:3:19: unknown key 'speed' in `run` (valid: mode, max_frames, rate, write_state, in_flight, processes)" in problems
 
 
 def test_wrong_kind_and_missing_sensor(tmp_path, memory_registry):

@@ -172,3 +172,18 @@ def test_realtime_plugins_are_pipelined_stages_on_consecutive_frames(memory_regi
     assert indices == sorted(set(indices))
     assert all(abs(x - 0.01 * i) < 1e-12 for _, i, x in SleepingScene.calls)
     assert {t for t, _, _ in SleepingScene.calls} == {"navaid-stage-sleeping-scene"}  # one thread per plugin
+
+
+@pytest.mark.parametrize("in_flight,low,high", [(1, 6.0, 9.0), (3, 19.0, 27.0)])
+def test_in_flight_bounds_the_frames_between_the_stages(memory_registry, in_flight, low, high):
+    """Three 40 ms stages on a 50 Hz sensor: one frame at a time gives 1 / 120 ms ≈ 8 frames/s;
+    three in flight keep every stage busy (≈ 25 frames/s, one stage's time per frame)."""
+    data = {
+        "sensor": {"plugin": "memory", "frames": 100, "period": 0.02},
+        "estimators": [{"plugin": "null-estimator", "seconds": 0.04}],
+        "scene": [{"plugin": "sleeping-scene", "seconds": 0.04}, {"plugin": "sleeping-scene", "seconds": 0.04}],
+        "outputs": [{"plugin": "counting-output"}],
+        "run": {"in_flight": in_flight},
+    }
+    result, _ = run(memory_registry, data, mode="realtime")
+    assert low <= result.report["fps"] <= high, result.report["fps"]

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from pathlib import Path
 from typing import Literal
 
@@ -93,6 +93,12 @@ class SimConfig(PluginConfig):
     render_threads: int = Field(
         2, ge=1, le=8, description="threads shading an rgbd frame in row bands (count, 1–8; Open3D's ray casting uses every core anyway)"
     )
+    prerender: bool = Field(
+        False,
+        description="render the whole scripted walk when the sensor opens (a progress line per 10 %), so that a realtime "
+        "run measures the pipeline and not the renderer, as with a camera; memory: about 3.7 MB (rgbd) or 0.8 MB (tof) "
+        "per frame; not with walker: follow-guidance",
+    )
     raycast_stride: Literal[1, 2] = Field(
         2, description="1 = Open3D casts every pixel; 2 = coarse to fine: every 16th pixel, then only the pixels that face edges or disagreeing samples leave open (the same image up to coplanar faces, 5-10× fewer rays)"
     )
@@ -103,6 +109,8 @@ class SimConfig(PluginConfig):
             raise ValueError("depth_min must be below depth_max")
         if self.waypoints is not None and len(self.waypoints) < 2:
             raise ValueError("waypoints needs at least two points")
+        if self.prerender and self.walker == "follow-guidance":
+            raise ValueError("prerender needs a scripted walk: a follow-guidance walker's path depends on the guidance it gets")
         return self
 
 
@@ -164,6 +172,8 @@ class SimSensor(Sensor):
         self._n_frames = self._frame_count()
         self._i = 0
         self._geom: SceneGeometry | None = None
+        #: the prerendered walk (``prerender``), oldest first
+        self._rendered: deque[Frame] | None = None
         self._truth: SceneTruth | None = None
         self._render_ms: list[float] = []
         #: wall and CPU ms per stage of the latest frame (see :mod:`.stages`)
@@ -240,6 +250,21 @@ class SimSensor(Sensor):
         rays = camera_rays(self.intrinsics)
         self._ray_norm = np.linalg.norm(rays, axis=-1).astype(np.float32)
         self._unit_rays = (rays / self._ray_norm[..., None]).astype(np.float32)
+        if c.prerender:
+            self._rendered = self._render_walk()
+
+    def _render_walk(self) -> deque[Frame]:
+        """Every frame of the scripted walk, rendered now with its truth polygons (see
+        ``prerender``)."""
+        frames: deque[Frame] = deque()
+        t0 = time.perf_counter()
+        while (frame := self._next()) is not None:
+            frame.truth = frame.truth.copy()  # the free-space truth computed now, not when read
+            frames.append(frame)
+            if self._n_frames >= 10 and len(frames) % max(1, self._n_frames // 10) == 0:
+                self.log.info("prerendering the walk: %d of %d frames", len(frames), self._n_frames)
+        self.log.info("prerendered %d frames in %.1f s", len(frames), time.perf_counter() - t0)
+        return frames
 
     def expected_frames(self) -> int | None:
         return self._n_frames
@@ -277,6 +302,16 @@ class SimSensor(Sensor):
     def read(self) -> Frame | None:
         if self._geom is None:
             self.open()
+        if self._rendered is not None:
+            if not self._rendered:
+                return None
+            frame = self._rendered.popleft()
+            frame.receive_time = time.time()
+            return frame
+        return self._next()
+
+    def _next(self) -> Frame | None:
+        """Render the walk's next frame (None after the last)."""
         c = self.config
         i = self._i
         if i >= self._n_frames:
