@@ -90,3 +90,69 @@ def test_hull_points_are_used_only_when_they_constrain_every_motion():
     assert conditioning(samples.points[inside], samples.normals[inside]) < threshold
     _, used = source_points(samples, lower, 1500, 0.15, threshold)
     assert not used
+
+
+def _window_search_system(source, T, target, max_window, max_distance_m, huber_m):
+    """Reference for the compiled association: every cell of each point's whole search window
+    (the kernel's window rule) is examined, nearest valid sample within ``max_distance_m`` wins;
+    returns (H, g, matched) of the point-to-plane system."""
+    fx, fy, cx, cy = target.projection[:4]
+    s, first = target.step_px, target.first_px
+    rows, cols = target.grid_ok.shape
+    H, g, matched = np.zeros((6, 6)), np.zeros(6), 0
+    for q in source @ T[:3, :3].T + T[:3, 3]:
+        if q[2] <= 1e-6:
+            continue
+        ci = int(np.floor((fx * q[0] / q[2] + cx - first) / s + 0.5))
+        ri = int(np.floor((fy * q[1] / q[2] + cy - first) / s + 0.5))
+        near = q[2] - max_distance_m
+        w = max_window if near <= 1e-6 else min(max_window, int(np.ceil(max(fx, fy) * max_distance_m / near / s)))
+        r0, r1, c0, c1 = max(0, ri - w), min(rows, ri + w + 1), max(0, ci - w), min(cols, ci + w + 1)
+        if r0 >= r1 or c0 >= c1:
+            continue
+        ok = target.grid_ok[r0:r1, c0:c1]
+        d2 = np.where(ok, np.sum((target.grid_points[r0:r1, c0:c1] - q) ** 2, axis=2), np.inf)
+        k = np.unravel_index(np.argmin(d2), d2.shape)
+        if d2[k] >= max_distance_m**2:
+            continue
+        p, n = target.grid_points[r0 + k[0], c0 + k[1]], target.grid_normals[r0 + k[0], c0 + k[1]]
+        res = float((q - p) @ n)
+        wgt = 1.0 if abs(res) <= huber_m else huber_m / abs(res)
+        J = np.concatenate([np.cross(q, n), n])
+        H += wgt * np.outer(J, J)
+        g += wgt * J * res
+        matched += 1
+    return H, g, matched
+
+
+@pytest.mark.parametrize("distortion", [0.0, 0.6])
+def test_ring_ordered_association_equals_the_whole_window_search(distortion):
+    """The compiled association visits the cells around a point's projection ring by ring and
+    stops once no farther ring can hold a nearer sample; it must find what examining the whole
+    window finds, also when the target's points do not follow the fitted pinhole (radial
+    distortion of the point image, here ~6 px at the corners; the SR4000's XYZ leave ~12 px): the
+    stop bound is widened by the fit's largest residual (without that widening this distortion
+    changes H by ~4e-5 relative)."""
+    from navaid_plugins.vro_ficp.projective import point_to_plane_system
+
+    T_w_ref = camera_pose(0.0, 0.3, 0.8, 0.1, np.radians(20))
+    T_w_cur = camera_pose(0.08, 0.32, 0.81, 0.13, np.radians(21))
+    points = render_points(T_w_ref).astype(np.float64)
+    x, y = points[..., 0] / points[..., 2], points[..., 1] / points[..., 2]
+    factor = 1 + distortion * (x * x + y * y)  # the rays bent outwards, ranges kept
+    bent = np.stack([x * factor, y * factor, np.ones_like(x)], axis=2)
+    bent *= (np.linalg.norm(points, axis=2) / np.linalg.norm(bent, axis=2))[..., None]
+    frame = Frame(index=0, timestamp=0.0, intrinsics=INTR, amplitude=np.full(x.shape, 1000.0, np.float32),
+                  points=bent.astype(np.float32), confidence=np.ones(x.shape, np.float32))
+    target = surface_samples(build_view(frame, ViewSettings(range_sigma_px=0.0)))
+    assert (target.projection[4] > 3) == (distortion > 0)  # the fit's largest residual (px)
+    source, _ = source_points(surface_samples(_view(T_w_cur, 1)), None, 1500, 0.15, 1e-2)
+    T = np.linalg.inv(T_w_ref) @ T_w_cur @ make_pose(so3_exp(np.radians([0.5, -0.5, 0.3])), [0.01, -0.01, 0.01])
+    H, g, matched, _, _ = point_to_plane_system(
+        np.ascontiguousarray(source), T, target.grid_points, target.grid_normals, target.grid_ok, target.projection,
+        float(target.first_px), float(target.step_px), 8, 0.05, 0.01,
+    )
+    H_ref, g_ref, matched_ref = _window_search_system(source, T, target, 8, 0.05, 0.01)
+    assert matched == matched_ref > 0.8 * len(source)
+    np.testing.assert_allclose(H, H_ref, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(g, g_ref, rtol=1e-9, atol=1e-12)

@@ -180,16 +180,28 @@ def source_points(
     is used when it holds at least ``min_hull_fraction`` of the samples and its surfaces constrain
     every motion (:func:`conditioning` ≥ ``min_conditioning``).
     """
-    chosen = None
+    points = samples.points
     if hull_pixels is not None and len(hull_pixels) >= 3:
         hull = cv2.convexHull(np.round(hull_pixels).astype(np.float32)).reshape(-1, 2).astype(np.float64)
-        inside = _inside_convex(hull, samples.pixels)
-        if inside.sum() >= max(20, min_hull_fraction * len(samples.points)) and conditioning(samples.points[inside], samples.normals[inside]) >= min_conditioning:
-            chosen = inside
-    use_hull = chosen is not None
-    idx = np.flatnonzero(chosen) if use_hull else np.arange(len(samples.points))
-    step = max(1, int(np.ceil(len(idx) / max(1, max_points))))
-    return samples.points[idx[::step]], use_hull
+        min_count = max(20.0, min_hull_fraction * len(points))
+        source = _hull_source(hull, samples.pixels, points, samples.normals, min_count, min_conditioning, max_points)
+        if source is not None:
+            return source, True
+    return points[:: max(1, int(np.ceil(len(points) / max(1, max_points))))], False
+
+
+@numba.njit(cache=True, nogil=True)
+def _hull_source(
+    hull: np.ndarray, pixels: np.ndarray, points: np.ndarray, normals: np.ndarray, min_count: float, min_conditioning: float, max_points: int
+) -> np.ndarray | None:
+    """Every k-th of the ``points`` whose ``pixels`` lie in ``hull`` (k for at most ``max_points``),
+    or None when fewer than ``min_count`` do or their :func:`conditioning` is below
+    ``min_conditioning`` (compiled, GIL released)."""
+    inside = np.flatnonzero(_inside_convex(hull, pixels))
+    if inside.size < min_count or conditioning(points[inside], normals[inside]) < min_conditioning:
+        return None
+    step = max(1, int(np.ceil(inside.size / max(1, max_points))))
+    return points[inside[::step]]
 
 
 @numba.njit(cache=True, nogil=True)
