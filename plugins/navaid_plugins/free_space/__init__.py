@@ -150,23 +150,24 @@ def _bridge(points: np.ndarray, cols: np.ndarray, max_gap: float, step: float) -
     return np.concatenate([points, fill])
 
 
-def _median_and_spread(x: np.ndarray) -> tuple[float, float, float]:
-    """(median, 2nd, 98th percentile) of the values ``x`` (n ≥ 1), as ``np.median`` and
-    ``np.percentile(x, [2, 98])`` (linear) give them, from one partition."""
+def _percentiles(x: np.ndarray, q: list[float], median: bool = False) -> list[float]:
+    """The linear percentiles ``q`` (%) of the values ``x`` (n ≥ 1), and their median after them
+    when ``median``, as ``np.percentile`` and ``np.median`` give them, from one partition."""
     n = len(x)
-    q = np.true_divide([2.0, 98.0], 100)
-    at = (n - 1) * q  # NumPy's virtual indices of the linear method
+    fractions = np.true_divide(q, 100)
+    at = (n - 1) * fractions  # NumPy's virtual indices of the linear method
     below = np.minimum(np.floor(at).astype(int), n - 1)
     above = np.where(at >= n - 1, n - 1, below + 1)
     mid = [(n - 1) // 2, n // 2]
     s = np.partition(x, np.unique(np.concatenate([mid, below, above])))
-    median = float(s[mid[0]]) if n % 2 else float((s[mid[0]] + s[mid[1]]) / 2.0)
-    spread = []
+    out = []
     for i, t in enumerate(at - np.floor(at)):
         a, b = float(s[below[i]]), float(s[above[i]])
         t = 0.0 if at[i] >= n - 1 else float(t)
-        spread.append(b - (b - a) * (1.0 - t) if t >= 0.5 else a + (b - a) * t)  # NumPy's _lerp
-    return median, spread[0], spread[1]
+        out.append(b - (b - a) * (1.0 - t) if t >= 0.5 else a + (b - a) * t)  # NumPy's _lerp
+    if median:
+        out.append(float(s[mid[0]]) if n % 2 else float((s[mid[0]] + s[mid[1]]) / 2.0))
+    return out
 
 
 def camera_heading(R_abs_cam: np.ndarray) -> float:
@@ -243,7 +244,7 @@ class FreeSpacePlugin(Scene):
         # floor edge behind which the view jumps farther
         below = obstacle & (h_raw < 0)
         # the sensing limit as far as this frame shows it (edges; the view's test keeps a margin)
-        z_view, z_limit = np.percentile(pts[:, 2], [99.5, 99.9])
+        z_view, z_limit = _percentiles(pts[:, 2], [99.5, 99.9])
         cells = _cell_valid_fraction(depth, stride, valid.shape, c.max_depth_m)
         edges = _drop_edges(grid, valid, cells, rays, plane, c.floor_tol_m, c.floor_tol_z2, float(z_limit))
         obs_pts = np.concatenate([pts[obstacle], pts[below] * (plane[3] / (plane[3] - h_raw[below]))[:, None], edges])
@@ -292,7 +293,7 @@ class FreeSpacePlugin(Scene):
             # a plane's box across it: its surface (median) ± the margin, not the noise's spread
             a = int(plane_axis[gi])
             xy = pts_abs[group_of_point == gi, :2]
-            surface, p2, p98 = _median_and_spread(xy[:, a])
+            p2, p98, surface = _percentiles(xy[:, a], [2.0, 98.0], median=True)
             lo[gi, a] = min(surface - c.box_margin_m, p2)
             hi[gi, a] = max(surface + c.box_margin_m, p98)
             length = xy_max[gi, 1 - a] - xy_min[gi, 1 - a]

@@ -123,11 +123,23 @@ def voxel_centroids(points, size):
         for a in range(3):
             keys[i, a] = np.int64(np.floor(points[i, a] / size))
     lo0, lo1, lo2 = keys[:, 0].min(), keys[:, 1].min(), keys[:, 2].min()
-    d1, d2 = keys[:, 1].max() - lo1 + 1, keys[:, 2].max() - lo2 + 1
+    d0, d1, d2 = keys[:, 0].max() - lo0 + 1, keys[:, 1].max() - lo1 + 1, keys[:, 2].max() - lo2 + 1
     flat = np.empty(n, np.int64)
     for i in range(n):
         flat[i] = ((keys[i, 0] - lo0) * d1 + (keys[i, 1] - lo1)) * d2 + (keys[i, 2] - lo2)
-    order = np.argsort(flat, kind="mergesort")
+    # the stable order of the keys: a counting sort when the grid is small, else a merge sort
+    if d0 * d1 * d2 <= 8 * n + (1 << 20):
+        start = np.zeros(d0 * d1 * d2 + 1, np.int64)
+        for i in range(n):
+            start[flat[i] + 1] += 1
+        for f in range(d0 * d1 * d2):
+            start[f + 1] += start[f]
+        order = np.empty(n, np.int64)
+        for i in range(n):
+            order[start[flat[i]]] = i
+            start[flat[i]] += 1
+    else:
+        order = np.argsort(flat, kind="mergesort")
     sums = np.zeros((n, 3))
     counts = np.zeros(n, np.int64)
     voxel_of = np.empty(n, np.int64)
@@ -225,8 +237,9 @@ def label_cells(cells):
             parent[_find(parent, i)] = _find(parent, occupant[flat[i]])
         else:
             occupant[flat[i]] = i
-    # neighbour offsets on the padded grid
-    m = 3**k
+    # neighbour offsets on the padded grid that come before the cell in C order (every touching
+    # pair is joined once, from its later cell)
+    m = 3**k // 2
     offsets = np.zeros(m, np.int64)
     for c in range(m):
         rest, off = c, 0
