@@ -76,3 +76,54 @@ def test_same_angle_vertices_are_ordered_near_to_far_and_far_to_near():
     assert left.sum() == 2 and right.sum() == 2
     assert r[left][0] > r[left][1]  # far (10 m) then the corner
     assert r[right][0] < r[right][1]  # the corner then far
+
+
+# -- the compiled kernels against independent references ----------------------------------------
+
+
+@pytest.mark.parametrize("dims", [2, 3])
+def test_cell_components_are_numbered_as_ndimage_label(dims):
+    from scipy import ndimage
+
+    from navaid_plugins.free_space.kernels import label_cells
+
+    rng = np.random.default_rng(dims)
+    for _ in range(60):
+        cells = rng.integers(0, rng.integers(2, 12), size=(int(rng.integers(1, 300)), dims)) + rng.integers(-4, 4, size=dims)
+        c = cells - cells.min(axis=0)
+        grid = np.zeros(tuple(c.max(axis=0) + 1), bool)
+        grid[tuple(c.T)] = True
+        labels, _ = ndimage.label(grid, structure=np.ones((3,) * dims, bool))
+        np.testing.assert_array_equal(label_cells(cells.astype(np.int64)), labels[tuple(c.T)] - 1)
+
+
+def test_percentiles_and_median_are_numpys():
+    from navaid_plugins.free_space import _percentiles
+
+    rng = np.random.default_rng(0)
+    for n in [1, 2, 3, 7, 25, 100, 1001, 8000]:
+        x = np.round(rng.normal(size=n) * 3.0, 2 if n % 2 else 6)
+        got = _percentiles(x, [2.0, 98.0, 99.5, 99.9], median=True)
+        assert got == [*map(float, np.percentile(x, [2.0, 98.0, 99.5, 99.9])), float(np.median(x))]
+
+
+def test_voxel_centroids_and_group_reductions():
+    from navaid_plugins.free_space.kernels import group_extents, group_means
+    from navaid_plugins.free_space.obstacles import voxel_downsample
+
+    rng = np.random.default_rng(1)
+    for spread in (0.3, 3.0, 300.0):  # a small grid (counting sort) and a sparse one (merge sort)
+        pts = rng.uniform(-spread, spread, (3000, 3))
+        centroids, voxel_of = voxel_downsample(pts, 0.1)
+        keys = np.floor(pts / 0.1).astype(np.int64)
+        uniq, ref_of = np.unique(keys, axis=0, return_inverse=True)  # lexicographic = flat-key order
+        np.testing.assert_array_equal(voxel_of, ref_of.ravel())
+        ref = np.array([pts[ref_of.ravel() == v].mean(axis=0) for v in range(len(uniq))])
+        np.testing.assert_allclose(centroids, ref, rtol=0, atol=1e-12)
+        group = rng.integers(-1, 5, len(pts))
+        lo, hi = group_extents(np.ascontiguousarray(pts[:, :2]), group, 5)
+        means = group_means(pts, group, 5)
+        for g in range(5):
+            np.testing.assert_array_equal(lo[g], pts[group == g, :2].min(axis=0))
+            np.testing.assert_array_equal(hi[g], pts[group == g, :2].max(axis=0))
+            np.testing.assert_allclose(means[g], pts[group == g].mean(axis=0), rtol=0, atol=1e-12)
