@@ -99,6 +99,29 @@ def test_manhattan_and_floor_over_whole_walks(scene, seed):
     assert max(floor) <= 2.0, np.round(floor, 2).tolist()
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("scene", ["corridor", "office"])
+def test_yaw_from_lines_when_walls_give_no_depth(scene):
+    """With the depth of everything but the floor removed (as glass walls would), no plane
+    constrains the yaw: the LSD lines' vanishing points must give it (every frame within 2°)."""
+    sensor = sim.SimSensor(sim.SimConfig(scene=scene, seed=0, trajectory="straight", frames=20))
+    sensor.open()
+    plugin = ManhattanFloor()
+    errors = []
+    try:
+        while (frame := sensor.read()) is not None:
+            ground = [i for i, name in frame.truth["label_names"].items() if name == "ground"]
+            frame.depth = np.where(np.isin(frame.truth["labels"], ground), frame.depth, 0.0).astype(np.float32)
+            state = State(frame)
+            for k, v in (plugin.process(state) or {}).items():
+                state.set(k, v)
+            errors.append(manhattan_error_deg(state.world_from_camera, frame.truth["world_from_camera"]))
+    finally:
+        sensor.close()
+    assert plugin.stats["line_estimates"] == 20  # the planes alone left the yaw free in every frame
+    assert max(errors) <= 2.0, np.round(errors, 2).tolist()
+
+
 def test_state_jsonl_fields(navaid_run, tmp_path):
     """A profile run writes the issue's state.jsonl shapes for floor, free_space and obstacles."""
     profile = {

@@ -40,7 +40,7 @@ __all__ = ["ManhattanFloor"]
 
 
 class ManhattanFloorConfig(PluginConfig):
-    stride: int = Field(4, ge=1, le=16, description="sample every stride-th depth pixel for the cloud (px at a 640-px-wide image, scaled with the width; 1–16)")
+    stride: int = Field(4, ge=1, le=16, description="sample every stride-th depth pixel for the cloud (px at a 640-px-wide image, scaled with the width and rounded up: 2 at the SR4000's 176; 1–16)")
     normal_window: int = Field(5, ge=3, le=15, description="local plane window in grid points (odd, 3–15)")
     max_range_m: float = Field(8.0, gt=0.5, le=20.0, description="ignore depth beyond this (m, 0.5–20)")
     planar_rms_m: float = Field(0.005, ge=0.0, le=0.1, description="a window is planar when its plane fit's residual RMS along the rays is at most this (m, 0–0.1) ...")
@@ -110,22 +110,23 @@ class ManhattanFloor(Scene):
         if frame.depth is None and frame.points is None:
             return None
         c = self.config
-        stride = max(1, round(c.stride * frame.intrinsics.width / 640))
+        stride = max(1, int(np.ceil(c.stride * frame.intrinsics.width / 640)))
         cloud = grid_cloud(frame, stride, c.normal_window, c.max_range_m, c.planar_rms_m, c.planar_rms_z2)
-        pts = cloud.points[cloud.valid]
+        pts = cloud.valid_points
         if len(pts) < 50:
             return None
-        P, N = cloud.points[cloud.planar], cloud.normals[cloud.planar]
+        P, N = cloud.planar_points, cloud.planar_normals
         pose = state.pose
         T_pred = self._predicted(pose)
         prior = None if T_pred is None else T_pred[:3, :3].T  # R_cam_abs
         carried = None if (T_pred is None or self.plane_abs is None) else T_pred.T @ self.plane_abs
 
         up = rough_up(N, self._reference_up(state), None if prior is None else prior[:, 2], self.rng)
-        R_rough, _ = rough_axes(up, N, prior)
-        planes = segment_planes(P, N, R_rough, c.floor_inlier_m, c.floor_inlier_z2, gap_m=c.plane_gap_m, min_points=c.min_plane_points)
         self.since_lines += 1
-        reestimate = pose is None or prior is None or self.since_lines >= c.lines_every
+        reestimate = pose is None or prior is None or self.T_abs_odom is None or self.since_lines >= c.lines_every
+        # rough axes: from the normals on a re-estimation, else the carried orientation
+        R_rough = rough_axes(up, N, prior)[0] if reestimate else prior
+        planes = segment_planes(P, N, R_rough, c.floor_inlier_m, c.floor_inlier_z2, gap_m=c.plane_gap_m, min_points=c.min_plane_points)
         fit = self._fit(up, R_rough, planes, prior, state if reestimate else None)
         if not reestimate:  # carried: re-estimate when the frame's own planes disagree
             R_carried = prior

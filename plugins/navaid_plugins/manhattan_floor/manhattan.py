@@ -35,11 +35,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 from navaid import Intrinsics
-
-from .so3 import exp_so3
 
 __all__ = ["LineSet", "detect_lines", "ManhattanFit", "rough_axes", "fit_manhattan", "horizontal_basis", "consensus_yaw"]
 
@@ -78,7 +77,7 @@ def detect_lines(gray: np.ndarray, intrinsics: Intrinsics, scale: float = 0.5, m
     k = intrinsics
     r1 = np.stack([(s[:, 0] - k.cx) / k.fx, (s[:, 1] - k.cy) / k.fy, np.ones(len(s))], axis=1)
     r2 = np.stack([(s[:, 2] - k.cx) / k.fx, (s[:, 3] - k.cy) / k.fy, np.ones(len(s))], axis=1)
-    n = np.cross(r1, r2)
+    n = _cross(r1, r2)
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     return LineSet(n, lengths)
 
@@ -170,15 +169,17 @@ def _horizontal(v: np.ndarray, up: np.ndarray) -> np.ndarray | None:
 
 def rough_axes(
     up: np.ndarray, normals: np.ndarray, prior: np.ndarray | None, tol_deg: float = 3.0, min_normals: int = 30,
-    vertical_deg: float = 10.0,
+    vertical_deg: float = 10.0, max_normals: int = 4096,
 ) -> tuple[np.ndarray, bool]:
     """Rough R_cam_abs from the measured ``up`` and the local ``normals`` (m, 3): the yaw modulo 90°
     with the most vertical-surface normals (those within ``vertical_deg`` of horizontal) within
     ``tol_deg`` (:func:`consensus_yaw`), labelled by ``prior`` (:func:`_labelled`); without
     ``min_normals`` such normals the prior's yaw (or the camera's forward). Also returns whether
-    the normals gave the yaw."""
+    the normals gave the yaw. At most about ``max_normals`` normals are used (a regular
+    subsample)."""
     e1, e2 = horizontal_basis(up)
-    vertical = normals[np.abs(normals @ up) < np.sin(np.deg2rad(vertical_deg))]
+    step = max(1, len(normals) // max_normals)  # a regular subsample: the consensus needs no more
+    vertical = normals[::step][np.abs(normals[::step] @ up) < np.sin(np.deg2rad(vertical_deg))]
     if len(vertical) >= min_normals:
         yaw = consensus_yaw(_yaw_mod90(vertical, e1, e2), np.ones(len(vertical)), np.deg2rad(tol_deg))
         if yaw is not None:
@@ -187,26 +188,50 @@ def rough_axes(
     return _labelled(up, e1 if x is None else x, prior), False
 
 
+@numba.njit(cache=True, nogil=True)
 def _gauss_newton(R: np.ndarray, lbar: np.ndarray, axis: np.ndarray, weights: np.ndarray, l1: bool, iterations: int) -> np.ndarray:
-    """Minimise Σ w_i ρ(v_{axis_i}ᵀ l̄_i) over ω, R ← exp([ω]×) R, with ρ = |·| (IRLS) or (·)²."""
+    """Minimise Σ w_i ρ(v_{axis_i}ᵀ l̄_i) over ω, R ← exp([ω]×) R, with ρ = |·| (IRLS) or (·)²
+    (numba, nogil): r_i = v·l̄_i has the Jacobian v × l̄_i with respect to ω."""
+    R = R.copy()
     for _ in range(iterations):
-        v = R[:, axis].T  # (n, 3) vanishing direction of each constraint
-        r = np.einsum("ij,ij->i", v, lbar)
-        J = np.cross(v, lbar)
-        w = weights / np.maximum(np.abs(r), 1e-4) if l1 else weights
-        Jw = J * w[:, None]
-        H = Jw.T @ J + 1e-9 * np.eye(3) * max(w.sum(), 1.0)
-        delta = -np.linalg.solve(H, Jw.T @ r)
-        R = exp_so3(delta) @ R
-        if np.linalg.norm(delta) < 1e-8:
+        H = np.zeros((3, 3))
+        g = np.zeros(3)
+        wsum = 0.0
+        for i in range(len(axis)):
+            k = axis[i]
+            v0, v1, v2 = R[0, k], R[1, k], R[2, k]
+            l0, l1_, l2 = lbar[i, 0], lbar[i, 1], lbar[i, 2]
+            r = v0 * l0 + v1 * l1_ + v2 * l2
+            J = np.array([v1 * l2 - v2 * l1_, v2 * l0 - v0 * l2, v0 * l1_ - v1 * l0])
+            w = weights[i] / max(abs(r), 1e-4) if l1 else weights[i]
+            H += w * np.outer(J, J)
+            g += (w * r) * J
+            wsum += w
+        H += 1e-9 * max(wsum, 1.0) * np.eye(3)
+        delta = -np.linalg.solve(H, g)
+        theta = np.sqrt(delta @ delta)
+        K = np.array([[0.0, -delta[2], delta[1]], [delta[2], 0.0, -delta[0]], [-delta[1], delta[0], 0.0]])
+        if theta < 1e-9:
+            E = np.eye(3) + K
+        else:
+            E = np.eye(3) + np.sin(theta) / theta * K + (1.0 - np.cos(theta)) / theta**2 * (K @ K)
+        R = E @ R
+        if theta < 1e-8:
             break
     return R
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of (n, 3) arrays (or a (3,) with an (n, 3))."""
+    a, b = np.broadcast_arrays(a, b)
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
 
 
 def _covariance(R: np.ndarray, lbar: np.ndarray, axis: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Covariance (rad², 3×3) of ω at ``R`` for the L2 problem with these weights (1/σ²); huge
     along directions no constraint sees."""
-    J = np.cross(R[:, axis].T, lbar)
+    J = _cross(R[:, axis].T, lbar)
     H = (J * weights[:, None]).T @ J
     evals, evecs = np.linalg.eigh(H)
     return (evecs / np.maximum(evals, 1e-12)) @ evecs.T
@@ -222,28 +247,29 @@ class _Rows:
 
     @staticmethod
     def join(*rows: _Rows) -> _Rows:
-        return _Rows(np.concatenate([r.lbar for r in rows]).reshape(-1, 3), np.concatenate([r.axis for r in rows]).astype(np.intp),
-                     np.concatenate([r.weight for r in rows]))
+        return _Rows(np.ascontiguousarray(np.concatenate([r.lbar for r in rows]).reshape(-1, 3), dtype=np.float64),
+                     np.concatenate([r.axis for r in rows]).astype(np.int64), np.concatenate([r.weight for r in rows]).astype(np.float64))
+
+    def solve(self, R: np.ndarray, l1: bool, iterations: int) -> np.ndarray:
+        """:func:`_gauss_newton` from ``R`` on these rows (C-contiguous float64 arrays, so that
+        the compiled kernel has one signature)."""
+        return _gauss_newton(np.ascontiguousarray(R, dtype=np.float64), self.lbar, self.axis, self.weight, l1, iterations)
 
 
 def _plane_rows(planes, R: np.ndarray, assign_cos: float, model_var: float) -> tuple[_Rows, list[int]]:
     """Two rows per plane whose normal is within the assignment angle of an axis of ``R``: the
     eigenvectors of its normal covariance across the normal, weighted 1/(variance + model_var);
     also the indices of the planes used."""
-    lbar, axis, weight, used = [], [], [], []
-    for i, p in enumerate(planes):
-        c = np.abs(p.normal @ R)
-        k = int(np.argmax(c))
-        if c[k] < assign_cos:
-            continue
-        evals, evecs = np.linalg.eigh(p.cov)
-        lbar.append(evecs[:, 1:].T)
-        axis += [k, k]
-        weight.append(1.0 / (np.maximum(evals[1:], 0.0) + model_var))
-        used.append(i)
+    if not planes:
+        return _Rows(np.zeros((0, 3)), np.zeros(0, np.intp), np.zeros(0)), []
+    c = np.abs(np.stack([p.normal for p in planes]) @ R)
+    k = np.argmax(c, axis=1)
+    used = [i for i in range(len(planes)) if c[i, k[i]] >= assign_cos]
     if not used:
         return _Rows(np.zeros((0, 3)), np.zeros(0, np.intp), np.zeros(0)), used
-    return _Rows(np.concatenate(lbar), np.array(axis), np.concatenate(weight)), used
+    lbar = np.concatenate([planes[i].tangents for i in used])
+    weight = np.concatenate([1.0 / (planes[i].tangent_var + model_var) for i in used])
+    return _Rows(lbar, np.repeat(k[used], 2), weight), used
 
 
 def _plane_angle(p, R: np.ndarray) -> float:
@@ -259,7 +285,7 @@ def _line_yaw(up: np.ndarray, lines: LineSet, rough: float | None, prior: np.nda
     (one 100-px line) with a prior (the frame holds no yaw evidence)."""
     e1, e2 = horizontal_basis(up)
     horiz = np.abs(lines.normals @ up) > 0.2
-    line_dirs = np.cross(up, lines.normals[horiz])
+    line_dirs = _cross(up, lines.normals[horiz])
     norms = np.linalg.norm(line_dirs, axis=1)
     ok = norms > 1e-6
     line_yaws = _yaw_mod90(line_dirs[ok] / norms[ok, None], e1, e2)
@@ -318,12 +344,12 @@ def fit_manhattan(
     def plane_step(R: np.ndarray, extra: _Rows | None, l1: bool) -> tuple[np.ndarray, _Rows, list[int]]:
         rows, used = _plane_rows(planes, R, assign_cos, model_var)
         allrows = _Rows.join(rows, up_rows, *([extra] if extra is not None else []))
-        return _gauss_newton(R, allrows.lbar, allrows.axis, allrows.weight, l1=l1, iterations=10 if l1 else 5), rows, used
+        return allrows.solve(R, l1, 10 if l1 else 5), rows, used
 
     def inliers(R: np.ndarray) -> list:
         out = []
         for p in planes:
-            s = np.sqrt(max(np.linalg.eigvalsh(p.cov)[-1], 0.0) + model_var)
+            s = np.sqrt(p.tangent_var[-1] + model_var)
             if _plane_angle(p, R) < max(np.deg2rad(plane_inlier_deg), 3.0 * s):
                 out.append(p)
         return out
@@ -333,7 +359,7 @@ def fit_manhattan(
     kept = inliers(R)
     rows, _ = _plane_rows(kept, R, assign_cos, model_var)
     allrows = _Rows.join(rows, up_rows)
-    R = _gauss_newton(R, allrows.lbar, allrows.axis, allrows.weight, l1=False, iterations=5)
+    R = allrows.solve(R, False, 5)
     cov = _covariance(R, allrows.lbar, allrows.axis, allrows.weight)
     sigma = float(np.sqrt(np.linalg.eigvalsh(cov)[-1]))
     gate = np.deg2rad(line_gate_deg)
@@ -369,7 +395,7 @@ def fit_manhattan(
     kept = inliers(R)
     rows, _ = _plane_rows(kept, R, assign_cos, model_var)
     allrows = _Rows.join(rows, up_rows, _Rows(ls.normals[good], best[good], 1.0 / sig2[good]))
-    R = _orthonormal(_gauss_newton(R, allrows.lbar, allrows.axis, allrows.weight, l1=False, iterations=5))
+    R = _orthonormal(allrows.solve(R, False, 5))
     cov = _covariance(R, allrows.lbar, allrows.axis, allrows.weight)
     n_line = int(good.sum())
     residual = None

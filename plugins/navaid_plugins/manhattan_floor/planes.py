@@ -5,8 +5,8 @@ paragraph).
 * :func:`rough_up`: the "up" normal cluster (rough candidate for z_Abs).
 * :func:`fit_plane`: a plane n·X + d = 0 fitted in inverse-depth space, 1/z = a·x + b·y + c
   with (a, b, c) = −n/d (see :mod:`.cloud`: unbiased under depth noise along the rays), by
-  weighted least squares with the weights 1/σ_w² of the depth noise model, iterated with a 3σ
-  residual gate; it also returns the covariance of the unit normal (rad², from the residuals), the
+  weighted least squares with the weights 1/σ_w² of the depth noise model (numba, nogil),
+  refitted on the points within the inlier distance; it also returns the covariance of the unit normal (rad², from the residuals), the
   precision that weighs the plane in the Manhattan optimisation.
 * :func:`segment_planes`: the points whose local normal is within ``normal_tol_deg`` of a rough
   Manhattan axis (either sign) are split into planes by their offset along that axis (sorted; a
@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from navaid import WallPlane
@@ -91,13 +92,16 @@ class PlaneFit:
     """A plane n·X + d = 0 in the camera frame: ``normal`` unit, facing the camera (d > 0, m);
     ``cov`` (3, 3) covariance of the unit normal (rad², rank 2: in the plane ⟂ normal);
     ``points`` (m, 3) its inlier points; ``axis`` the rough Manhattan axis (0, 1, 2) it was found
-    along."""
+    along; ``tangents`` (2, 3) the eigenvectors of ``cov`` across the normal and ``tangent_var``
+    (2,) their variances (rad², ascending)."""
 
     normal: np.ndarray
     d: float
     cov: np.ndarray
     points: np.ndarray
     axis: int
+    tangents: np.ndarray
+    tangent_var: np.ndarray
 
     @property
     def plane(self) -> np.ndarray:
@@ -108,40 +112,145 @@ class PlaneFit:
         return len(self.points)
 
 
+@numba.njit(cache=True, nogil=True)
+def _inverse3(H: np.ndarray) -> np.ndarray:
+    """Inverse of a 3×3 matrix by its adjugate (NaN when singular)."""
+    A = np.empty((3, 3))
+    A[0, 0] = H[1, 1] * H[2, 2] - H[1, 2] * H[2, 1]
+    A[0, 1] = H[0, 2] * H[2, 1] - H[0, 1] * H[2, 2]
+    A[0, 2] = H[0, 1] * H[1, 2] - H[0, 2] * H[1, 1]
+    A[1, 0] = H[1, 2] * H[2, 0] - H[1, 0] * H[2, 2]
+    A[1, 1] = H[0, 0] * H[2, 2] - H[0, 2] * H[2, 0]
+    A[1, 2] = H[0, 2] * H[1, 0] - H[0, 0] * H[1, 2]
+    A[2, 0] = H[1, 0] * H[2, 1] - H[1, 1] * H[2, 0]
+    A[2, 1] = H[0, 1] * H[2, 0] - H[0, 0] * H[2, 1]
+    A[2, 2] = H[0, 0] * H[1, 1] - H[0, 1] * H[1, 0]
+    det = H[0, 0] * A[0, 0] + H[0, 1] * A[1, 0] + H[0, 2] * A[2, 0]
+    if not det > 0.0:  # the normal matrices here are positive definite
+        return np.full((3, 3), np.nan)
+    return A / det
+
+
+@numba.njit(cache=True, nogil=True)
+def _plane_wls(points: np.ndarray, base: float, quadratic: float, iterations: int, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """The inverse-depth weighted least squares of :func:`fit_plane`: p = (a, b, c) with
+    1/z = p·(x, y, 1), the covariance of p (its normal matrix's inverse times the residual
+    variance, in units of the inlier distance; inf when degenerate); ``keep`` (m,) is set to the
+    inliers of the last fit."""
+    m = points.shape[0]
+    p = np.zeros(3)
+    Hinv = np.zeros((3, 3))
+    s2 = np.inf
+    for i in range(m):
+        keep[i] = True
+    for it in range(iterations + 1):
+        H = np.zeros((3, 3))
+        g = np.zeros(3)
+        cnt = 0
+        for i in range(m):
+            if not keep[i]:
+                continue
+            z = points[i, 2]
+            iz = 1.0 / z
+            sw = z * z / (base + quadratic * z * z)
+            w = sw * sw
+            a0, a1 = points[i, 0] * iz, points[i, 1] * iz
+            H[0, 0] += w * a0 * a0
+            H[0, 1] += w * a0 * a1
+            H[0, 2] += w * a0
+            H[1, 1] += w * a1 * a1
+            H[1, 2] += w * a1
+            H[2, 2] += w
+            g[0] += w * a0 * iz
+            g[1] += w * a1 * iz
+            g[2] += w * iz
+            cnt += 1
+        if cnt < 3:
+            return p, Hinv, np.inf
+        H[1, 0], H[2, 0], H[2, 1] = H[0, 1], H[0, 2], H[1, 2]
+        Hinv = _inverse3(H)
+        if not np.isfinite(Hinv[0, 0]):
+            return p, Hinv, np.inf
+        p = Hinv @ g
+        ss = 0.0
+        n_in = 0
+        for i in range(m):
+            z = points[i, 2]
+            iz = 1.0 / z
+            r = (iz - p[0] * points[i, 0] * iz - p[1] * points[i, 1] * iz - p[2]) * z * z / (base + quadratic * z * z)
+            if it < iterations:
+                keep[i] = abs(r) < 1.0  # within the inlier distance of the last fit
+            if keep[i]:
+                ss += r * r
+                n_in += 1
+        s2 = ss / max(n_in - 3, 1)
+    return p, Hinv * s2, s2
+
+
+@numba.njit(cache=True, nogil=True)
+def _fit_plane(points: np.ndarray, base: float, quadratic: float, iterations: int, keep: np.ndarray):
+    """:func:`_plane_wls`, then the unit normal n = −p/‖p‖, d = 1/‖p‖, the normal's covariance
+    J·cov(p)·Jᵀ with J = (I − n nᵀ)/‖p‖, its eigen-decomposition and the inlier count (0 when
+    degenerate)."""
+    p, covp, s2 = _plane_wls(points, base, quadratic, iterations, keep)
+    norm = np.sqrt(p @ p)
+    if not np.isfinite(s2) or norm <= 0.0:
+        return np.zeros(3), 0.0, np.zeros((3, 3)), np.zeros(3), np.eye(3), 0
+    n = -p / norm
+    J = (np.eye(3) - np.outer(n, n)) / norm
+    cov = J @ covp @ J.T
+    evals, evecs = np.linalg.eigh(cov)  # the smallest (≈ 0) along the normal
+    return n, 1.0 / norm, cov, evals, evecs, int(keep.sum())
+
+
 def fit_plane(points: np.ndarray, base: float, quadratic: float, axis: int = -1, iterations: int = 3,
               min_points: int = 20) -> PlaneFit | None:
     """Weighted least-squares plane of ``points`` (m, 3) in inverse-depth space (module docstring):
     the inverse depth 1/z of a point has the noise σ_w = σ_z / z², with σ_z ∝ ``base`` +
-    ``quadratic``·z² (the inlier distance), so each point weighs (z²/σ_z)²; after each fit the
-    points beyond 3 robust standard deviations (1.4826·MAD of the weighted residuals) are dropped.
-    None with fewer than ``min_points`` inliers or a degenerate fit."""
-    z = points[:, 2]
-    iz = 1.0 / z
-    A = np.stack([points[:, 0] * iz, points[:, 1] * iz, np.ones(len(z))], axis=1)
-    sw = z * z / _threshold(z, base, quadratic)  # √weight
-    keep = np.ones(len(z), dtype=bool)
-    for it in range(iterations + 1):
-        if keep.sum() < min_points:
-            return None
-        Aw = A[keep] * sw[keep, None]
-        H = Aw.T @ Aw
-        try:
-            p = np.linalg.solve(H, Aw.T @ (iz[keep] * sw[keep]))
-        except np.linalg.LinAlgError:
-            return None
-        r = (iz - A @ p) * sw
-        if it < iterations:
-            s = 1.4826 * float(np.median(np.abs(r[keep])))
-            keep = np.abs(r) < 3.0 * max(s, 1e-12)
-    rk = r[keep]
-    s2 = float(rk @ rk) / max(int(keep.sum()) - 3, 1)
-    norm = float(np.linalg.norm(p))
-    if norm <= 0.0:
+    ``quadratic``·z² (the inlier distance), so each point weighs (z²/σ_z)²; the first fit uses all
+    the points, each of the ``iterations`` refits those within the inlier distance of the previous
+    fit. None with fewer than ``min_points`` inliers or a degenerate fit."""
+    P = np.ascontiguousarray(points, dtype=np.float64)
+    keep = np.empty(len(P), dtype=np.bool_)
+    n, d, cov, evals, evecs, count = _fit_plane(P, base, quadratic, iterations, keep)
+    if count < min_points:
         return None
-    n = -p / norm
-    J = (np.eye(3) - np.outer(n, n)) / norm
-    cov = J @ (s2 * np.linalg.inv(H)) @ J.T
-    return PlaneFit(normal=n, d=1.0 / norm, cov=cov, points=points[keep], axis=axis)
+    return PlaneFit(normal=n, d=d, cov=cov, points=P[keep], axis=axis, tangents=evecs[:, 1:].T.copy(),
+                    tangent_var=np.maximum(evals[1:], 0.0))
+
+
+@numba.njit(cache=True, nogil=True)
+def _buckets(points: np.ndarray, normals: np.ndarray, axes: np.ndarray, cos_t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per point: its bucket 2·k + (normal against axis k) when its normal is within acos(cos_t)
+    of ±axis k, else −1; and its offset along that axis (m)."""
+    m = points.shape[0]
+    bucket = np.full(m, -1, dtype=np.int64)
+    offset = np.zeros(m)
+    for i in range(m):
+        for k in range(3):
+            c = normals[i, 0] * axes[0, k] + normals[i, 1] * axes[1, k] + normals[i, 2] * axes[2, k]
+            if abs(c) > cos_t:
+                bucket[i] = 2 * k + (1 if c < 0 else 0)
+                offset[i] = points[i, 0] * axes[0, k] + points[i, 1] * axes[1, k] + points[i, 2] * axes[2, k]
+                break
+    return bucket, offset
+
+
+@numba.njit(cache=True, nogil=True)
+def _split(order: np.ndarray, bucket: np.ndarray, offset: np.ndarray, gap: float, min_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Walk the points in ``order`` (sorted by bucket, then offset) and cut wherever the bucket
+    changes or the offset jumps by more than ``gap``: (starts, ends) into ``order`` of the runs of
+    at least ``min_points``."""
+    starts, ends = [], []
+    lo = 0
+    n = len(order)
+    for i in range(1, n + 1):
+        if i == n or bucket[order[i]] != bucket[order[i - 1]] or offset[order[i]] - offset[order[i - 1]] > gap:
+            if i - lo >= min_points:
+                starts.append(lo)
+                ends.append(i)
+            lo = i
+    return np.array(starts, dtype=np.int64), np.array(ends, dtype=np.int64)
 
 
 def segment_planes(
@@ -156,23 +265,15 @@ def segment_planes(
 ) -> list[PlaneFit]:
     """Planes along the rough Manhattan ``axes`` (3×3, columns, camera frame) among the planar
     ``points`` with local ``normals`` (m, 3): see the module docstring."""
+    bucket, offset = _buckets(points, normals, np.ascontiguousarray(axes), float(np.cos(np.deg2rad(normal_tol_deg))))
+    inside = np.flatnonzero(bucket >= 0)
+    order = inside[np.argsort(bucket[inside] * 1e4 + offset[inside])]  # offsets are ≪ 10 km
+    starts, ends = _split(order, bucket, offset, float(gap_m), int(min_points))
     out = []
-    cos_t = np.cos(np.deg2rad(normal_tol_deg))
-    proj = normals @ axes  # (m, 3)
-    for k in range(3):
-        for sign in (1.0, -1.0):
-            sel = np.flatnonzero(sign * proj[:, k] > cos_t)
-            if len(sel) < min_points:
-                continue
-            offset = points[sel] @ axes[:, k]
-            order = np.argsort(offset)
-            breaks = np.flatnonzero(np.diff(offset[order]) > gap_m) + 1
-            for group in np.split(order, breaks):
-                if len(group) < min_points:
-                    continue
-                fit = fit_plane(points[sel[group]], base, quadratic, axis=k, min_points=min_points)
-                if fit is not None:
-                    out.append(fit)
+    for a, b in zip(starts, ends):
+        fit = fit_plane(points[order[a:b]], base, quadratic, axis=int(bucket[order[a]] // 2), min_points=min_points)
+        if fit is not None:
+            out.append(fit)
     return out
 
 
