@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .inside import Polygons, inside_any
+from .inside import Polygons, first_blocked_rows
 
 __all__ = ["wrap", "ManhattanHeading", "View", "corridor_heading"]
 
@@ -152,26 +152,26 @@ def corridor_heading(
     within = [s * i for i in range(1, n + 1) for s in (1, -1)]
     beyond = [s * i for i in range(n + 1, n_all + 1) for s in (1, -1)]
     headings: list[float] = []
-    rows: list[np.ndarray] = []
+    firsts: list[int] = []
     for batch in ([0], within, beyond):
         batch_headings = [wrap(preferred + math.radians(k * step_deg)) for k in batch]
         if not batch_headings:
             continue
-        batch_rows = _clear_rows(batch_headings, free, footprints, origin, width_m, look_ahead_m, start_m, step, view)
-        for heading, row_clear in zip(batch_headings, batch_rows):
-            if row_clear.all():
+        first, rows = _first_blocked(batch_headings, free, footprints, origin, width_m, look_ahead_m, start_m, step, view)
+        for heading, f in zip(batch_headings, first):
+            if f == rows:
                 return heading, look_ahead_m
         headings.extend(batch_headings)
-        rows.extend(batch_rows)
+        firsts.extend(int(f) for f in first)
     best, best_len = preferred, -1.0
-    for heading, row_clear in zip(headings, rows):
-        clear = start_m + step * int(np.argmin(row_clear))
+    for heading, f in zip(headings, firsts):
+        clear = start_m + step * f
         if clear > best_len + 1e-9:
             best, best_len = heading, clear
     return best, best_len
 
 
-def _clear_rows(
+def _first_blocked(
     headings: list[float],
     polygon: Polygons | None,
     footprints: Polygons,
@@ -181,18 +181,17 @@ def _clear_rows(
     start_m: float,
     step: float,
     view: View | None,
-) -> np.ndarray:
-    """(headings, rows) bool: which cross-rows of each heading's corridor are clear (see
-    :func:`corridor_heading`), every heading's samples tested in one compiled pass per test."""
+) -> tuple[np.ndarray, int]:
+    """The first blocked cross-row (H,) of each heading's corridor (see :func:`corridor_heading`)
+    and the number of rows (a heading whose first blocked row is that is clear); every heading's
+    rows are tested near to far in one compiled pass that stops at the first blocked one."""
     samples = _corridor_grid(origin, np.asarray(headings), width_m, look_ahead_m, start_m, step)
-    flat = samples.reshape(-1, 2)
-    blocked = np.zeros(len(flat), bool)
-    if polygon is not None:
-        if view is None:  # the polygon's apex is the user's floor point: narrower than the user
-            ahead = np.arange(start_m, look_ahead_m + 1e-9, step)[: samples.shape[1]] >= 0.5
-            observed = np.broadcast_to(ahead[None, :, None], samples.shape[:3]).reshape(-1)
-        else:
-            observed = view.contains(flat, math.radians(1.0))
-        blocked = observed & ~inside_any(flat, polygon, observed)
-    blocked |= inside_any(flat, footprints)
-    return ~blocked.reshape(samples.shape[:3]).any(axis=2)
+    shape = samples.shape[:3]
+    if polygon is None:
+        observed = np.zeros(shape, bool)
+    elif view is None:  # the polygon's apex is the user's floor point: narrower than the user
+        ahead = np.arange(start_m, look_ahead_m + 1e-9, step)[: shape[1]] >= 0.5
+        observed = np.broadcast_to(ahead[None, :, None], shape)
+    else:
+        observed = view.contains(samples.reshape(-1, 2), math.radians(1.0)).reshape(shape)
+    return first_blocked_rows(samples, observed, polygon, footprints), shape[1]

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["Polygons", "inside_any", "load_kernels"]
+__all__ = ["Polygons", "inside_any", "first_blocked_rows", "load_kernels"]
 
 
 class Polygons:
@@ -40,27 +40,71 @@ class Polygons:
         return len(self.starts) - 1
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _crossing_inside(x, y, vertices, first, end):
+    """Even-odd test of (x, y) against the polygon ``vertices[first:end]``."""
+    inside = False
+    j = end - 1
+    for k in range(first, end):
+        xk, yk, xj, yj = vertices[k, 0], vertices[k, 1], vertices[j, 0], vertices[j, 1]
+        if (yk > y) != (yj > y) and x < xk + (xj - xk) * (y - yk) / (yj - yk):
+            inside = not inside
+        j = k
+    return inside
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _inside_one_of(x, y, vertices, starts, lo, hi):
+    """Whether (x, y) lies inside one of the packed polygons (bounding boxes first)."""
+    for f in range(len(starts) - 1):
+        if x < lo[f, 0] or x > hi[f, 0] or y < lo[f, 1] or y > hi[f, 1]:
+            continue
+        if _crossing_inside(x, y, vertices, starts[f], starts[f + 1]):
+            return True
+    return False
+
+
 @numba.njit(cache=True, nogil=True)
 def _inside_any(points, mask, vertices, starts, lo, hi):
     out = np.zeros(len(points), np.bool_)
     for i in range(len(points)):
-        if not mask[i]:
-            continue
-        x, y = points[i, 0], points[i, 1]
-        for f in range(len(starts) - 1):
-            if x < lo[f, 0] or x > hi[f, 0] or y < lo[f, 1] or y > hi[f, 1]:
-                continue
-            inside = False
-            j = starts[f + 1] - 1
-            for k in range(starts[f], starts[f + 1]):
-                xk, yk, xj, yj = vertices[k, 0], vertices[k, 1], vertices[j, 0], vertices[j, 1]
-                if (yk > y) != (yj > y) and x < xk + (xj - xk) * (y - yk) / (yj - yk):
-                    inside = not inside
-                j = k
-            if inside:
-                out[i] = True
-                break
+        if mask[i]:
+            out[i] = _inside_one_of(points[i, 0], points[i, 1], vertices, starts, lo, hi)
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _first_blocked_rows(samples, observed, free_vertices, free_starts, free_lo, free_hi, vertices, starts, lo, hi):
+    headings, rows, across = samples.shape[0], samples.shape[1], samples.shape[2]
+    first = np.full(headings, rows, np.int64)
+    has_free = len(free_starts) > 1
+    for h in range(headings):
+        for r in range(rows):
+            blocked = False
+            for a in range(across):
+                x, y = samples[h, r, a, 0], samples[h, r, a, 1]
+                if has_free and observed[h, r, a] and not _inside_one_of(x, y, free_vertices, free_starts, free_lo, free_hi):
+                    blocked = True
+                elif _inside_one_of(x, y, vertices, starts, lo, hi):
+                    blocked = True
+                if blocked:
+                    break
+            if blocked:
+                first[h] = r
+                break
+    return first
+
+
+def first_blocked_rows(samples: np.ndarray, observed: np.ndarray, free: Polygons | None, footprints: Polygons) -> np.ndarray:
+    """(H,) the first cross-row of each heading's corridor samples (H, R, A, 2) that is blocked (R:
+    none): a sample is blocked when it is ``observed`` (H, R, A) and outside the ``free`` polygon
+    (the first of it; None: no free-space polygon), or inside any of the ``footprints``. Rows are
+    scanned near to far and each heading stops at its first blocked row."""
+    free = free if free is not None else Polygons([])
+    return _first_blocked_rows(
+        np.ascontiguousarray(samples, np.float64), np.ascontiguousarray(observed, np.bool_),
+        free.vertices, free.starts, free.lo, free.hi, footprints.vertices, footprints.starts, footprints.lo, footprints.hi,
+    )
 
 
 def inside_any(points: np.ndarray, polygons: Polygons, mask: np.ndarray | None = None) -> np.ndarray:
@@ -74,5 +118,8 @@ def inside_any(points: np.ndarray, polygons: Polygons, mask: np.ndarray | None =
 
 
 def load_kernels() -> None:
-    """Compile the kernel (or load it from numba's on-disk cache) now, not on the first frame."""
-    inside_any(np.zeros((1, 2)), Polygons([np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])]))
+    """Compile the kernels (or load them from numba's on-disk cache) now, not on the first frame."""
+    triangle = Polygons([np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])])
+    inside_any(np.zeros((1, 2)), triangle)
+    first_blocked_rows(np.zeros((1, 1, 1, 2)), np.ones((1, 1, 1), np.bool_), triangle, triangle)
+    first_blocked_rows(np.zeros((1, 1, 1, 2)), np.ones((1, 1, 1), np.bool_), None, Polygons([]))
