@@ -9,6 +9,13 @@ timings are noisy — compare figures from the same run):
 * ``ms_640x480``: mean ms per 640×480 RGB-D frame on ``../shared/data/tum_fr1_rpy``;
 * ``cpu_ms_*``: the same as process CPU time (all threads), less sensitive to other load;
   ``*_median`` the median frame's (a frame between keyframes);
+* ``crc_sim``: the crc-sim profile's frames (176×144 sim ToF on the corridor walk, camera 0.8 m
+  high pitched 25° down, the graph on), as the realtime pipeline's stage thread runs them: CPU
+  of the calling thread per frame (``thread_cpu_ms``, what report.json's ``cpu_ms`` shows), of
+  the whole process (``process_cpu_ms``: OpenCV's SIFT also runs on its worker thread), and
+  ``gil_ms``, an upper bound on the time per frame the calling thread holds the GIL: its CPU
+  minus the CPU inside calls that release the GIL (OpenCV functions and the numba ``nogil``
+  kernels, timed by wrapping them after a warm-up; NumPy and GTSAM count as holding it);
 * RPE (m/s, deg/s) on tum_fr1_rpy of the final (batch-optimised) trajectory and of dead reckoning;
 * Table I: FPE (% of path length) of dead reckoning (DR) and of the pose-graph optimisation (PGO)
   on looped sim ToF walks (20–40 m) in feature-rich (Group I) and feature-sparse (Group II)
@@ -111,6 +118,94 @@ def run_estimator(frames: list, out_dir: Path, **config) -> dict:
     return {"ms": times[1:], "cpu_ms": cpu[1:], "finish_ms": finish_ms, "pgo": pgo, "dr": dr, "gt": gt, "report": result}
 
 
+def _crc_sim_frames(frames: int = 150) -> list:
+    """The crc-sim profile's sensor frames: sim ToF on the corridor, camera 0.8 m high, 25° down."""
+    from navaid_plugins.sim import SimSensor
+
+    sensor = SimSensor(SimSensor.Config(scene="corridor", mode="tof", camera_height=0.8, pitch_deg=25.0, frames=frames))
+    sensor.open()
+    out = []
+    try:
+        while (frame := sensor.read()) is not None:
+            frame.truth = None
+            out.append(frame)
+    finally:
+        sensor.close()
+    return out
+
+
+#: thread CPU (s) spent inside calls that release the GIL, once :func:`_wrap_gil_releasing` ran
+_GIL_FREE_S = [0.0]
+
+
+def _timed(fn):
+    def call(*args, **kwargs):
+        t0 = time.thread_time()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            _GIL_FREE_S[0] += time.thread_time() - t0
+    return call
+
+
+def _wrap_gil_releasing(est) -> None:
+    """Wrap the calls of ``est`` that release the GIL (its SIFT; the OpenCV functions vro-ficp
+    calls and the numba kernels its modules call from Python, wrapped once per process) so that
+    their thread CPU adds up in :data:`_GIL_FREE_S`. Only after a warm-up: a compiled kernel
+    keeps the callees it was compiled with."""
+    import importlib
+    import pkgutil
+
+    import cv2
+    import numba
+
+    import navaid_plugins.vro_ficp as pkg
+
+    if not getattr(pkg, "_benchmark_wrapped", False):
+        for info in pkgutil.iter_modules(pkg.__path__):
+            module = importlib.import_module(f"{pkg.__name__}.{info.name}")
+            for name, value in list(vars(module).items()):
+                if isinstance(value, numba.core.registry.CPUDispatcher):
+                    setattr(module, name, _timed(value))
+        for name in ("GaussianBlur", "erode", "convexHull", "resize", "cvtColor"):
+            setattr(cv2, name, _timed(getattr(cv2, name)))
+        pkg._benchmark_wrapped = True
+
+    class TimedSift:
+        def __init__(self, sift):
+            self.detectAndCompute = _timed(sift.detectAndCompute)
+
+    for detector in (est._detector_tof, est._detector_rgbd):
+        detector._sift = TimedSift(detector._sift)
+
+
+def crc_sim_costs(frames: list, warm_up: int = 5) -> dict:
+    """Per-frame CPU of vro-ficp on ``frames`` (means over the frames after ``warm_up``): the
+    calling thread's, the process's, and the upper bound on the GIL-held part (see the module
+    docstring). Run it after the other figures: it leaves the wrappers in place."""
+    from navaid_plugins.vro_ficp import VroFicpEstimator
+
+    est = VroFicpEstimator(VroFicpEstimator.Config(pose_graph=True), RunContext(out_dir=None))
+    est.open()
+    for frame in frames[:warm_up]:
+        est.process(State(frame))
+    _wrap_gil_releasing(est)
+    thread, process, free = [], [], []
+    for frame in frames[warm_up:]:
+        t0, p0, f0 = time.thread_time(), time.process_time(), _GIL_FREE_S[0]
+        est.process(State(frame))
+        thread.append((time.thread_time() - t0) * 1e3)
+        process.append((time.process_time() - p0) * 1e3)
+        free.append((_GIL_FREE_S[0] - f0) * 1e3)
+    est.close()
+    return {
+        "thread_cpu_ms": statistics.fmean(thread),
+        "thread_cpu_ms_median": statistics.median(thread),
+        "process_cpu_ms": statistics.fmean(process),
+        "gil_ms": statistics.fmean(t - f for t, f in zip(thread, free)),
+    }
+
+
 def _timing(figures: dict, size: str, runs: list[dict]) -> None:
     """Per-frame wall and CPU ms of repeated runs into ``figures``: medians over the runs of each
     run's mean (``ms_<size>``, ``cpu_ms_<size>``) and of each run's median frame (``*_median``)."""
@@ -173,6 +268,15 @@ def main(argv: list[str] | None = None) -> int:
         figures["table_1"] = table_one(rows)
         print("\nTable I — FPE [% of path length] on sim ToF loops")
         print(format_table_one(figures["table_1"]))
+    # -- crc-sim frames as the pipeline's stage thread runs them (last: it wraps functions)
+    crc = _crc_sim_frames()
+    runs = [crc_sim_costs(crc) for _ in range(args.repeats)]
+    figures["crc_sim"] = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
+    c = figures["crc_sim"]
+    print(
+        f"\ncrc-sim frames (176×144 ToF, corridor, 0.8 m, 25° down, PGO on): {c['thread_cpu_ms']:.1f} ms CPU/frame on the calling thread "
+        f"(median frame {c['thread_cpu_ms_median']:.1f}), {c['process_cpu_ms']:.1f} ms process CPU; GIL held ≤ {c['gil_ms']:.1f} ms/frame"
+    )
     if args.json:
         print(json.dumps(figures))
     return 0

@@ -94,15 +94,12 @@ def test_ransac_stops_early_on_clean_matches_and_still_finds_the_model():
     q = rng.uniform(-1.5, 1.5, (100, 3)) + [0, 0, 3]
     p = transform_points(T, q) + rng.normal(0, 0.003, (100, 3))
     p[:10] += rng.uniform(0.2, 1, (10, 3))
-    draws = []
-
-    class CountingRng:
-        def integers(self, low, high, size):
-            draws.append(size[0])
-            return rng.integers(low, high, size=size)
-
-    result = ransac_arun(p, q, CountingRng(), threshold_m=0.02, iterations=200, min_inliers=10)
-    assert sum(draws) == BATCH
+    one_batch = np.random.default_rng()
+    one_batch.bit_generator.state = rng.bit_generator.state
+    one_batch.integers(0, 100, size=(BATCH, 3))
+    result = ransac_arun(p, q, rng, threshold_m=0.02, iterations=200, min_inliers=10)
+    # RANSAC drew from rng exactly one batch of 3-point samples
+    assert rng.bit_generator.state == one_batch.bit_generator.state
     assert not result.inliers[:10].any() and result.inliers[10:].sum() >= 88
     dt, dr = _errors(result.T, T)
     assert dt < 0.005 and dr < np.radians(0.3)

@@ -50,7 +50,7 @@ class SurfaceSamples:
     association: ``grid_points``/``grid_normals`` (rows × cols × 3, float64), ``grid_ok`` (rows ×
     cols bool, the M valid ones), grid cell (i, j) at pixel (u, v) = (``first_px`` + ``step_px``·j,
     ``first_px`` + ``step_px``·i), and ``projection`` (fx, fy, cx, cy, e) (px) fitted to the samples
-    (:func:`~.projective.pinhole_fit`; None with too few). A view's samples are the ICP target
+    (:func:`~.projective.pinhole_fit`; None with too few samples). A view's samples are the ICP target
     when it is the reference and the ICP source when it is the current view."""
 
     points: np.ndarray
@@ -107,11 +107,19 @@ def surface_samples(view: View, max_points: int = 6000, edge_fraction: float = 0
     if cached is not None:
         return cached
     s = _grid_step(int(view.valid.sum()), max_points)
-    center, unit, ok = grid_normals(view.rays, view.scale, view.valid, s, edge_fraction)
-    points, normals, pixels = _compact(center, unit, ok, s)
-    samples = SurfaceSamples(points, normals, pixels, center, unit, ok, s, s, pinhole_fit(points, pixels))
+    center, unit, ok, points, normals, pixels, projection = _samples(view.rays, view.scale, view.valid, s, edge_fraction)
+    samples = SurfaceSamples(points, normals, pixels, center, unit, ok, s, s, None if np.isnan(projection[0]) else projection)
     view.cache["surface_samples"] = samples
     return samples
+
+
+@numba.njit(cache=True, nogil=True)
+def _samples(rays: np.ndarray, scale: np.ndarray, valid: np.ndarray, step: int, edge_fraction: float):
+    """Grid normals, the valid cells compacted, and the pinhole fit (NaN when too few), in one
+    compiled call (GIL released)."""
+    center, unit, ok = grid_normals(rays, scale, valid, step, edge_fraction)
+    points, normals, pixels = _compact(center, unit, ok, step)
+    return center, unit, ok, points, normals, pixels, pinhole_fit(points, pixels.astype(np.float64))
 
 
 @numba.njit(cache=True, nogil=True)

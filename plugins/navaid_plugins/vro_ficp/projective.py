@@ -21,27 +21,21 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["pinhole_fit", "point_to_plane_system"]
+__all__ = ["pinhole_fit", "point_to_plane_system", "gauss_newton"]
 
 
-def pinhole_fit(points: np.ndarray, pixels: np.ndarray) -> np.ndarray | None:
+@numba.njit(cache=True, nogil=True)
+def pinhole_fit(points: np.ndarray, pixels: np.ndarray) -> np.ndarray:
     """(fx, fy, cx, cy, e) of the pinhole projection u = fx·X/Z + cx, v = fy·Y/Z + cy (px) that best
-    fits (least squares) a view's camera-frame ``points`` (N, 3) (m) and their ``pixels`` (N, 2)
-    (u, v), and e (px) the largest pixel residual of that fit over the points (along either
-    axis); None with fewer than 10 points in front of the camera.
+    fits (least squares: a line per axis) a view's camera-frame ``points`` (N, 3) float64 (m) and
+    their ``pixels`` (N, 2) float64 (u, v), and e (px) the largest pixel residual of that fit over
+    the points (along either axis); all NaN with fewer than 10 points in front of the camera.
 
     Fitted on the view's own samples rather than read from the frame's intrinsics, so that it
     matches the points exactly as the sensor delivered them (an SR4000's XYZ need not follow its
     nominal intrinsics); the lens distortion it leaves out is e, which widens the search.
+    Compiled (GIL released).
     """
-    fit = _pinhole_fit(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(pixels, dtype=np.float64))
-    return None if np.isnan(fit[0]) else fit
-
-
-@numba.njit(cache=True, nogil=True)
-def _pinhole_fit(points: np.ndarray, pixels: np.ndarray) -> np.ndarray:
-    """The fit of :func:`pinhole_fit` (NaN with fewer than 10 points in front): each axis a
-    least-squares line pixel ≈ f·(X or Y)/Z + c, then the largest residual."""
     front = np.flatnonzero(points[:, 2] > 1e-6)
     out = np.full(5, np.nan)
     if front.size < 10:

@@ -40,30 +40,30 @@ def bootstrap_sigmas(
 ) -> np.ndarray:
     """(6,) standard deviations (rad ×3, m ×3) of T_ref_cur from N ≥ 4 inlier correspondences
     p (ref) ↔ q (cur), each (N, 3) in metres. ``min_sigma`` = (rotation rad, translation m)."""
-    n = len(p)
-    k = bootstrap_sample_size(n, fraction, cap)
-    # K distinct indices per draw: the first K of a random permutation
-    idx = np.argsort(rng.random((draws, n)), axis=1)[:, :k]
-    sigma = _draw_sigmas(np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64), idx)
+    k = bootstrap_sample_size(len(p), fraction, cap)
+    sigma = _bootstrap(np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64), rng, draws, k)
     floor = np.array([min_sigma[0]] * 3 + [min_sigma[1]] * 3)
     return np.maximum(sigma, floor)
 
 
 @numba.njit(cache=True, nogil=True)
-def _draw_sigmas(p: np.ndarray, q: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """(6,) sample standard deviations of the Arun fits of the draws ``idx`` (D, K), as
-    right-perturbation tangents (ω, v) relative to the first draw's pose (the standard deviation
-    removes their mean); compiled, GIL released."""
-    D, K = idx.shape
-    P = np.empty((K, 3))
-    Q = np.empty((K, 3))
-    xi = np.empty((D, 6))
+def _bootstrap(p: np.ndarray, q: np.ndarray, rng: np.random.Generator, draws: int, k: int) -> np.ndarray:
+    """(6,) sample standard deviations of the Arun fits of ``draws`` sets of ``k`` distinct
+    correspondences (the first k of a random permutation: the argsort of uniform draws from
+    ``rng``, the same stream as NumPy's), as right-perturbation tangents (ω, v) relative to the
+    first draw's pose (the standard deviation removes their mean); one compiled call, GIL
+    released."""
+    keys = rng.random((draws, p.shape[0]))
+    P = np.empty((k, 3))
+    Q = np.empty((k, 3))
+    xi = np.empty((draws, 6))
     R0 = np.eye(3)
     t0 = np.zeros(3)
-    for d in range(D):
-        for m in range(K):
-            P[m] = p[idx[d, m]]
-            Q[m] = q[idx[d, m]]
+    for d in range(draws):
+        idx = np.argsort(keys[d])[:k]
+        for m in range(k):
+            P[m] = p[idx[m]]
+            Q[m] = q[idx[m]]
         R, t = arun_set(P, Q)
         if d == 0:
             R0, t0 = R, t
@@ -72,7 +72,7 @@ def _draw_sigmas(p: np.ndarray, q: np.ndarray, idx: np.ndarray) -> np.ndarray:
     sigma = np.empty(6)
     for c in range(6):
         m = xi[:, c].mean()
-        sigma[c] = np.sqrt(np.sum((xi[:, c] - m) ** 2) / (D - 1))
+        sigma[c] = np.sqrt(np.sum((xi[:, c] - m) ** 2) / (draws - 1))
     return sigma
 
 

@@ -6,8 +6,10 @@ correspondences solved in batches of :data:`BATCH`; the one with most inliers (3
 ‖p − Rq − T‖ below ``threshold_m``) is refitted on its inliers and the inlier set recomputed,
 twice. Sampling stops early once the best inlier fraction w makes a clean sample all but certain:
 after n hypotheses with (1 − w³)ⁿ < 1 − ``confidence`` (Fischler & Bolles 1981), at most
-``iterations``. Scoring a batch and the refits are compiled (numba, GIL released); only the
-random draws stay in NumPy, one call per batch.
+``iterations``. The whole loop, random draws included (numba's Generator support draws the same
+stream as NumPy's), is one compiled call that releases the GIL: in the realtime pipeline every
+release and re-acquisition of the GIL may wait for another stage's thread (up to the
+interpreter's switch interval), so fewer, longer GIL-free calls are cheaper than many short ones.
 """
 
 from __future__ import annotations
@@ -39,14 +41,15 @@ class VroResult:
         return int(self.inliers.sum())
 
 
+@numba.njit(cache=True)
 def _required_hypotheses(inlier_fraction: float, confidence: float) -> float:
     """Hypotheses needed to draw one all-inlier 3-point sample with probability ``confidence``."""
     w3 = inlier_fraction**3
     if w3 >= 1.0:
         return 1.0
     if w3 <= 0.0:
-        return float("inf")
-    return float(np.log(1.0 - confidence) / np.log(1.0 - w3))
+        return np.inf
+    return np.log(1.0 - confidence) / np.log(1.0 - w3)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -129,7 +132,19 @@ def ransac_arun(
         return none
     p = np.ascontiguousarray(p, dtype=np.float64)
     q = np.ascontiguousarray(q, dtype=np.float64)
-    best_count, best_R, best_T = -1, None, None
+    ok, R, T, inliers, rmse = _ransac(p, q, rng, threshold_m, iterations, min_inliers, confidence)
+    if not ok:
+        return none
+    return VroResult(make_pose(R, T), inliers, float(rmse))
+
+
+@numba.njit(cache=True, nogil=True)
+def _ransac(p: np.ndarray, q: np.ndarray, rng: np.random.Generator, threshold_m: float, iterations: int, min_inliers: int, confidence: float):
+    """The whole RANSAC of :func:`ransac_arun` in one compiled call (GIL released): batches of
+    :data:`BATCH` samples drawn from ``rng`` (the same stream as NumPy's ``rng.integers``) until
+    the adaptive bound or ``iterations``, then :func:`_refine`; (ok, R, T, inliers, rmse)."""
+    n = p.shape[0]
+    best_count, best_R, best_T = -1, np.eye(3), np.zeros(3)
     drawn = 0
     while drawn < min(iterations, _required_hypotheses(max(best_count, 0) / n, confidence)):
         batch = min(BATCH, iterations - drawn)
@@ -138,8 +153,5 @@ def ransac_arun(
         if count > best_count:
             best_count, best_R, best_T = count, R, T
     if best_count < max(3, min_inliers):
-        return none
-    ok, R, T, inliers, rmse = _refine(p, q, best_R, best_T, threshold_m, min_inliers)
-    if not ok:
-        return none
-    return VroResult(make_pose(R, T), inliers, float(rmse))
+        return False, best_R, best_T, np.zeros(n, dtype=np.bool_), np.inf
+    return _refine(p, q, best_R, best_T, threshold_m, min_inliers)
