@@ -21,7 +21,10 @@ each as two "pseudo-lines" (the eigenvectors t₁, t₂ of its normal's covarian
 axis must be orthogonal to), every residual weighted by its precision 1/σ²: σ² of a plane the
 variance of its normal along tᵢ from its inverse-depth fit plus a model term
 (``plane_model_deg``²: real walls are not exactly Manhattan); σ of a line ``line_px``/length
-(its angle from the LSD support region) plus ``line_model_deg``. A fronto-parallel wall of a few
+(its angle from the LSD support region) plus ``line_model_deg``. Planes seen at grazing
+incidence (mean |cos| between the rays and the normal below ``min_cos_incidence``) are left out:
+the depth's systematic errors there (mixed pixels, quantisation steps), which the fit's residuals
+do not reveal, tilt their normals by a degree or more. A fronto-parallel wall of a few
 thousand points has σ ≈ 0.02°, a 100-px line ≈ 0.3°, so where the planes determine the rotation
 the lines add nothing: LSD runs (``lines="auto"``) only when the planes leave some rotation
 direction with a standard deviation above ``line_gate_deg`` (typically: no wall in view, the yaw
@@ -256,20 +259,18 @@ class _Rows:
         return _gauss_newton(np.ascontiguousarray(R, dtype=np.float64), self.lbar, self.axis, self.weight, l1, iterations)
 
 
-def _plane_rows(planes, R: np.ndarray, assign_cos: float, model_var: float) -> tuple[_Rows, list[int]]:
-    """Two rows per plane whose normal is within the assignment angle of an axis of ``R``: the
-    eigenvectors of its normal covariance across the normal, weighted 1/(variance + model_var);
-    also the indices of the planes used."""
-    if not planes:
-        return _Rows(np.zeros((0, 3)), np.zeros(0, np.intp), np.zeros(0)), []
-    c = np.abs(np.stack([p.normal for p in planes]) @ R)
-    k = np.argmax(c, axis=1)
-    used = [i for i in range(len(planes)) if c[i, k[i]] >= assign_cos]
-    if not used:
-        return _Rows(np.zeros((0, 3)), np.zeros(0, np.intp), np.zeros(0)), used
-    lbar = np.concatenate([planes[i].tangents for i in used])
-    weight = np.concatenate([1.0 / (planes[i].tangent_var + model_var) for i in used])
-    return _Rows(lbar, np.repeat(k[used], 2), weight), used
+def _plane_rows(planes, R: np.ndarray, assign_cos: float, model_var: float) -> _Rows:
+    """Two rows per plane whose normal is within the assignment angle (``assign_cos``) of an
+    axis of ``R``: the eigenvectors of its normal covariance across the normal, weighted
+    1/(variance + ``model_var``)."""
+    if planes:
+        c = np.abs(np.stack([p.normal for p in planes]) @ R)
+        k = np.argmax(c, axis=1)
+        used = [i for i in range(len(planes)) if c[i, k[i]] >= assign_cos]
+        if used:
+            return _Rows(np.concatenate([planes[i].tangents for i in used]), np.repeat(k[used], 2),
+                         np.concatenate([1.0 / (planes[i].tangent_var + model_var) for i in used]))
+    return _Rows(np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0))
 
 
 def _plane_angle(p, R: np.ndarray) -> float:
@@ -317,6 +318,7 @@ def fit_manhattan(
     plane_assign_deg: float = 5.0,
     plane_inlier_deg: float = 1.0,
     plane_model_deg: float = 0.1,
+    min_cos_incidence: float = 0.25,
     line_px: float = 0.5,
     line_model_deg: float = 0.2,
     rough_up_deg: float = 5.0,
@@ -337,14 +339,14 @@ def fit_manhattan(
     ((100 px)² length² votes) the prior's yaw is kept rather than letting a few short texture
     segments move it."""
     tol = np.deg2rad(assign_deg)
+    planes = [p for p in planes if p.cos_incidence >= min_cos_incidence]
     model_var = np.deg2rad(plane_model_deg) ** 2
     up_rows = _Rows(_pseudo_lines(up), np.array([2, 2]), np.full(2, 1.0 / np.deg2rad(rough_up_deg) ** 2))
     assign_cos = np.cos(np.deg2rad(plane_assign_deg))
 
-    def plane_step(R: np.ndarray, extra: _Rows | None, l1: bool) -> tuple[np.ndarray, _Rows, list[int]]:
-        rows, used = _plane_rows(planes, R, assign_cos, model_var)
-        allrows = _Rows.join(rows, up_rows, *([extra] if extra is not None else []))
-        return allrows.solve(R, l1, 10 if l1 else 5), rows, used
+    def l1_step(R: np.ndarray, *extra: _Rows) -> np.ndarray:
+        """L1 on every plane (and ``extra`` rows): a few disagreeing ones barely move it."""
+        return _Rows.join(_plane_rows(planes, R, assign_cos, model_var), up_rows, *extra).solve(R, True, 10)
 
     def inliers(R: np.ndarray) -> list:
         out = []
@@ -355,9 +357,8 @@ def fit_manhattan(
         return out
 
     # --- planes only: L1, then L2 on the planes that agree ---
-    R, _, _ = plane_step(R_rough, None, l1=True)
-    kept = inliers(R)
-    rows, _ = _plane_rows(kept, R, assign_cos, model_var)
+    R = l1_step(R_rough)
+    rows = _plane_rows(inliers(R), R, assign_cos, model_var)
     allrows = _Rows.join(rows, up_rows)
     R = allrows.solve(R, False, 5)
     cov = _covariance(R, allrows.lbar, allrows.axis, allrows.weight)
@@ -388,12 +389,11 @@ def fit_manhattan(
     inlier = best_res < np.sin(tol)
     sig2 = (line_px / np.maximum(ls.lengths, 1.0)) ** 2 + np.deg2rad(line_model_deg) ** 2
     line_rows = _Rows(ls.normals[inlier], best[inlier], 1.0 / sig2[inlier])
-    R, _, _ = plane_step(R, line_rows, l1=True)
+    R = l1_step(R, line_rows)
     res = np.abs(ls.normals @ R)
     best_res = res[np.arange(len(res)), best] if len(res) else np.zeros(0)
     good = inlier & (ls.lengths >= good_length_px) & (best_res < np.sin(tol / 2)) & (second_res > 2.0 * np.sin(tol))
-    kept = inliers(R)
-    rows, _ = _plane_rows(kept, R, assign_cos, model_var)
+    rows = _plane_rows(inliers(R), R, assign_cos, model_var)
     allrows = _Rows.join(rows, up_rows, _Rows(ls.normals[good], best[good], 1.0 / sig2[good]))
     R = _orthonormal(allrows.solve(R, False, 5))
     cov = _covariance(R, allrows.lbar, allrows.axis, allrows.weight)

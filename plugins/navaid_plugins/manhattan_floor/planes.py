@@ -91,17 +91,18 @@ def plane_inlier_mask(points: np.ndarray, plane: np.ndarray, base: float, quadra
 class PlaneFit:
     """A plane n·X + d = 0 in the camera frame: ``normal`` unit, facing the camera (d > 0, m);
     ``cov`` (3, 3) covariance of the unit normal (rad², rank 2: in the plane ⟂ normal);
-    ``points`` (m, 3) its inlier points; ``axis`` the rough Manhattan axis (0, 1, 2) it was found
-    along; ``tangents`` (2, 3) the eigenvectors of ``cov`` across the normal and ``tangent_var``
-    (2,) their variances (rad², ascending)."""
+    ``points`` (m, 3) its inlier points; ``tangents`` (2, 3) the eigenvectors of ``cov`` across
+    the normal and ``tangent_var`` (2,) their variances (rad², ascending); ``cos_incidence`` the
+    mean |cos| of the angle between the viewing rays and the normal over its points (near 0:
+    seen at grazing incidence)."""
 
     normal: np.ndarray
     d: float
     cov: np.ndarray
     points: np.ndarray
-    axis: int
     tangents: np.ndarray
     tangent_var: np.ndarray
+    cos_incidence: float
 
     @property
     def plane(self) -> np.ndarray:
@@ -136,11 +137,14 @@ def _plane_wls(points: np.ndarray, base: float, quadratic: float, iterations: in
     """The inverse-depth weighted least squares of :func:`fit_plane`: p = (a, b, c) with
     1/z = p·(x, y, 1), the covariance of p (its normal matrix's inverse times the residual
     variance, in units of the inlier distance; inf when degenerate); ``keep`` (m,) is set to the
-    inliers of the last fit."""
+    inliers of the last fit. Each refit keeps the points within 3 RMS of the previous fit's
+    residuals, and never more than the inlier distance."""
     m = points.shape[0]
     p = np.zeros(3)
     Hinv = np.zeros((3, 3))
     s2 = np.inf
+    res = np.zeros(m)
+    gate = 1.0  # residuals in units of the inlier distance
     for i in range(m):
         keep[i] = True
     for it in range(iterations + 1):
@@ -173,50 +177,55 @@ def _plane_wls(points: np.ndarray, base: float, quadratic: float, iterations: in
             return p, Hinv, np.inf
         p = Hinv @ g
         ss = 0.0
-        n_in = 0
         for i in range(m):
             z = points[i, 2]
             iz = 1.0 / z
-            r = (iz - p[0] * points[i, 0] * iz - p[1] * points[i, 1] * iz - p[2]) * z * z / (base + quadratic * z * z)
-            if it < iterations:
-                keep[i] = abs(r) < 1.0  # within the inlier distance of the last fit
+            res[i] = (iz - p[0] * points[i, 0] * iz - p[1] * points[i, 1] * iz - p[2]) * z * z / (base + quadratic * z * z)
             if keep[i]:
-                ss += r * r
-                n_in += 1
-        s2 = ss / max(n_in - 3, 1)
+                ss += res[i] * res[i]
+        s2 = ss / max(cnt - 3, 1)
+        if it < iterations:  # the next fit: the points within 3 RMS (at most the inlier distance)
+            gate = min(gate, max(3.0 * np.sqrt(s2), 0.1))
+            for i in range(m):
+                keep[i] = abs(res[i]) < gate
     return p, Hinv * s2, s2
 
 
 @numba.njit(cache=True, nogil=True)
 def _fit_plane(points: np.ndarray, base: float, quadratic: float, iterations: int, keep: np.ndarray):
     """:func:`_plane_wls`, then the unit normal n = −p/‖p‖, d = 1/‖p‖, the normal's covariance
-    J·cov(p)·Jᵀ with J = (I − n nᵀ)/‖p‖, its eigen-decomposition and the inlier count (0 when
-    degenerate)."""
+    J·cov(p)·Jᵀ with J = (I − n nᵀ)/‖p‖, its eigen-decomposition, the inlier count (0 when
+    degenerate) and the inliers' mean |cos| of incidence."""
     p, covp, s2 = _plane_wls(points, base, quadratic, iterations, keep)
     norm = np.sqrt(p @ p)
     if not np.isfinite(s2) or norm <= 0.0:
-        return np.zeros(3), 0.0, np.zeros((3, 3)), np.zeros(3), np.eye(3), 0
+        return np.zeros(3), 0.0, np.zeros((3, 3)), np.zeros(3), np.eye(3), 0, 0.0
     n = -p / norm
     J = (np.eye(3) - np.outer(n, n)) / norm
     cov = J @ covp @ J.T
     evals, evecs = np.linalg.eigh(cov)  # the smallest (≈ 0) along the normal
-    return n, 1.0 / norm, cov, evals, evecs, int(keep.sum())
+    cos_sum, cnt = 0.0, 0
+    for i in range(points.shape[0]):
+        if keep[i]:
+            r = np.sqrt(points[i, 0] ** 2 + points[i, 1] ** 2 + points[i, 2] ** 2)
+            cos_sum += abs(n[0] * points[i, 0] + n[1] * points[i, 1] + n[2] * points[i, 2]) / r
+            cnt += 1
+    return n, 1.0 / norm, cov, evals, evecs, cnt, cos_sum / max(cnt, 1)
 
 
-def fit_plane(points: np.ndarray, base: float, quadratic: float, axis: int = -1, iterations: int = 3,
-              min_points: int = 20) -> PlaneFit | None:
+def fit_plane(points: np.ndarray, base: float, quadratic: float, iterations: int = 3, min_points: int = 20) -> PlaneFit | None:
     """Weighted least-squares plane of ``points`` (m, 3) in inverse-depth space (module docstring):
     the inverse depth 1/z of a point has the noise σ_w = σ_z / z², with σ_z ∝ ``base`` +
     ``quadratic``·z² (the inlier distance), so each point weighs (z²/σ_z)²; the first fit uses all
-    the points, each of the ``iterations`` refits those within the inlier distance of the previous
-    fit. None with fewer than ``min_points`` inliers or a degenerate fit."""
+    the points, each of the ``iterations`` refits those within 3 RMS (at most the inlier distance)
+    of the previous fit. None with fewer than ``min_points`` inliers or a degenerate fit."""
     P = np.ascontiguousarray(points, dtype=np.float64)
     keep = np.empty(len(P), dtype=np.bool_)
-    n, d, cov, evals, evecs, count = _fit_plane(P, base, quadratic, iterations, keep)
+    n, d, cov, evals, evecs, count, cos_incidence = _fit_plane(P, base, quadratic, iterations, keep)
     if count < min_points:
         return None
-    return PlaneFit(normal=n, d=d, cov=cov, points=P[keep], axis=axis, tangents=evecs[:, 1:].T.copy(),
-                    tangent_var=np.maximum(evals[1:], 0.0))
+    return PlaneFit(normal=n, d=d, cov=cov, points=P[keep], tangents=evecs[:, 1:].T.copy(),
+                    tangent_var=np.maximum(evals[1:], 0.0), cos_incidence=float(cos_incidence))
 
 
 @numba.njit(cache=True, nogil=True)
@@ -271,7 +280,7 @@ def segment_planes(
     starts, ends = _split(order, bucket, offset, float(gap_m), int(min_points))
     out = []
     for a, b in zip(starts, ends):
-        fit = fit_plane(points[order[a:b]], base, quadratic, axis=int(bucket[order[a]] // 2), min_points=min_points)
+        fit = fit_plane(points[order[a:b]], base, quadratic, min_points=min_points)
         if fit is not None:
             out.append(fit)
     return out
