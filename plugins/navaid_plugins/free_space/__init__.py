@@ -26,6 +26,13 @@ of a wall (a vertical plane at least ``wall_length_m`` long reaching ``wall_heig
 floor) bound the polygon but are not listed in ``obstacles`` (``manhattan-floor`` reports walls);
 a vertical plane at least ``wall_length_m`` long whose end the camera does not see past (cut by the
 image border or the depth range, or hidden) is assumed to continue there (``extend_walls``), so rays do not slip past the end of what the camera saw of it.
+
+A ToF frame's pixels whose ``confidence`` is below ``min_confidence`` are invalid (default 0: the
+sensor's own threshold decides; an SR4000's ranges beyond its 5 m ambiguity range come back near,
+with a low confidence, and would otherwise be an obstacle at the user's feet).
+
+Speed: the loops run compiled (:mod:`.kernels`, numba with ``nogil``, so the other pipeline stages
+run meanwhile); NumPy is left for the few large whole-array steps.
 """
 
 from __future__ import annotations

@@ -1,11 +1,11 @@
 """Compiled loops of the free-space plugin (numba, ``nogil``: the other pipeline stages run while
 they do).
 
-Each kernel is the loop form of a NumPy expression that used to build large temporaries or call
-NumPy many times per frame; the arithmetic is the same operation for operation, so the results
-are the same to the last bit, except sums, which add in input order (NumPy's pairwise
-summation may differ in the last bit). :func:`load_kernels` compiles them (or loads numba's on-disk cache)
-when the plugin opens.
+Each kernel is the loop form of NumPy code that built large temporaries or called NumPy many
+times per frame; the arithmetic is the same operation for operation, so the results are the
+same to the last bit, except sums (centroids, means), which add in input order where NumPy's
+pairwise summation may differ in the last bit. :func:`load_kernels` compiles them (or loads
+numba's on-disk cache) when the plugin opens.
 
 * :func:`ray_distances`: distance along each ray to the nearest segment (polygon step (b)).
 * :func:`segment_crossings`: crossing points of pairs of segments (polygon step (a)).
@@ -26,8 +26,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["ray_distances", "segment_crossings", "simplify_ring", "voxel_centroids", "group_extents", "group_means", "label_cells", "group_voxels", "grid_rays", "cell_valid_counts",
-           "percentile75_exceeds", "drop_edge_mask", "load_kernels"]
+__all__ = [
+    "ray_distances", "segment_crossings", "simplify_ring", "voxel_centroids", "group_extents", "group_means", "label_cells",
+    "group_voxels", "grid_rays", "cell_valid_counts", "percentile75_exceeds", "drop_edge_mask", "load_kernels",
+]
 
 
 @numba.njit(cache=True, nogil=True)
