@@ -25,7 +25,8 @@ field (taken from the sim's ground truth, standing in for the odometry; timing o
 manhattan-floor carries the orientation and re-runs LSD every ``lines_every`` frames as in the
 helmet profile. The machine is shared: both are medians measured in the same process, as wall
 time and as this process's CPU time (``cpu_ms_...``, which other processes' load inflates less);
-the 1-minute load average is reported with them.
+the 1-minute load average is reported with them. ``manhattan_floor_cpu_ms_median`` (``..._with_pose``)
+is manhattan-floor's own share (CPU).
 
 The last table ("bars") checks issue 4's bars per scene: sensed IoU median ≥ 0.90, unsafe
 fraction ≤ 1 % in 99 % of frames (p99), floor-normal and Manhattan errors ≤ 2° (p99 over the
@@ -78,7 +79,7 @@ def run_scene(scene: str, seed: int, frames: int, trajectory: str) -> dict:
     fs = FreeSpacePlugin()
     fs_sensed = FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=SENSED_RANGE_M))
     mf_pose, fs_pose = ManhattanFloor(), FreeSpacePlugin()
-    iou, unsafe, iou_s, unsafe_s, floor_err, manh_err, ms, ms_pose = ([] for _ in range(8))
+    iou, unsafe, iou_s, unsafe_s, floor_err, manh_err, ms, ms_pose, mf_ms, mf_ms_pose = ([] for _ in range(10))
     T0 = None
     try:
         while (frame := sensor.read()) is not None:
@@ -94,6 +95,7 @@ def run_scene(scene: str, seed: int, frames: int, trajectory: str) -> dict:
                 unsafe.append(0.0)
                 unsafe_s.append(0.0)
                 continue
+            mf_ms.append(t.copy())
             t += _apply(fs, state)
             ms.append(t)
             poly = polygon_camera_to_world(state.free_space.polygon_camera, T)
@@ -115,6 +117,7 @@ def run_scene(scene: str, seed: int, frames: int, trajectory: str) -> dict:
             posed = State(frame)
             posed.set("pose", np.linalg.inv(T0) @ T)
             t = _apply(mf_pose, posed)
+            mf_ms_pose.append(t.copy())
             if posed.floor is not None:
                 t += _apply(fs_pose, posed)
                 ms_pose.append(t)
@@ -138,6 +141,8 @@ def run_scene(scene: str, seed: int, frames: int, trajectory: str) -> dict:
         "ms_pose": [m[0] for m in ms_pose],
         "cpu_ms": [m[1] for m in ms],
         "cpu_ms_pose": [m[1] for m in ms_pose],
+        "mf_cpu_ms": [m[1] for m in mf_ms],
+        "mf_cpu_ms_pose": [m[1] for m in mf_ms_pose],
     }
 
 
@@ -167,10 +172,11 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     args = ap.parse_args(argv)
 
-    scenes, timing = {}, {"ms": [], "ms_pose": [], "cpu_ms": [], "cpu_ms_pose": []}
+    scenes, timing = {}, {"ms": [], "ms_pose": [], "cpu_ms": [], "cpu_ms_pose": [], "mf_cpu_ms": [], "mf_cpu_ms_pose": []}
     print(f"seed {args.seed}, {args.frames} frames per scene, trajectory {args.trajectory}")
     print(f"{'scene':12s} {'n':>4s} {'IoU':>6s} {'unsafe99':>8s} {'IoU4.5':>7s} {'uns4.5':>7s} {'floor°':>7s} "
-          f"{'fl99°':>6s} {'manh°':>6s} {'mh99°':>6s} {'ms':>6s} {'cpu':>5s} {'ms(pose)':>8s} {'cpu(pose)':>9s}")
+          f"{'fl99°':>6s} {'manh°':>6s} {'mh99°':>6s} {'ms':>6s} {'cpu':>5s} {'ms(pose)':>8s} {'cpu(pose)':>9s} {'mf cpu':>6s} "
+          f"{'mf(pose)':>8s}")
     for name in args.scenes:
         r = run_scene(name, args.seed, args.frames, args.trajectory)
         for key in timing:
@@ -178,13 +184,16 @@ def main(argv=None) -> int:
         medians = {key: _median(r.pop(key)) for key in list(timing)}
         r["ms_per_frame_median"], r["ms_per_frame_median_with_pose"] = medians["ms"], medians["ms_pose"]
         r["cpu_ms_per_frame_median"], r["cpu_ms_per_frame_median_with_pose"] = medians["cpu_ms"], medians["cpu_ms_pose"]
+        r["manhattan_floor_cpu_ms_median"] = medians["mf_cpu_ms"]
+        r["manhattan_floor_cpu_ms_median_with_pose"] = medians["mf_cpu_ms_pose"]
         r["bars"] = scene_bars(r)
         scenes[name] = r
         print(
             f"{name:12s} {r['frames']:4d} {r['iou_median']:6.3f} {r['unsafe_p99']:8.3f} {r['iou_median_sensed']:7.3f} "
             f"{r['unsafe_p99_sensed']:7.3f} {r['floor_err_deg']:7.2f} {r['floor_err_p99_deg']:6.2f} "
             f"{r['manhattan_err_deg']:6.2f} {r['manhattan_err_p99_deg']:6.2f} {medians['ms']:6.1f} "
-            f"{medians['cpu_ms']:5.1f} {medians['ms_pose']:8.1f} {medians['cpu_ms_pose']:9.1f}"
+            f"{medians['cpu_ms']:5.1f} {medians['ms_pose']:8.1f} {medians['cpu_ms_pose']:9.1f} {medians['mf_cpu_ms']:6.1f} "
+            f"{medians['mf_cpu_ms_pose']:8.1f}"
         )
     summary = {
         "scenes": scenes,
@@ -192,6 +201,8 @@ def main(argv=None) -> int:
         "ms_per_frame_median_with_pose": _median(timing["ms_pose"]),
         "cpu_ms_per_frame_median": _median(timing["cpu_ms"]),
         "cpu_ms_per_frame_median_with_pose": _median(timing["cpu_ms_pose"]),
+        "manhattan_floor_cpu_ms_median": _median(timing["mf_cpu_ms"]),
+        "manhattan_floor_cpu_ms_median_with_pose": _median(timing["mf_cpu_ms_pose"]),
         "load_average_1min": os.getloadavg()[0],
         "seed": args.seed,
         "frames_per_scene": args.frames,
@@ -219,6 +230,8 @@ def main(argv=None) -> int:
           f"{summary['ms_per_frame_median']:.1f} ms wall / {summary['cpu_ms_per_frame_median']:.1f} ms CPU; with a pose "
           f"{summary['ms_per_frame_median_with_pose']:.1f} ms wall / {summary['cpu_ms_per_frame_median_with_pose']:.1f} ms CPU; "
           f"load average {summary['load_average_1min']:.1f}")
+    print(f"manhattan-floor alone, CPU median: no pose {summary['manhattan_floor_cpu_ms_median']:.1f} ms, with a pose "
+          f"{summary['manhattan_floor_cpu_ms_median_with_pose']:.1f} ms")
     if args.json:
         print(json.dumps(summary))
     return 0
