@@ -37,15 +37,13 @@ run meanwhile); NumPy is left for the few large whole-array steps.
 
 from __future__ import annotations
 
-import functools
-
 import cv2
 import numpy as np
 from pydantic import Field
 
 from navaid import FreeSpace, Obstacle, PluginConfig, Scene, State, hookimpl
 
-from .kernels import cell_valid_counts, drop_edge_mask, grid_rays, group_extents, group_means, load_kernels, percentile75_exceeds
+from .kernels import drop_edge_mask, grid_rays, group_extents, group_means, load_kernels, percentile75_exceeds, valid_mask_u8
 from .obstacles import classify_heights, group_obstacles, voxel_downsample
 from .polygon import box_corners, free_space_polygon
 
@@ -89,25 +87,16 @@ def _grid_points(state: State, depth: np.ndarray, stride: int, max_depth: float)
     return pts, valid, rays
 
 
-@functools.cache
-def _area_fraction_table(stride: int) -> np.ndarray:
-    """(stride² + 1,): the fraction OpenCV's area interpolation gives a stride × stride cell of a
-    0/255 mask with k pixels set (the block mean, rounded to 1/255), for k = 0 … stride²."""
-    area = stride * stride
-    blocks = (np.arange(area)[None, :] < np.arange(area + 1)[:, None]).astype(np.uint8) * np.uint8(255)
-    image = blocks.reshape(area + 1, stride, stride).transpose(1, 0, 2).reshape(stride, (area + 1) * stride)
-    return cv2.resize(np.ascontiguousarray(image), (area + 1, 1), interpolation=cv2.INTER_AREA)[0] / 255.0
-
-
 def _cell_valid_fraction(depth: np.ndarray, stride: int, shape: tuple[int, int], max_depth: float) -> np.ndarray:
     """(h, w): the fraction of valid depth pixels in the stride × stride pixel cell of each grid
-    point (the grid point at its top left), rounded to 1/255 as OpenCV's area interpolation of the
-    0/255 valid mask rounds it. A random dropout of the grid pixel, frequent near the range limit,
-    leaves its cell mostly valid; a speckle seen through an opening leaves it empty."""
+    point (the grid point at its top left). A random dropout of the grid pixel, frequent near the
+    range limit, leaves its cell mostly valid; a speckle seen through an opening leaves it empty."""
     h, w = shape
     depth = np.ascontiguousarray(depth)
     lo, hi = depth.dtype.type(0.05), depth.dtype.type(max_depth)  # compared in the depth's dtype
-    return _area_fraction_table(stride)[cell_valid_counts(depth, lo, hi, stride, h, w)]
+    ok = valid_mask_u8(depth, lo, hi, h * stride, w * stride)
+    # area interpolation by an integer factor is the block mean (of 0/255, rounded to 1/255)
+    return cv2.resize(ok, (w, h), interpolation=cv2.INTER_AREA) / 255.0
 
 
 def _drop_edges(

@@ -12,8 +12,7 @@ numba's on-disk cache) when the plugin opens.
 * :func:`simplify_ring`: drop near-duplicate and collinear vertices of the polygon.
 * :func:`voxel_centroids`: the voxel-grid filter.
 * :func:`group_extents`, :func:`group_means`: per-group minima, maxima and means.
-* :func:`grid_rays`, :func:`cell_valid_counts`: the depth grid and its rays, the valid pixels of
-  each grid cell.
+* :func:`grid_rays`, :func:`valid_mask_u8`: the depth grid and its rays, the valid-pixel mask.
 * :func:`percentile75_exceeds`: the "camera sees past this point" test of a depth patch.
 * :func:`drop_edge_mask`: the column scan that finds where the floor ends at a drop.
 * :func:`label_cells`: connected components of integer cells (the Euclidean clustering and the
@@ -28,7 +27,7 @@ import numpy as np
 
 __all__ = [
     "ray_distances", "segment_crossings", "simplify_ring", "voxel_centroids", "group_extents", "group_means", "label_cells",
-    "group_voxels", "grid_rays", "cell_valid_counts", "percentile75_exceeds", "drop_edge_mask", "load_kernels",
+    "group_voxels", "grid_rays", "valid_mask_u8", "percentile75_exceeds", "drop_edge_mask", "load_kernels",
 ]
 
 
@@ -388,16 +387,15 @@ def grid_rays(depth, stride, fx, fy, cx, cy, max_depth):
 
 
 @numba.njit(cache=True, nogil=True)
-def cell_valid_counts(depth, lo, hi, stride, rows, cols):
-    """(rows, cols): how many pixels of each ``stride`` × ``stride`` cell (the grid point at its top
-    left) of ``depth`` lie strictly between ``lo`` and ``hi`` (compared in the depth's dtype; NaN
-    and pixels outside the image do not)."""
-    out = np.zeros((rows, cols), np.int64)
-    for r in range(min(rows * stride, depth.shape[0])):
-        for c in range(min(cols * stride, depth.shape[1])):
+def valid_mask_u8(depth, lo, hi, rows, cols):
+    """(rows, cols) uint8: 255 where ``depth`` (compared in its own dtype) lies strictly between
+    ``lo`` and ``hi`` (NaN: 0), 0 elsewhere and outside ``depth``."""
+    out = np.zeros((rows, cols), np.uint8)
+    for r in range(min(rows, depth.shape[0])):
+        for c in range(min(cols, depth.shape[1])):
             d = depth[r, c]
             if d > lo and d < hi:
-                out[r // stride, c // stride] += 1
+                out[r, c] = 255
     return out
 
 
@@ -491,7 +489,7 @@ def load_kernels() -> None:
     group_means(np.zeros((2, 6)), np.zeros(2, np.int64), 1)
     for depth in (np.ones((4, 4), np.float32), np.ones((4, 4))):
         grid_rays(depth, 2, 1.0, 1.0, 1.0, 1.0, 8.0)
-        cell_valid_counts(depth, depth.dtype.type(0.05), depth.dtype.type(8.0), 2, 2, 2)
+        valid_mask_u8(depth, depth.dtype.type(0.05), depth.dtype.type(8.0), 4, 4)
         percentile75_exceeds(depth, 1, 1, 6, 0.5)
     grid = np.ones((4, 4, 3))
     drop_edge_mask(grid, np.ones((4, 4)), np.ones((4, 4), np.bool_), np.ones((4, 4)), -np.ones((4, 4)), 1.0, 0.05, 0.003, 4.0, 0.1, 0.2)
