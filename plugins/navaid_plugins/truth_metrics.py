@@ -63,6 +63,8 @@ class TruthMetrics(Output):
         self.clearance_min = np.inf
         self.collisions = 0
         self._touching = False
+        # the inside test's library loads now, not on the first frame
+        points_in_polygon(np.zeros((1, 2)), np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]]))
 
     def emit(self, state) -> None:
         truth = state.frame.truth or {}

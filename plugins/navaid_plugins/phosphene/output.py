@@ -97,7 +97,7 @@ class PhospheneOutput(Output):
             if "png" in wants:
                 self._sinks["png"] = PngFrames(out / "phosphenes")
             if "mp4" in wants:
-                self._sinks["mp4"] = Mp4Video(out / "phosphenes.mp4", cfg.fps)
+                self._sinks["mp4"] = Mp4Video(out / "phosphenes.mp4", cfg.fps, (cfg.display_height, cfg.display_width))
             if "panel-png" in wants:
                 self._sinks["panel-png"] = PngFrames(out / "panel")
             if "panel-mp4" in wants:

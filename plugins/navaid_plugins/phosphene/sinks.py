@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import cv2
-import imageio.v2 as imageio
+import imageio_ffmpeg
 import numpy as np
 
 __all__ = ["PngFrames", "Mp4Video"]
@@ -33,22 +33,35 @@ class PngFrames:
 
 
 class Mp4Video:
-    """An H.264 MP4 (yuv420p, so players and browsers open it) at ``fps`` frames/s; the writer
-    opens on the first frame, whose size all later frames must have."""
+    """An H.264 MP4 (yuv420p, so players and browsers open it) at ``fps`` frames/s. With ``size``
+    ((height, width) px) the encoder (an ffmpeg process) starts now, so the first frame is not
+    late; without, it starts on the first frame. Every frame must have that size."""
 
-    def __init__(self, path: Path, fps: float):
+    def __init__(self, path: Path, fps: float, size: tuple[int, int] | None = None):
         self.path = Path(path)
         self.fps = fps
         self._writer = None
+        self._size: tuple[int, int] | None = None
         self.written = 0
+        if size is not None:
+            self._start(size)
+
+    def _start(self, size: tuple[int, int]) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        height, width = size
+        self._writer = imageio_ffmpeg.write_frames(
+            str(self.path), (width, height), fps=self.fps, codec="libx264", quality=8,
+            pix_fmt_out="yuv420p", macro_block_size=2,
+        )
+        self._writer.send(None)  # starts ffmpeg
+        self._size = (height, width)
 
     def write(self, image: np.ndarray, index: int) -> None:
         if self._writer is None:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._writer = imageio.get_writer(
-                str(self.path), fps=self.fps, codec="libx264", quality=8, pixelformat="yuv420p", macro_block_size=2
-            )
-        self._writer.append_data(_rgb(image))
+            self._start(image.shape[:2])
+        if image.shape[:2] != self._size:
+            raise ValueError(f"{self.path.name}: a {image.shape[1]}x{image.shape[0]} px frame in a {self._size[1]}x{self._size[0]} px video")
+        self._writer.send(np.ascontiguousarray(_rgb(image), dtype=np.uint8))
         self.written += 1
 
     def close(self) -> None:
