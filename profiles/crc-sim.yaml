@@ -11,6 +11,6 @@ outputs:
   - {plugin: rolling-tip, port: /dev/null, max_yaw_rate_deg_s: 30, slip_threshold_deg_s: 2}
   - {plugin: speech, wav_dir: speech}
 # Realtime on 2 cores: the walk is rendered when the sensor opens (the SR4000 costs the host nothing);
-# VRO-FICP, the Manhattan frame and the recogniser each run in a process of their own, and three
-# frames may be in flight so that all stages overlap (crc-sim has a throughput bar, no latency bar).
-run: {mode: realtime, processes: [vro-ficp, manhattan-floor, gmm-recognizer], in_flight: 3}
+# the recogniser, the stage that spends most time in Python, runs in a process of its own, and three
+# frames may be in flight so that the stages overlap (crc-sim has a throughput bar, no latency bar).
+run: {mode: realtime, processes: [gmm-recognizer], in_flight: 3}

@@ -10,6 +10,5 @@ sensor: {plugin: sim, scene: corridor, trajectory: straight, seed: 0, prerender:
 outputs:
   - {plugin: phosphene, mode: chess-floor, phosphenes: 1862, focal_px: 525, levels: 3, sinks: [mp4]}
   - {plugin: truth-metrics}
-# Realtime on 2 cores: the walk is rendered when the sensor opens (a camera costs the host nothing),
-# and the two scene plugins that spend most of their time in Python run in processes of their own.
-run: {mode: realtime, processes: [manhattan-floor, free-space]}
+# Realtime on 2 cores: the walk is rendered when the sensor opens (a camera costs the host nothing).
+run: {mode: realtime}
