@@ -300,7 +300,8 @@ class _Proxy:
     #: CPU time (ms) of the last call in the child, added to this thread's in report.json
     child_cpu_ms: float = 0.0
 
-    def _adopt(self, inner: Plugin) -> None:
+    def __init__(self, inner: Plugin):
+        Plugin.__init__(self, inner.config, inner.context)
         self.inner = inner
         self.name = inner.name
         self.needs, self.uses, self.provides = tuple(inner.needs), tuple(inner.uses), tuple(inner.provides)
@@ -337,10 +338,6 @@ class _Proxy:
 class ProcessEstimator(_Proxy, Estimator):
     """An estimator plugin run in a child process."""
 
-    def __init__(self, inner: Estimator):
-        Estimator.__init__(self, inner.config, inner.context)
-        self._adopt(inner)
-
     def process(self, state: State) -> Mapping[str, Any] | None:
         return self._call("process", self._hand(state))
 
@@ -348,20 +345,11 @@ class ProcessEstimator(_Proxy, Estimator):
 class ProcessScene(_Proxy, Scene):
     """A scene plugin run in a child process."""
 
-    def __init__(self, inner: Scene):
-        Scene.__init__(self, inner.config, inner.context)
-        self._adopt(inner)
-
-    def process(self, state: State) -> Mapping[str, Any] | None:
-        return self._call("process", self._hand(state))
+    process = ProcessEstimator.process
 
 
 class ProcessOutput(_Proxy, Output):
     """An output plugin run in a child process."""
-
-    def __init__(self, inner: Output):
-        Output.__init__(self, inner.config, inner.context)
-        self._adopt(inner)
 
     def emit(self, state: State) -> Mapping[str, Any] | None:
         return self._call("emit", self._hand(state))
@@ -372,8 +360,7 @@ class ProcessSensor(_Proxy, Sensor):
     its stats from the child at the end of the run."""
 
     def __init__(self, inner: Sensor):
-        Sensor.__init__(self, inner.config, inner.context)
-        self._adopt(inner)
+        super().__init__(inner)
         self.live = inner.live
         self._stats: dict[str, Any] = {}
         self._ended = False

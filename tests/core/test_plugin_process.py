@@ -90,21 +90,27 @@ def test_sensor_error_in_the_child_ends_the_run_with_outputs_flushed(tmp_path, m
     assert len((tmp_path / "state.jsonl").read_text().splitlines()) == 5
 
 
-def test_a_killed_sensor_process_is_reported_and_the_run_ends_cleanly(tmp_path, memory_registry):
-    data = {**MEMORY, "sensor": {"plugin": "memory", "frames": 3000}}  # 100 s at 30 Hz, realtime
-    pipeline = Pipeline.build(profile_from_dict({"name": "t", **data, "run": {"processes": ["memory"]}}, memory_registry),
-                              memory_registry, out_dir=tmp_path)
-    runner = Runner(pipeline, out_dir=tmp_path, mode="realtime")
+def _run_and_kill(registry, data, out, name: str):
+    """A realtime run with plugin ``name`` in a child process, killed (SIGKILL) after 5 frames."""
+    pipeline = Pipeline.build(profile_from_dict({"name": "t", **data, "run": {"processes": [name]}}, registry),
+                              registry, out_dir=out)
+    runner = Runner(pipeline, out_dir=out, mode="realtime")
     done: dict = {}
     thread = threading.Thread(target=lambda: done.setdefault("result", runner.run()))
     thread.start()
     deadline = time.monotonic() + 30
     while runner.frames < 5 and time.monotonic() < deadline:
         time.sleep(0.02)
-    os.kill(pipeline.sensor._child.process.pid, signal.SIGKILL)
-    thread.join(timeout=30)
+    (victim,) = [p for p in pipeline.plugins() if pipeline.label(p) == name]
+    os.kill(victim._child.process.pid, signal.SIGKILL)
+    thread.join(timeout=60)
     assert not thread.is_alive()
-    result = done["result"]
+    return done["result"], pipeline
+
+
+def test_a_killed_sensor_process_is_reported_and_the_run_ends_cleanly(tmp_path, memory_registry):
+    data = {**MEMORY, "sensor": {"plugin": "memory", "frames": 3000}}  # 100 s at 30 Hz, realtime
+    result, pipeline = _run_and_kill(memory_registry, data, tmp_path, "memory")
     assert result.exit_code == 1
     assert result.report["sensor_error"] == "the memory process ended unexpectedly (exit code -9)"
     assert 5 <= result.frames < 3000
@@ -114,19 +120,7 @@ def test_a_killed_sensor_process_is_reported_and_the_run_ends_cleanly(tmp_path, 
 
 def test_a_killed_stage_process_is_a_counted_fault_and_the_run_goes_on(tmp_path, memory_registry):
     data = {**MEMORY, "sensor": {"plugin": "memory", "frames": 90}}  # 3 s at 30 Hz, realtime
-    pipeline = Pipeline.build(
-        profile_from_dict({"name": "t", **data, "run": {"processes": ["null-estimator"]}}, memory_registry),
-        memory_registry, out_dir=tmp_path)
-    runner = Runner(pipeline, out_dir=tmp_path, mode="realtime")
-    done: dict = {}
-    thread = threading.Thread(target=lambda: done.setdefault("result", runner.run()))
-    thread.start()
-    deadline = time.monotonic() + 30
-    while runner.frames < 5 and time.monotonic() < deadline:
-        time.sleep(0.02)
-    os.kill(pipeline.estimators[0]._child.process.pid, signal.SIGKILL)
-    thread.join(timeout=60)
-    result = done["result"]
+    result, _ = _run_and_kill(memory_registry, data, tmp_path, "null-estimator")
     assert result.exit_code == 0 and result.report["sensor_error"] is None
     assert result.frames + result.report["dropped"] == 90
     assert 0 < result.report["error_counts"]["null-estimator"] < result.frames
