@@ -11,9 +11,13 @@ can lie within ``max_distance_m`` of it: a sample at that distance projects at m
 f·d/(z − d) pixels away (z the point's depth, f the focal length, a bound exact up to the lens
 distortion the fitted pinhole leaves out), so the correspondences are those of an exhaustive
 nearest-neighbour search gated at ``max_distance_m`` (what a k-d tree gave before) while the
-search stays bounded (at most ``max_window`` cells each side). This replaces the k-d tree: no
-tree to build per view, and the whole step (association, Huber weights, JᵀWJ and JᵀWr) runs in
-one compiled pass that releases the GIL.
+search stays bounded (at most ``max_window`` cells each side). Within the window the cells are
+visited ring by ring outwards from the projection, and the search stops once no farther ring can
+hold a nearer sample (the bound, widened by the fitted pinhole's largest residual e, is derived
+in the kernel): the correspondences are those of examining the whole window, found ~3× faster on
+the sim's pinhole points (usually within two rings); on SR4000 XYZ (e ≈ 12 px) most of the
+window is still examined. This replaces the k-d tree: no tree to build per view, and the whole
+step (association, Huber weights, JᵀWJ and JᵀWr) runs in one compiled pass that releases the GIL.
 """
 
 from __future__ import annotations
