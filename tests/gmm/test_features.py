@@ -86,3 +86,41 @@ def test_box_faces_are_parallelepiped_shaped():
         # no ground or wall patch is box-shaped
         assert not any(4 in a.hlf.vectors[i] for i, t in enumerate(truth) if t == "ground")
     assert found >= 3
+
+
+def test_stairs_down_ground_is_where_the_user_stands():
+    """On stairs going down the ground is the landing at the camera's foot when it is seen (not
+    the lower landing), and it is no step-shape of its own (so a stairway object is mostly treads)."""
+    seen, right = 0, 0
+    for i in range(16):
+        lf = labelled("stairway", i, kind="type1", seed=0)
+        if lf.spec.dims["up"]:
+            continue
+        a = analyse(lf.frame)
+        truth = patch_truth(a, lf.class_labels)
+        h = lf.spec.camera_height
+        landing = [p for p, t in zip(a.patches, truth) if t == "ground" and p.A > 0.1 and p.O < np.radians(10)
+                   and abs(a.level.camera_height - p.centroid[2] - h) < 0.05]
+        if not landing:
+            continue  # the landing under the camera is out of view
+        seen += 1
+        right += abs(a.level.camera_height - h) < 0.05
+        if a.ground_index is not None:
+            assert 3 not in a.hlf.vectors[a.ground_index]
+    assert seen >= 2 and right >= 0.8 * seen
+
+
+def test_free_edges_of_a_box_seen_close():
+    """A box face seen from close by (its top above the image) has free left/right edges: the
+    range jumps to the wall behind; the floor's edges at the walls are not free."""
+    faces = 0
+    for i in range(10):
+        lf = labelled("parallelepiped", i, kind="type1", seed=0)
+        a = analyse(lf.frame)
+        truth = patch_truth(a, lf.class_labels)
+        for p, t in zip(a.patches, truth):
+            if t == "parallelepiped" and p.O > np.radians(70) and p.pixels.size > 1500 and p.free_sides:
+                faces += 1
+            if t == "ground" and p.pixels.size > 3000:
+                assert not p.free_top
+    assert faces >= 2

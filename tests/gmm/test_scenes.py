@@ -200,3 +200,25 @@ def test_rgbd_mode_and_coverage():
     est = coverage(table_boxes, spec.world_from_camera)
     # un-occluded projection ≥ what the renderer labels (the table occludes only itself here)
     assert est >= tof.class_fractions()["table"] - 0.01
+
+
+def test_door_leaf_hides_a_side_of_the_opening_from_the_coverage():
+    """A leaf swung into the camera's room is an occluder: each side of the opening must cover
+    its minimum fraction of the image where the leaf does not hide it."""
+    from navaid_plugins.gmm_recognizer.scenes import _site
+    from navaid_plugins.gmm_recognizer.scenes_sites import MIN_COVER
+
+    checked = 0
+    for spec in draw_specs("doorway", 12, seed=3, kind="type2"):
+        site = _site(spec.cls, spec.dims, spec.layout, spec.scene_entropy)
+        if spec.dims["side"] != 1:
+            assert site.occluders == []
+            continue
+        assert site.occluders
+        T = spec.world_from_camera
+        for boxes, need in site.cover:
+            seen = coverage(boxes, T, occluders=site.occluders)
+            assert need == MIN_COVER and seen >= need
+            assert seen <= coverage(boxes, T) + 1e-9
+        checked += 1
+    assert checked >= 3

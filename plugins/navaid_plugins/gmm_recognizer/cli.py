@@ -8,7 +8,7 @@ import shlex
 import click
 import numpy as np
 
-from .gmm import CLASSES
+from .gmm import CLASSES, REG_COVAR
 from .model import SHIPPED_MODEL, load_model, save_model
 
 #: Table II of Ye et al. 2016: success rates on Type I and Type II data.
@@ -26,12 +26,13 @@ def _ints(text: str) -> list[int]:
         raise click.BadParameter(f"{text!r} is not a comma-separated list of integers") from None
 
 
-def train_command_line(out: str, seeds: list[int], n_scenes: int, modes: list[str], threshold: float, outliers: float) -> str:
+def train_command_line(out: str, seeds: list[int], n_scenes: int, modes: list[str], threshold: float, outliers: float,
+                       reg_covar: float) -> str:
     """The ``navaid gmm train`` command that reproduces a model, every option spelled out (so it
     does not depend on the defaults of the day); ``out`` as given (relative to the checkout root
     for the shipped model)."""
     args = ["--out", out, "--seeds", ",".join(map(str, seeds)), "--scenes", str(n_scenes),
-            "--modes", ",".join(modes), "--threshold", f"{threshold:g}", "--outliers", f"{outliers:g}"]
+            "--modes", ",".join(modes), "--threshold", f"{threshold:g}", "--outliers", f"{outliers:g}", "--reg-covar", f"{reg_covar:g}"]
     return "navaid gmm train " + " ".join(shlex.quote(a) for a in args)
 
 
@@ -47,18 +48,19 @@ def gmm_group() -> None:
 @click.option("--modes", default="tof,rgbd", show_default=True, help="sim modes to render (tof, rgbd)")
 @click.option("--threshold", default=0.1, show_default=True, type=click.FloatRange(0.001, 1.0), help="relative mean change of p(x|λ) below which no component is added")
 @click.option("--outliers", default=0.02, show_default=True, type=click.FloatRange(0.0, 0.2), help="share of the least likely training vectors set aside before p_min is taken")
-def train_command(out: str, seeds: str, n_scenes: int, modes: str, threshold: float, outliers: float) -> None:
+@click.option("--reg-covar", default=REG_COVAR, show_default=True, type=click.FloatRange(1e-6, 0.1), help="variance added to every covariance's diagonal (the noise floor of the features)")
+def train_command(out: str, seeds: str, n_scenes: int, modes: str, threshold: float, outliers: float, reg_covar: float) -> None:
     """Train the 8 O_k-GMMs on Type I sim scenes and write the model."""
     from .training import collect, train
 
     seed_list = _ints(seeds)
     mode_list = [m.strip() for m in modes.split(",") if m.strip()]
     data = collect(seed_list, n_scenes, mode_list)
-    gmms = train(data, threshold, outlier_share=outliers)
-    command = train_command_line(out, seed_list, n_scenes, mode_list, threshold, outliers)
+    gmms = train(data, threshold, outlier_share=outliers, reg_covar=reg_covar)
+    command = train_command_line(out, seed_list, n_scenes, mode_list, threshold, outliers, reg_covar)
     training = {
         "seeds": seed_list, "scenes_per_class": n_scenes, "modes": mode_list, "frames": data.frames,
-        "threshold": threshold, "outlier_share": outliers, "vectors": {c: g.n_train for c, g in gmms.items()}, "components": {c: g.M for c, g in gmms.items()},
+        "threshold": threshold, "outlier_share": outliers, "reg_covar": reg_covar, "vectors": {c: g.n_train for c, g in gmms.items()}, "components": {c: g.M for c, g in gmms.items()},
     }
     save_model(out, gmms, command, training)
     click.echo(f"wrote {out}: " + ", ".join(f"{c} M={g.M} ({g.n_train} vectors)" for c, g in gmms.items()))

@@ -62,13 +62,33 @@ class OrganisedCloud:
     def shape(self) -> tuple[int, int]:
         return self.points.shape[:2]
 
-    def area(self, pixels: np.ndarray, normal: np.ndarray) -> float:
-        """Area (m²) of the surface of unit ``normal`` (camera frame) that the grid pixels
-        ``pixels`` (flat) see: Σ dA, dA = z³ / (fx·fy·|n·P|), at most 20× the frontal area."""
-        p = self.points.reshape(-1, 3)[pixels].astype(np.float64)
-        z = p[:, 2]
-        cos = np.maximum(np.abs(p @ normal), 0.05 * np.linalg.norm(p, axis=-1))
-        return float(np.sum(z**3 / (self.fx * self.fy * np.maximum(cos, 1e-9))))
+    def areas(self, pixels: list[np.ndarray], normals: list[np.ndarray]) -> list[float]:
+        """Area (m²) of each surface of unit normal ``normals[k]`` (camera frame) that the grid
+        pixels ``pixels[k]`` (flat) see: Σ dA, dA = z³ / (fx·fy·|n·P|), at most 20× the frontal
+        area."""
+        if not pixels:
+            return []
+        flat = self.points.reshape(-1, 3)
+        starts = np.concatenate([[0], np.cumsum([len(p) for p in pixels])]).astype(np.int64)
+        out = _areas(flat, np.concatenate(pixels).astype(np.int64), starts, np.asarray(normals, np.float64), self.fx * self.fy)
+        return out.tolist()
+
+
+@numba.njit(cache=True, nogil=True)
+def _areas(points, pixels, starts, normals, fxfy):
+    """Σ z³ / (fx·fy·max(|n·P|, 0.05·|P|)) over each run pixels[starts[k]:starts[k+1]]."""
+    n = starts.size - 1
+    out = np.zeros(n)
+    for k in range(n):
+        nx, ny, nz = normals[k, 0], normals[k, 1], normals[k, 2]
+        total = 0.0
+        for q in range(starts[k], starts[k + 1]):
+            j = pixels[q]
+            x, y, z = float(points[j, 0]), float(points[j, 1]), float(points[j, 2])
+            cos = max(abs(nx * x + ny * y + nz * z), 0.05 * np.sqrt(x * x + y * y + z * z), 1e-9)
+            total += z * z * z / (fxfy * cos)
+        out[k] = total
+    return out
 
 
 def grid_step(width: int, max_width: int) -> int:
@@ -89,7 +109,7 @@ def _frame_points(frame: Frame) -> np.ndarray:
     return np.stack([u[None, :] * z, v[:, None] * z, z], axis=-1)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _gradient_normals(p, valid, k, jump):
     """Unnormalised cross products of the central differences at offset ``k`` (see the module
     docstring) and the mask of pixels that have one."""
@@ -136,18 +156,54 @@ def _median_along_rays(p: np.ndarray, valid: np.ndarray, ksize: int) -> np.ndarr
     return p * scale[..., None]
 
 
-def _window_normals(p: np.ndarray, valid: np.ndarray, k: int, radius: int, jump: float, agree: float):
-    """(unit normals towards the camera (h, w, 3), mask) at one scale (see the module docstring)."""
+@numba.njit(cache=True, nogil=True)
+def _window_normals(p, valid, k, radius, jump, agree):
+    """(unit normals towards the camera (h, w, 3), mask) at one scale (see the module
+    docstring): the (2·radius+1)² window sums of the unit gradient normals and of their count
+    (zero outside the image), by running sums along rows then columns."""
     raw, ok = _gradient_normals(p, valid, k, jump)
-    size = (2 * radius + 1, 2 * radius + 1)
-    summed = cv2.boxFilter(raw, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    count = cv2.boxFilter(ok.astype(np.float32), -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    norm = np.linalg.norm(summed, axis=-1)
-    # a pixel keeps its normal when most of its window has one and the window's normals agree
-    has = ok & (count >= 0.5 * size[0] * size[1]) & (norm >= agree * np.maximum(count, 1.0))
-    n = summed / np.maximum(norm, 1e-12)[..., None]
-    flip = np.einsum("hwc,hwc->hw", n, p) > 0
-    n[flip] *= -1.0
+    h, w = ok.shape
+    cnt = ok.astype(np.float64)
+    acc = np.zeros((4, h, w))  # Σ n_x, Σ n_y, Σ n_z, count along the rows
+    for v in range(h):
+        for c in range(4):
+            run = 0.0
+            for u in range(-radius, w + radius):
+                add, sub = u + radius, u - radius - 1
+                if add < w:
+                    run += cnt[v, add] if c == 3 else raw[v, add, c]
+                if sub >= 0 and sub < w:
+                    run -= cnt[v, sub] if c == 3 else raw[v, sub, c]
+                if u >= 0 and u < w:
+                    acc[c, v, u] = run
+    total = np.zeros((4, h, w))  # then along the columns
+    for c in range(4):
+        for u in range(w):
+            run = 0.0
+            for v in range(-radius, h + radius):
+                add, sub = v + radius, v - radius - 1
+                if add < h:
+                    run += acc[c, add, u]
+                if sub >= 0 and sub < h:
+                    run -= acc[c, sub, u]
+                if v >= 0 and v < h:
+                    total[c, v, u] = run
+    n = np.zeros((h, w, 3), np.float32)
+    has = np.zeros((h, w), np.bool_)
+    least = 0.5 * (2 * radius + 1) ** 2
+    for v in range(h):
+        for u in range(w):
+            sx, sy, sz, count = total[0, v, u], total[1, v, u], total[2, v, u], total[3, v, u]
+            norm = np.sqrt(sx * sx + sy * sy + sz * sz)
+            # a pixel keeps its normal when most of its window has one and the window's normals agree
+            if not ok[v, u] or count < least - 1e-9 or norm < agree * max(count, 1.0) or norm < 1e-12:
+                continue
+            if sx * p[v, u, 0] + sy * p[v, u, 1] + sz * p[v, u, 2] > 0:
+                norm = -norm
+            n[v, u, 0] = sx / norm
+            n[v, u, 1] = sy / norm
+            n[v, u, 2] = sz / norm
+            has[v, u] = True
     return n, has
 
 

@@ -7,7 +7,7 @@ standalone objects.
 
 An object's geometry is measured in the level frame (:mod:`.up`): ``position`` the centroid of its
 points (for a doorway the centre of the opening on the floor), ``extent`` (width, depth, height)
-the 2–98 % spread of its points along its horizontal principal axes and up; ``distance`` the
+the 2–98 % spread of its patches' boundary samples (where a planar region's extremes lie) along its horizontal principal axes and up; ``distance`` the
 horizontal distance from the camera (the user), ``bearing`` atan2(y, x) (rad, positive left of the
 camera's facing); ``confidence`` the best confidence of its planes.
 """
@@ -70,8 +70,12 @@ def _groups(members: list[int], Q: np.ndarray) -> list[list[int]]:
     return out
 
 
-def _geometry(points: np.ndarray, patches: list[Patch]) -> tuple[np.ndarray, np.ndarray]:
-    centre = points.mean(axis=0)
+def _geometry(patches: list[Patch]) -> tuple[np.ndarray, np.ndarray]:
+    """(centroid of the patches' points, 2–98 % spreads of their boundary samples along the
+    width and depth axes and up)."""
+    weights = np.array([len(p.pixels) for p in patches], float)
+    centre = np.average([p.centroid for p in patches], axis=0, weights=weights)
+    points = np.concatenate([p.sample for p in patches])
     vertical = [p for p in patches if abs(p.normal[2]) < 0.5]
     if vertical:
         n = max(vertical, key=lambda p: p.A).normal
@@ -81,11 +85,9 @@ def _geometry(points: np.ndarray, patches: list[Patch]) -> tuple[np.ndarray, np.
         _, vecs = np.linalg.eigh(xy.T @ xy)
         depth_axis = vecs[:, 0]
     width_axis = np.array([-depth_axis[1], depth_axis[0]])
-    spread = []
-    for values in (points[:, :2] @ width_axis, points[:, :2] @ depth_axis, points[:, 2]):
-        lo, hi = np.percentile(values, [2, 98])
-        spread.append(hi - lo)
-    return centre, np.array(spread)
+    values = np.stack([points[:, :2] @ width_axis, points[:, :2] @ depth_axis, points[:, 2]], axis=1)
+    lo, hi = np.percentile(values, [2, 98], axis=0)
+    return centre, hi - lo
 
 
 def cluster_planes(patches: list[Patch], labels: list[PlaneLabel], hlf: HlfResult) -> list[RecognisedObject]:
@@ -98,8 +100,7 @@ def cluster_planes(patches: list[Patch], labels: list[PlaneLabel], hlf: HlfResul
         groups = _groups(G, hlf.Q[k]) if cls in CLUSTERED else [[i] for i in G]
         for group in groups:
             members = [patches[i] for i in group]
-            pts = np.concatenate([p.points for p in members])
-            position, extent = _geometry(pts, members)
+            position, extent = _geometry(members)
             anchor = position.copy()
             if cls == "doorway":
                 centres = [hlf.door_centres[i] for i in group if i in hlf.door_centres]

@@ -92,24 +92,33 @@ class ObjectGMM:
         return cls(d["cls"], d["weights"], d["means"], d["covariances"], d["log_p_min"], d["log_p_quantiles"], d["n_train"])
 
 
-def _fit(x: np.ndarray, m: int, seed: int):
+#: default variance added to the diagonal of every covariance (sklearn's ``reg_covar``): a floor
+#: of 0.03 (rad, m², m) standard deviation, the measurement noise of real frames (a wall's
+#: orientation from an estimated up direction is a degree or two off vertical, where the sim's are
+#: within 0.2°).
+REG_COVAR = 1e-3
+
+
+def _fit(x: np.ndarray, m: int, seed: int, reg_covar: float):
     from sklearn.mixture import GaussianMixture
 
-    return GaussianMixture(m, covariance_type="full", reg_covar=1e-4, n_init=2, random_state=seed).fit(x)
+    return GaussianMixture(m, covariance_type="full", reg_covar=reg_covar, n_init=2, random_state=seed).fit(x)
 
 
 def train_object_gmm(
-    cls: str, x: np.ndarray, threshold: float = 0.1, max_components: int = 8, seed: int = 0, outlier_share: float = 0.02
+    cls: str, x: np.ndarray, threshold: float = 0.1, max_components: int = 8, seed: int = 0, outlier_share: float = 0.02,
+    reg_covar: float = REG_COVAR,
 ) -> ObjectGMM:
     """Train the O_k-GMM of class ``cls`` on its vectors ``x`` (n, D), choosing M and p_min^k as
-    in the module docstring (M at most ``max_components`` and at most n/10)."""
+    in the module docstring (M at most ``max_components`` and at most n/10; ``reg_covar`` added
+    to the covariances' diagonals)."""
     x = np.asarray(x, float)
     if len(x) < x.shape[1] + 1:
         raise ValueError(f"{cls}: {len(x)} training vectors are too few for a {x.shape[1]}-D GMM")
     limit = max(1, min(max_components, len(x) // 10))
-    current = _fit(x, 1, seed)
+    current = _fit(x, 1, seed, reg_covar)
     for m in range(1, limit):
-        nxt = _fit(x, m + 1, seed)
+        nxt = _fit(x, m + 1, seed, reg_covar)
         p, q = np.exp(current.score_samples(x)), np.exp(nxt.score_samples(x))
         if np.mean(np.abs(p - q)) < threshold * np.mean(p):
             break

@@ -7,7 +7,8 @@ object model; a patch that has one is a *complex plane* and gets the HLF vector:
 
 HLF-1, co-planar with distance d (doorway): A and B vertical and coplanar, not adjacent,
     d = plane-distance (the opening's width). A wall whose opening is bridged by a lintel is one
-    patch; its coplanar parts below ``DOOR_BAND_M`` are split at the widest gap between them
+    patch; its coplanar parts in ``DOOR_BAND_M`` above the ground (in its lowest ``LOW_BAND_M``
+    when the ground height is assumed, not measured) are split at the widest gap between them
     (d = the gap) and the patch is its own partner (Q_1[i, i]).
 HLF-2, parallel and face-to-face with distance d (hallway): A and B vertical, parallel, not
     coplanar, their normals (towards the viewer) opposite, overlapping along the corridor,
@@ -16,14 +17,20 @@ HLF-3, step-shape with distance d (stairway): A and C parallel, of the same orie
     each other (plane-distance below ``STEP_NEAR_M``: joined by the riser or tread B between
     them) and offset by one step: horizontal A, C differ in height by d (the riser); vertical
     A, C face the same way, are d apart (the tread) and a horizontal B (the tread) is adjacent to
-    both.
+    both. Our addition for a flight seen from afar or from above (at 176×144 a tread is a few
+    pixels deep and the treads and risers blur into one slanted patch): a patch of at least
+    ``FLIGHT_AREA_M2`` sloped by ``FLIGHT_SLOPE_RAD`` (:mod:`.up`) (stairs rise 23–39°; no ramp is that
+    steep) that spans two risers in height; d = its height span; Q_3[i, i].
 HLF-4, parallelepiped-shape (box): A adjacent and perpendicular to B, meeting at a convex edge
     (each lies behind the other's plane), both at least ``FACE_M`` across (a table top's 3 cm
     edge, or a doorway jamb's 10–12 cm reveal, is no box face). Vector [O, A, H]. Our addition
     for a box seen from below its top (a cane's camera before a stack of boxes sees only their
     fronts): a vertical face at least ``FACE_M`` across, standing on the ground (lowest point
     below ``STANDING_M``), lower than ``DOOR_BAND_M``'s top, whose upper edge is free
-    (:attr:`Patch.free_top`); Q_4[i, i].
+    (:attr:`Patch.free_top`), or at most ``BOX_SIDE_M`` wide with a free left or right edge
+    (:attr:`Patch.free_sides`: a box seen face-on from close by, its top above the image, or a
+    stack's front whose top is cut by the image), and not hanging over a horizontal patch (HLF-5
+    with d2 below ``OVERHANG_M``: a monitor's screen above its desk also has free edges); Q_4[i, i].
 HLF-5, side-above with distances d1, d2 (monitor): vertical A entirely above horizontal B;
     d1 = A's projection-distance to B (m), d2 = the minimum horizontal distance between A's points
     projected onto B and B's points (m).
@@ -33,9 +40,13 @@ HLF-6, above-with-distance d (table): horizontal A above a parallel horizontal B
     height was measured (``ground_index``), B is the ground plane and d = A's height above it.
 
 The paper calls the HLFs mutually exclusive; here a patch may have several HLFs with different
-partners, except that a step-shape explains a convex edge and a height above a lower tread
-(HLF-3 suppresses HLF-4 and HLF-6) and a convex edge explains a box top above the ground (HLF-4
-suppresses HLF-6). The ranges of d below are this implementation's (broad) choice; the GMMs do
+partners (the GMM-PC picks among them), except that a step-shape explains a convex edge and a
+height above a lower tread (HLF-3 suppresses HLF-4 and HLF-6). A box top and a table top with
+its apron both have a convex edge above the ground: both get HLF-4 and HLF-6 vectors. The patch
+the ground height was measured on (``ground_index``) is the ground the user stands on: it has no
+step-shape of its own (it may still be C of the first tread's; without this the landing at the
+top of a stairway going down is a step-shape with the first tread, and the stairway object is
+mostly ground). The ranges of d below are this implementation's (broad) choice; the GMMs do
 the fine discrimination.
 """
 
@@ -47,6 +58,7 @@ import numpy as np
 
 from .llf import LLF
 from .patches import Patch, plane_basis
+from .up import FLIGHT_AREA_M2, FLIGHT_SLOPE_RAD
 
 __all__ = ["HLF_NAMES", "HLF_DIMS", "HlfResult", "extract_hlf"]
 
@@ -71,11 +83,14 @@ STEP_RISE_M = (0.08, 0.30)
 STEP_RUN_M = (0.15, 0.50)
 CONVEX_M = 0.02
 FACE_M = 0.15
+BOX_SIDE_M = 1.15
+OVERHANG_M = 0.1
 STANDING_M = 0.15
 ABOVE_D1_M = (0.04, 0.6)
 ABOVE_D2_M = 0.6
 TABLE_D_M = (0.25, 1.6)
 GAP_BIN_M = 0.05
+LOW_BAND_M = 0.8
 
 
 @dataclass
@@ -89,10 +104,14 @@ class HlfResult:
     door_centres: dict[int, np.ndarray] = field(default_factory=dict)
 
 
-def _internal_gap(p: Patch) -> tuple[float, np.ndarray] | None:
+def _internal_gap(p: Patch, ground_measured: bool) -> tuple[float, np.ndarray] | None:
     """(width, level (x, y) centre) of the widest gap between coplanar parts of a vertical
-    patch below the door band's top, or None."""
-    band = p.points[(p.points[:, 2] > DOOR_BAND_M[0]) & (p.points[:, 2] < DOOR_BAND_M[1])]
+    patch in the door band (``DOOR_BAND_M`` above a measured ground; else, the heights being
+    a guess, the patch's lowest ``LOW_BAND_M``: the lowest visible part of a wall is below a
+    lintel, the camera being lower than a door), or None."""
+    z = p.points[:, 2]
+    lo, hi = DOOR_BAND_M if ground_measured else (z.min(), z.min() + LOW_BAND_M)
+    band = p.points[(z > lo) & (z < hi)]
     if len(band) < 20:
         return None
     axis = plane_basis(p.normal)[0]
@@ -153,7 +172,7 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None = None)
                 found[1] = (D[i, best],)
                 door_centres[i] = _closest_midpoint(a, patches[best])
             else:
-                gap = _internal_gap(a)
+                gap = _internal_gap(a, ground_index is not None)
                 if gap is not None:
                     Q[0, i, i] = True
                     found[1] = (gap[0],)
@@ -183,10 +202,10 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None = None)
                             best = (j, d1, d2)
             if best is not None:
                 found[5] = (best[1], best[2])
-        # HLF-3: step-shape
+        # HLF-3: step-shape (not the ground the user stands on)
         best = None
         for j, b in enumerate(patches):
-            if j == i or not llf.is_parallel[i, j] or D[i, j] > STEP_NEAR_M:
+            if j == i or i == ground_index or not llf.is_parallel[i, j] or D[i, j] > STEP_NEAR_M:
                 continue
             if horizontal[i] and horizontal[j]:
                 d = abs(a.centroid[2] - b.centroid[2])
@@ -203,6 +222,11 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None = None)
                 Q[2, i, j] = True
                 if best is None or D[i, j] < best[1]:
                     best = (d, D[i, j])
+        if best is None and FLIGHT_SLOPE_RAD[0] <= a.O <= FLIGHT_SLOPE_RAD[1] and a.A >= FLIGHT_AREA_M2:
+            rise = float(a.H - a.min_height)
+            if rise >= 2 * STEP_RISE_M[0]:  # a flight whose treads blur into one slope
+                Q[2, i, i] = True
+                best = (rise, 0.0)
         if best is not None:
             found[3] = (best[0],)
         # HLF-4: convex perpendicular edge
@@ -212,13 +236,14 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None = None)
                         and a.size.min() >= FACE_M and b.size.min() >= FACE_M):
                     if a.distance_to_plane(b.centroid) < -CONVEX_M and b.distance_to_plane(a.centroid) < -CONVEX_M:
                         Q[3, i, j] = True
-            if (not Q[3, i].any() and vertical[i] and a.free_top and a.size.min() >= FACE_M
-                    and a.min_height < STANDING_M and a.H < DOOR_BAND_M[1]):
+            overhangs = 5 in found and found[5][1] < OVERHANG_M
+            if (not Q[3, i].any() and vertical[i] and not overhangs and (a.free_top or (a.free_sides and a.size[0] <= BOX_SIDE_M))
+                    and a.size.min() >= FACE_M and a.min_height < STANDING_M and a.H < DOOR_BAND_M[1]):
                 Q[3, i, i] = True
             if Q[3, i].any():
                 found[4] = ()
         # HLF-6: above a lower horizontal patch
-        if horizontal[i] and 3 not in found and 4 not in found:
+        if horizontal[i] and 3 not in found:
             best = None
             for j, b in enumerate(patches):
                 if j == i or not horizontal[j]:

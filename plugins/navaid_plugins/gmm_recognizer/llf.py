@@ -52,7 +52,7 @@ class LLF:
     is_adjacent: np.ndarray
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _min_distances(samples, starts, lo, hi, exact):
     """Symmetric N×N minimum point-to-point distances of the concatenated ``samples`` (patch i
     owns rows starts[i]:starts[i+1]); pairs whose boxes are farther than ``exact`` get the box
@@ -109,8 +109,8 @@ def compute_llf(patches: list[Patch]) -> LLF:
     centroids = np.array([p.centroid for p in patches])
     samples = np.concatenate([p.sample for p in patches])
     starts = np.concatenate([[0], np.cumsum([len(p.sample) for p in patches])]).astype(np.int64)
-    lo = np.array([p.points.min(axis=0) for p in patches])
-    hi = np.array([p.points.max(axis=0) for p in patches])
+    lo = np.array([p.sample.min(axis=0) for p in patches])  # the boundary holds a planar region's extremes
+    hi = np.array([p.sample.max(axis=0) for p in patches])
     # every second boundary sample (≤ 80 per patch) for the O(N²·S²) minimum distances
     half = [p.sample[::2] for p in patches]
     half_starts = np.concatenate([[0], np.cumsum([len(h) for h in half])]).astype(np.int64)

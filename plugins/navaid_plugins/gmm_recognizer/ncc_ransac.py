@@ -67,7 +67,7 @@ class PlaneSegment:
     points: np.ndarray
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _score(pts, nrm, sub, seeds, t0, t1, cos_t):
     """For each seed: how many of the points ``sub`` are coherent inliers of its tangent plane."""
     best = -1
@@ -88,80 +88,175 @@ def _score(pts, nrm, sub, seeds, t0, t1, cos_t):
     return best, best_count
 
 
-@numba.njit(cache=True)
-def _coherent_inliers(pts, nrm, free, plane, t0, t1, cos_t):
-    """Mask (flat) of free points within the distance of ``plane`` whose normals agree with it."""
-    out = np.zeros(free.size, np.uint8)
+@numba.njit(cache=True, nogil=True)
+def _coherent_inliers(pts, nrm, idx, m, plane, t0, t1, cos_t, mask, out):
+    """Of the points ``idx[:m]``, those within the distance of ``plane`` whose normals agree with
+    it: written to ``out`` (their count is returned) and marked in ``mask`` (flat)."""
     nx, ny, nz, d = plane[0], plane[1], plane[2], plane[3]
-    for j in range(free.size):
-        if not free[j]:
-            continue
+    k = 0
+    for q in range(m):
+        j = idx[q]
         dist = abs(nx * pts[j, 0] + ny * pts[j, 1] + nz * pts[j, 2] + d)
         if dist < t0 + t1 * pts[j, 2] and nx * nrm[j, 0] + ny * nrm[j, 1] + nz * nrm[j, 2] > cos_t:
-            out[j] = 1
-    return out
+            mask[j] = True
+            out[k] = j
+            k += 1
+    return k
 
 
 #: a least-squares fit uses at most this many of the points (a regular subsample).
 FIT_POINTS = 4000
 
 
+@numba.njit(cache=True, nogil=True)
+def _fit_plane_kernel(pts, index, count, tx, ty, tz):
+    """Least-squares plane [n, d] of the points ``pts[index[:count]]`` (a regular subsample of at
+    most ``FIT_POINTS``), n oriented like (tx, ty, tz), or towards the camera when that is 0."""
+    step = max(1, count // FIT_POINTS)
+    m = 0
+    c = np.zeros(3)
+    for k in range(0, count, step):
+        j = index[k]
+        for a in range(3):
+            c[a] += pts[j, a]
+        m += 1
+    c /= m
+    cov = np.zeros((3, 3))
+    for k in range(0, count, step):
+        j = index[k]
+        for a in range(3):
+            for b in range(3):
+                cov[a, b] += (pts[j, a] - c[a]) * (pts[j, b] - c[b])
+    _, vecs = np.linalg.eigh(cov)
+    n = vecs[:, 0].copy()
+    if tx != 0.0 or ty != 0.0 or tz != 0.0:
+        if n[0] * tx + n[1] * ty + n[2] * tz < 0:
+            n = -n
+    elif n[0] * c[0] + n[1] * c[1] + n[2] * c[2] > 0:
+        n = -n
+    out = np.empty(4)
+    out[:3] = n
+    out[3] = -(n[0] * c[0] + n[1] * c[1] + n[2] * c[2])
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _ncc_ransac(pts, nrm, free, h, w, t0, t1, cos_t, min_points, hypotheses, score_points, max_failures, max_planes, seed):
+    """The NCC-RANSAC loop (see the module docstring) on flat points/normals (N, 3) and the mask
+    ``free`` (N,) of the pixels with a normal (modified). Returns (label (N,) int32: the patch of
+    each pixel or −1, planes (P, 4))."""
+    np.random.seed(seed)
+    n = free.size
+    label = np.full(n, -1, np.int32)
+    planes = np.zeros((n // max(min_points, 1) + 1, 4))
+    idx = np.empty(n, np.int64)
+    comp = np.full(n, -1, np.int32)
+    queue = np.empty(n, np.int64)
+    inl = np.empty(n, np.int64)
+    mask = np.zeros(n, np.bool_)
+    n_seg = 0
+    failures = 0
+    n_comp = 0
+    m = 0
+    for j in range(n):
+        if free[j]:
+            idx[m] = j
+            m += 1
+    while n_seg < max_planes and failures < max_failures:
+        kept = 0  # idx[:m] ← the pixels still free, in raster order
+        for q in range(m):
+            if free[idx[q]]:
+                idx[kept] = idx[q]
+                kept += 1
+        m = kept
+        if m < min_points:
+            break
+        if m <= score_points:
+            sub = idx[:m].copy()
+        else:
+            sub = idx[np.random.randint(0, m, score_points)]
+        seeds = idx[np.random.randint(0, m, hypotheses)]
+        best, score = _score(pts, nrm, sub, seeds, t0, t1, cos_t)
+        if score * m / sub.size < 0.5 * min_points:  # no hypothesis can make a patch
+            failures += 1
+            continue
+        plane = np.empty(4)
+        for a in range(3):
+            plane[a] = nrm[best, a]
+        plane[3] = -(plane[0] * pts[best, 0] + plane[1] * pts[best, 1] + plane[2] * pts[best, 2])
+        k = _coherent_inliers(pts, nrm, idx, m, plane, t0, t1, cos_t, mask, inl)
+        if k >= 3:
+            plane = _fit_plane_kernel(pts, inl, k, plane[0], plane[1], plane[2])
+            for q in range(k):
+                mask[inl[q]] = False
+            k = _coherent_inliers(pts, nrm, idx, m, plane, t0, t1, cos_t, mask, inl)
+        # 8-connected components of the coherent inliers; the large ones become patches
+        found = False
+        first = n_comp  # comp[p] >= first: p was reached in this round
+        for s0 in range(k):
+            start = inl[s0]
+            if comp[start] >= first:
+                continue
+            comp[start] = n_comp
+            head, tail = 0, 1
+            queue[0] = start
+            while head < tail:
+                p = queue[head]
+                head += 1
+                v, u = p // w, p % w
+                for dv in range(-1, 2):
+                    for du in range(-1, 2):
+                        vv, uu = v + dv, u + du
+                        if vv < 0 or vv >= h or uu < 0 or uu >= w:
+                            continue
+                        q = vv * w + uu
+                        if mask[q] and comp[q] < first:
+                            comp[q] = n_comp
+                            queue[tail] = q
+                            tail += 1
+            n_comp += 1
+            if tail >= min_points:
+                found = True
+                pix = np.sort(queue[:tail])
+                planes[n_seg] = _fit_plane_kernel(pts, pix, tail, plane[0], plane[1], plane[2])
+                for t in range(tail):
+                    label[pix[t]] = n_seg
+                    free[pix[t]] = False
+                n_seg += 1
+        for q in range(k):
+            mask[inl[q]] = False
+            if not found:
+                free[inl[q]] = False  # these points fit no patch of their own: drop them
+        if not found:
+            failures += 1
+            continue
+        failures = 0
+    return label, planes[:n_seg]
+
+
 def _fit_plane(points: np.ndarray, towards: np.ndarray | None = None) -> np.ndarray:
     """Least-squares plane [n, d] of (M, 3) points; n oriented like ``towards`` (or to the camera)."""
-    points = points[:: max(1, len(points) // FIT_POINTS)]
-    c = points.mean(axis=0)
-    q = points - c
-    _, vecs = np.linalg.eigh(q.T @ q)  # 3×3: cheap
-    n = vecs[:, 0]
-    if towards is not None:
-        if n @ towards < 0:
-            n = -n
-    elif n @ c > 0:
-        n = -n
-    return np.array([*n, -n @ c])
+    t = np.zeros(3) if towards is None else np.asarray(towards, float)
+    return _fit_plane_kernel(np.ascontiguousarray(points, dtype=np.float64), np.arange(len(points)), len(points), t[0], t[1], t[2])
+
+
+def _group_pixels(label: np.ndarray, count: int) -> list[np.ndarray]:
+    """Flat pixel indices (raster order) of each label 0…count−1."""
+    order = np.argsort(label, kind="stable")
+    bounds = np.searchsorted(label[order], np.arange(count + 1))
+    return [order[bounds[k]:bounds[k + 1]] for k in range(count)]
 
 
 def segment_planes(cloud: OrganisedCloud, params: NccRansacParams = NccRansacParams(), seed: int = 0) -> list[PlaneSegment]:
     """The planar patches P_1 … P_N of ``cloud``, largest first (see the module docstring)."""
     h, w = cloud.shape
-    pts = cloud.points.reshape(-1, 3)
-    nrm = cloud.normals.reshape(-1, 3)
+    pts = np.ascontiguousarray(cloud.points.reshape(-1, 3))
+    nrm = np.ascontiguousarray(cloud.normals.reshape(-1, 3))
     free = cloud.has_normal.reshape(-1).copy()
-    rng = np.random.default_rng(seed)
     cos_t = float(np.cos(np.radians(params.angle_deg)))
-    t0, t1 = params.distance_m, params.distance_per_m
-    segments: list[PlaneSegment] = []
-    failures = 0
-    while len(segments) < params.max_planes and failures < params.max_failures:
-        idx = np.flatnonzero(free)
-        if idx.size < params.min_points:
-            break
-        sub = idx if idx.size <= params.score_points else idx[rng.integers(0, idx.size, params.score_points)]
-        seeds = idx[rng.integers(0, idx.size, params.hypotheses)]
-        best, score = _score(pts, nrm, sub, seeds, t0, t1, cos_t)
-        if score * idx.size / sub.size < 0.5 * params.min_points:  # no hypothesis can make a patch
-            failures += 1
-            continue
-        n = nrm[best].astype(np.float64)
-        plane = np.array([*n, -n @ pts[best]])
-        mask = _coherent_inliers(pts, nrm, free, plane, t0, t1, cos_t)
-        inliers = np.flatnonzero(mask)
-        if inliers.size >= 3:
-            plane = _fit_plane(pts[inliers].astype(np.float64), plane[:3])
-            mask = _coherent_inliers(pts, nrm, free, plane, t0, t1, cos_t)
-        count, comp, stats, _ = cv2.connectedComponentsWithStats(mask.reshape(h, w), connectivity=8)
-        big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= params.min_points) + 1
-        if big.size == 0:
-            failures += 1
-            free[mask.astype(bool)] = False  # these points fit no patch of their own: drop them
-            continue
-        failures = 0
-        flat = comp.reshape(-1)
-        for c in big:
-            pix = np.flatnonzero(flat == c)
-            p = pts[pix].astype(np.float64)
-            segments.append(PlaneSegment(_fit_plane(p, plane[:3]), pix, p))
-            free[pix] = False
+    label, planes = _ncc_ransac(pts, nrm, free, h, w, params.distance_m, params.distance_per_m, cos_t, params.min_points,
+                                params.hypotheses, params.score_points, params.max_failures, params.max_planes, seed)
+    segments = [PlaneSegment(planes[k], pix, pts[pix].astype(np.float64)) for k, pix in enumerate(_group_pixels(label, len(planes)))]
     segments += _noisy_regions(cloud, _unassigned(cloud, segments), params)
     segments.sort(key=lambda s: -s.pixels.size)
     return segments

@@ -36,6 +36,9 @@ __all__ = ["Patch", "make_patches", "plane_basis", "MAX_SAMPLE_POINTS"]
 MAX_SAMPLE_POINTS = 160
 FREE_TOP_JUMP_M = 0.3
 FREE_TOP_SHARE = 0.7
+#: a free edge is tested this many grid px beyond it (and the sides up to ``FREE_REACH_PX``).
+FREE_GAP_PX = 3
+FREE_REACH_PX = 8
 
 
 @dataclass
@@ -50,7 +53,9 @@ class Patch:
     spread (m) of its boundary samples along its in-plane axes (horizontal first, see :func:`plane_basis`); ``free_top``:
     its upper image edge is a depth edge (above it the range is missing or differs by more than
     ``FREE_TOP_JUMP_M`` — farther, or phase-wrapped — in most of its columns that the image's top
-    border does not cut), i.e. the surface ends there in space.
+    border does not cut, see :func:`_free_top`), i.e. the surface ends there in space;
+    ``free_sides`` (0–2): how many of its left and right image edges are depth edges (see
+    :func:`_free_side`).
     """
 
     index: int
@@ -65,6 +70,7 @@ class Patch:
     H: float
     size: np.ndarray
     free_top: bool
+    free_sides: int
 
     @property
     def bf(self) -> np.ndarray:
@@ -81,13 +87,17 @@ class Patch:
         return x @ self.normal + self.offset
 
 
-@numba.njit(cache=True)
-def _edges(label, n):
-    """For a label image (−1 = none, 0…n−1 = patch): the boundary mask (4-neighbourhood) and
-    each patch's top row per column (h where absent)."""
+@numba.njit(cache=True, nogil=True)
+def _edges(label, n, points, valid, jump, share, gap, reach):
+    """For a label image (−1 = none, 0…n−1 = patch) and the grid's points (h, w, 3) and
+    ``valid`` mask: the boundary mask (4-neighbourhood) and, per patch, whether its top edge and
+    its left and right edges are free (see :class:`Patch`: :func:`_free_top` and
+    :func:`_free_side` say how)."""
     h, w = label.shape
     boundary = np.zeros((h, w), np.bool_)
     top = np.full((n, w), h, np.int64)
+    left = np.full((n, h), w, np.int64)
+    right = np.full((n, h), -1, np.int64)
     for v in range(h):
         for u in range(w):
             k = label[v, u]
@@ -95,10 +105,19 @@ def _edges(label, n):
                 continue
             if v < top[k, u]:
                 top[k, u] = v
+            if u < left[k, v]:
+                left[k, v] = u
+            right[k, v] = u
             if (v == 0 or u == 0 or v == h - 1 or u == w - 1 or label[v - 1, u] != k or label[v + 1, u] != k
                     or label[v, u - 1] != k or label[v, u + 1] != k):
                 boundary[v, u] = True
-    return boundary, top
+    free_top = np.zeros(n, np.bool_)
+    free_side = np.zeros((n, 2), np.bool_)
+    for k in range(n):
+        free_top[k] = _free_top(points, valid, top[k], h, jump, share, gap)
+        free_side[k, 0] = _free_side(points, valid, left[k], -1, w, jump, share, gap, reach)
+        free_side[k, 1] = _free_side(points, valid, right[k], 1, w, jump, share, gap, reach)
+    return boundary, free_top, free_side
 
 
 def _sample(points_grid: np.ndarray, pixels: np.ndarray, boundary: np.ndarray) -> np.ndarray:
@@ -108,21 +127,63 @@ def _sample(points_grid: np.ndarray, pixels: np.ndarray, boundary: np.ndarray) -
     return points_grid[edge]
 
 
-def _free_top(cloud: OrganisedCloud, top: np.ndarray, gap: int = 3) -> bool:
+@numba.njit(cache=True, nogil=True)
+def _range(points, v, u):
+    return np.sqrt(points[v, u, 0] ** 2 + points[v, u, 1] ** 2 + points[v, u, 2] ** 2)
+
+
+@numba.njit(cache=True, nogil=True)
+def _free_top(points, valid, top, h, jump, share, gap):
     """Whether a patch's upper edge in the image is a depth edge (see :class:`Patch`); ``top``
-    its top row per grid column."""
-    h, _ = cloud.shape
-    cs = np.flatnonzero(top < h)
-    rs = top[cs]
-    inside = rs >= gap  # columns not cut by the image's top border
-    if inside.sum() < 0.3 * cs.size:
+    its top row per grid column (h where absent): in at least ``share`` of the columns the
+    image's top border does not cut (the top row at least ``gap`` below it; at least 30 % of
+    them), the pixel ``gap`` rows above is invalid or its range differs by more than ``jump``."""
+    columns = 0
+    inside = 0
+    free = 0
+    for u in range(top.size):
+        r = top[u]
+        if r >= h:
+            continue
+        columns += 1
+        if r < gap:
+            continue
+        inside += 1
+        if not valid[r - gap, u] or abs(_range(points, r - gap, u) - _range(points, r, u)) > jump:
+            free += 1
+    if inside == 0 or inside < 0.3 * columns:
         return False
-    cs, rs = cs[inside], rs[inside]
-    above = rs - gap
-    r_here = np.linalg.norm(cloud.points[rs, cs], axis=-1)
-    r_above = np.linalg.norm(cloud.points[above, cs], axis=-1)
-    free = ~cloud.valid[above, cs] | (np.abs(r_above - r_here) > FREE_TOP_JUMP_M)
-    return bool(np.mean(free) >= FREE_TOP_SHARE)
+    return free >= share * inside
+
+
+@numba.njit(cache=True, nogil=True)
+def _free_side(points, valid, cols, direction, w, jump, share, gap, reach):
+    """Whether a patch's left (``direction`` −1) or right (+1) image edge is a depth edge: in at
+    least ``share`` of its rows that the image's border does not cut (``gap`` px beyond the edge
+    inside the image; at least 30 % of them), one of the ``reach`` pixels beyond its extreme
+    column (``cols``, per grid row; outside 0…w−1 where absent) is invalid or farther by more than
+    ``jump`` (a nearer occluder does not end a surface; the ``reach`` spans the ragged
+    unassigned margin that a patch's edge leaves)."""
+    rows = 0
+    inside = 0
+    free = 0
+    for v in range(cols.size):
+        c = cols[v]
+        if c < 0 or c >= w:
+            continue
+        rows += 1
+        if c + direction * gap < 0 or c + direction * gap >= w:
+            continue
+        inside += 1
+        here = _range(points, v, c)
+        for step in range(1, reach + 1):
+            b = min(max(c + direction * step, 0), w - 1)
+            if not valid[v, b] or _range(points, v, b) - here > jump:
+                free += 1
+                break
+    if inside == 0 or inside < 0.3 * rows:
+        return False
+    return free >= share * inside
 
 
 def make_patches(cloud: OrganisedCloud, segments: list[PlaneSegment], areas: list[float], level: LevelFrame) -> list[Patch]:
@@ -133,7 +194,8 @@ def make_patches(cloud: OrganisedCloud, segments: list[PlaneSegment], areas: lis
     label = np.full(cloud.shape, -1, np.int32)
     for i, seg in enumerate(segments):
         label.reshape(-1)[seg.pixels] = i
-    boundary, tops = _edges(label, len(segments))
+    boundary, free_top, free_side = _edges(label, len(segments), cloud.points, cloud.valid, FREE_TOP_JUMP_M, FREE_TOP_SHARE,
+                                           FREE_GAP_PX, FREE_REACH_PX)
     boundary = boundary.reshape(-1)
     out = []
     for i, seg in enumerate(segments):
@@ -147,5 +209,5 @@ def make_patches(cloud: OrganisedCloud, segments: list[PlaneSegment], areas: lis
         sample = _sample(grid, seg.pixels, boundary)
         lo, hi = np.percentile(sample @ plane_basis(n).T, [2, 98], axis=0)  # the extent is the boundary's
         out.append(Patch(i, n, offset, pts, sample, c, seg.pixels, O, areas[i], float(pts[:, 2].max()), hi - lo,
-                         _free_top(cloud, tops[i])))
+                         bool(free_top[i]), int(free_side[i].sum())))
     return out

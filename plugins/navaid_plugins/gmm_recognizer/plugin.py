@@ -4,8 +4,9 @@ frame (Ye et al. 2016 §V), as objects and waypoints for the guidance plugin.
 ``needs`` depth; ``uses`` the ToF ``points`` (else depth is back-projected), ``confidence`` and
 ``amplitude`` (dark surfaces), ``imu`` (up from the accelerometer), ``floor`` (heights above it)
 and ``world_from_camera`` (up, and the waypoints in the absolute frame); without them it finds the
-up direction and the ground itself (:mod:`.up`). It works on the current frame only (the CRC
-paper's own tests used single frames for realtime detection).
+up direction and the ground itself (:mod:`.up`). It works on the current frame, or with
+``frames: N`` on the last N frames registered with ``world_from_camera`` (else the odometry
+``pose``) and rendered into one widened virtual view (:mod:`.registration`).
 
 Provides ``objects`` (SceneObject per recognised object: class, confidence, centre in the camera
 frame, extent (width, depth, height) m, horizontal distance m and bearing rad, positive left of the
@@ -24,6 +25,7 @@ from navaid import PluginConfig, PluginError, Scene, SceneObject, Waypoint
 from .clustering import RecognisedObject
 from .model import SHIPPED_MODEL, load_model
 from .recognizer import recognise
+from .registration import FrameWindow
 
 __all__ = ["GmmRecognizer", "GmmRecognizerConfig"]
 
@@ -35,6 +37,8 @@ class GmmRecognizerConfig(PluginConfig):
     max_width: int = Field(176, ge=32, le=640, description="width of the organised grid (px, 32–640): a wider frame is subsampled by a whole step (640 → 160)")
     camera_height_m: float = Field(0.8, gt=0.1, le=2.5, description="camera height above the ground assumed when neither `floor` nor a ground plane is seen (m, 0.1–2.5)")
     min_confidence: float = Field(0.0, ge=0.0, le=1.0, description="report objects with at least this confidence (0–1)")
+    frames: int = Field(1, ge=1, le=10, description="recognise on the last N frames registered with the estimated poses (`world_from_camera`, else `pose`; 1 = the current frame only; 1–10)")
+    frames_margin_px: int = Field(24, ge=0, le=96, description="with frames > 1: grid pixels the registered view extends beyond the current field of view on each side (px, 0–96)")
 
 
 class GmmRecognizer(Scene):
@@ -44,7 +48,7 @@ class GmmRecognizer(Scene):
     name = "gmm-recognizer"
     Config = GmmRecognizerConfig
     needs = ("depth",)
-    uses = ("points", "confidence", "amplitude", "imu", "floor", "world_from_camera")
+    uses = ("points", "confidence", "amplitude", "imu", "floor", "world_from_camera", "pose")
     provides = ("objects", "waypoints")
 
     def open(self) -> None:
@@ -54,12 +58,18 @@ class GmmRecognizer(Scene):
         except ValueError as exc:
             raise PluginError(str(exc)) from None
         self.counts: dict[str, int] = {}
+        c = self.config
+        self.window = FrameWindow(c.frames, c.max_width, c.frames_margin_px) if c.frames > 1 else None
 
     def process(self, state):
         T = state.world_from_camera
+        frame, width = state.frame, self.config.max_width
+        if self.window is not None:
+            frame = self.window.register(frame, T if T is not None else state.pose)
+            width = max(width, frame.intrinsics.width)
         a = recognise(
-            state.frame, self.classifier, floor=state.floor, world_from_camera=T,
-            max_width=self.config.max_width, default_height_m=self.config.camera_height_m,
+            frame, self.classifier, floor=state.floor, world_from_camera=T,
+            max_width=width, default_height_m=self.config.camera_height_m,
         )
         R = a.level.R_level_camera
         h = a.level.camera_height

@@ -75,7 +75,7 @@ def analyse(
     t.append(time.perf_counter())
     segments = segment_planes(cloud, params)
     t.append(time.perf_counter())
-    areas = [cloud.area(s.pixels, s.plane[:3]) for s in segments]
+    areas = cloud.areas([s.pixels for s in segments], [s.plane[:3] for s in segments])
     up, source = _up(frame, segments, areas, world_from_camera)
     height, ground = ground_height(up, [s.plane for s in segments], areas, [s.points for s in segments], floor, default_height_m=default_height_m)
     level = level_frame(up, height, source)

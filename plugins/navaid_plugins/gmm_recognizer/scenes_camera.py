@@ -10,7 +10,8 @@ stands at the aim point minus that distance along the bearing, inside the site's
 clear of its keep-out footprints, with a sight line the site accepts; the yaw is the bearing
 ± 5°; and every group of the site's ``cover`` boxes (e.g. each side of a doorway's opening, each
 wall of a hallway) must cover its minimum fraction of the ToF image (:func:`coverage`: the union
-of the projected faces that face the camera, without occlusion). Aim points, distances and
+of the projected faces that face the camera, less the silhouettes of the site's occluders: a
+door leaf swung into the camera's room hides the side of the opening behind it). Aim points, distances and
 bearings that fail are drawn again (the height and pitch too after every 10 failed aim points),
 so the height and pitch cover their whole ranges.
 """
@@ -90,7 +91,7 @@ def draw_camera(site: Site, rng: np.random.Generator, max_tries: int = 2000) -> 
             continue
         yaw = bearing + math.radians(float(rng.uniform(-YAW_JITTER_DEG, YAW_JITTER_DEG)))
         T = camera_pose(height, pitch, yaw, float(xy[0]), float(xy[1]))
-        if any(coverage(boxes, T) < need for boxes, need in site.cover):
+        if any(coverage(boxes, T, occluders=site.occluders) < need for boxes, need in site.cover):
             continue
         return {"mount": mount, "height": height, "pitch": pitch, "yaw": yaw,
                 "position": [float(xy[0]), float(xy[1])], "aim": [float(v) for v in aim]}
@@ -114,9 +115,8 @@ def _clip_near(pts: np.ndarray) -> np.ndarray:
     return np.array(out).reshape(-1, 3)
 
 
-def coverage(boxes: list[Box], world_from_camera: np.ndarray, intr: Intrinsics = TOF_INTRINSICS) -> float:
-    """Fraction of the image covered by the faces of ``boxes`` that face the camera at
-    ``world_from_camera`` (T_world_camera), ignoring occlusion by anything else."""
+def _silhouettes(boxes: list[Box], world_from_camera: np.ndarray, intr: Intrinsics) -> list[Polygon]:
+    """Image polygons (px) of the faces of ``boxes`` that face the camera."""
     R, t = world_from_camera[:3, :3], world_from_camera[:3, 3]
     polys = []
     for box in boxes:
@@ -130,7 +130,21 @@ def coverage(boxes: list[Box], world_from_camera: np.ndarray, intr: Intrinsics =
             poly = Polygon(uv)
             if poly.is_valid and poly.area > 0:
                 polys.append(poly)
+    return polys
+
+
+def coverage(boxes: list[Box], world_from_camera: np.ndarray, intr: Intrinsics = TOF_INTRINSICS,
+             occluders: list[Box] = ()) -> float:
+    """Fraction of the image covered by the faces of ``boxes`` that face the camera at
+    ``world_from_camera`` (T_world_camera), less the silhouettes of ``occluders`` (boxes that are
+    nearer than ``boxes`` wherever they overlap in the image, e.g. a door leaf swung into the
+    camera's room); occlusion by anything else is ignored."""
+    polys = _silhouettes(boxes, world_from_camera, intr)
     if not polys:
         return 0.0
     image = shapely.box(-0.5, -0.5, intr.width - 0.5, intr.height - 0.5)
-    return float(shapely.union_all(polys).intersection(image).area / image.area)
+    seen = shapely.union_all(polys).intersection(image)
+    hidden = _silhouettes(list(occluders), world_from_camera, intr)
+    if hidden:
+        seen = seen.difference(shapely.union_all(hidden))
+    return float(seen.area / image.area)

@@ -10,7 +10,7 @@ standing in the room looks roughly along +x (the sim's convention: the walker fa
 Dimension ranges are issue 7's (all metres): stairways with risers 0.15–0.20, treads 0.25–0.35,
 3–12 steps, 0.9–2.0 wide, up or down; doorways 0.76–1.00 wide and 2.0–2.1 high, the leaf open
 (90°) or ajar (20–70°), in a wall; hallways 1.2–2.5 wide; tables 0.68–0.78 high with top sides of
-0.6–1.8; boxes with sides of 0.2–1.0, alone or stacked (2–3); monitors of 19–32 inch on desks.
+0.6–1.8; boxes with sides of 0.2–1.0, alone or stacked (2–3; half of the stacks of identical boxes, edges aligned); monitors of 19–32 inch on desks.
 Ranges the issue leaves open are chosen here: rooms 3–7 m wide (the camera within 4 m of the far
 wall, see :data:`FAR_WALL_M`), walls 2.5–3.0 m high and
 0.10–0.15 m thick, the corridor's end wall 5–9 m ahead of its start, desks 1.0–1.8 × 0.6–0.9 m.
@@ -80,7 +80,9 @@ class Site:
     ``keepout`` footprint ((4, 2) arrays, m) by 0.3 m; its horizontal distance to the aim point
     is drawn in ``distance`` (m) and its bearing (direction from camera to aim point, from +x)
     within ±``bearing_deg``. ``visible(camera_xyz, aim_xyz)`` rejects sight lines the site knows
-    to be blocked (stair nosings, wall openings).
+    to be blocked (stair nosings, wall openings). Each ``cover`` group of boxes must cover its
+    minimum fraction of the ToF image less the silhouettes of the ``occluders`` (boxes nearer
+    than the cover groups wherever they overlap them in the image).
     """
 
     items: list[Item]
@@ -92,6 +94,7 @@ class Site:
     keepout: list[np.ndarray] = field(default_factory=list)
     visible: Callable[[np.ndarray, np.ndarray], bool] = lambda cam, aim: True
     cover: list[tuple[list[Box], float]] = field(default_factory=list)
+    occluders: list[Box] = field(default_factory=list)
 
 
 def _pose(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
@@ -163,7 +166,7 @@ def _boxes(items: list[Item], indices: list[int]) -> list[Box]:
     return [bx for k in indices for bx in items[k].boxes]
 
 
-#: least image fraction (ToF view, without occlusion) of a main object's part group.
+#: least image fraction (ToF view, less the site's occluders) of a main object's part group.
 MIN_COVER = 0.03
 
 
@@ -286,15 +289,16 @@ def build_monitor(dims: dict, layout: dict, rng) -> Site:
 # -- boxes ------------------------------------------------------------------------------------------
 def draw_parallelepiped(rng: np.random.Generator) -> tuple[dict, dict]:
     count = 1 if rng.uniform() < 0.5 else int(rng.integers(2, 4))
+    flush = count > 1 and rng.uniform() < 0.5  # a stack of identical boxes, edges aligned (moving boxes)
     boxes = []
     z = 0.0
     yaw = _u(rng, -45.0, 45.0)
     dx = dy = 0.0
     for k in range(count):
-        size = [_u(rng, 0.2, 1.0) for _ in range(3)]
+        size = list(boxes[0]["size"]) if flush and k else [_u(rng, 0.2, 1.0) for _ in range(3)]
         if k and z + size[2] > 2.0:
             break
-        if k:  # resting on the box below, its centre within the middle half of that box's top
+        if k and not flush:  # resting on the box below, its centre within the middle half of that box's top
             lo = boxes[-1]
             dx = lo["dx"] + _u(rng, -0.25, 0.25) * lo["size"][0]
             dy = lo["dy"] + _u(rng, -0.25, 0.25) * lo["size"][1]
@@ -306,7 +310,8 @@ def draw_parallelepiped(rng: np.random.Generator) -> tuple[dict, dict]:
     room = _draw_room(rng, _u(rng, 2.5, 4.0), min_half_width=reach + 0.6)
     cx = room["x1"] - _u(rng, 0.05, 1.2) - reach
     cy = _u(rng, room["y0"] + reach + 0.1, room["y1"] - reach - 0.1)
-    return {"count": len(boxes), "sides": [bx["size"] for bx in boxes], "stacked": len(boxes) > 1}, {"room": room, "center": [cx, cy], "boxes": boxes}
+    dims = {"count": len(boxes), "sides": [bx["size"] for bx in boxes], "stacked": len(boxes) > 1, "flush": flush and len(boxes) > 1}
+    return dims, {"room": room, "center": [cx, cy], "boxes": boxes}
 
 
 def build_parallelepiped(dims: dict, layout: dict, rng) -> Site:
@@ -372,12 +377,14 @@ def build_doorway(dims: dict, layout: dict, rng) -> Site:
 
     wall_ids = [k for k, it in enumerate(items) if it.name in ("room-E", "room-E-doorway")]
     part = ObjectPart("doorway", _pose(x1 + t / 2, y_d, dims["height"] / 2), np.array([t, w, dims["height"]]), dict(dims), wall_ids)
-    keep = []
-    if dims["side"] == 1:  # the leaf swings into the camera's room
+    keep, occluders = [], []
+    if dims["side"] == 1:  # the leaf swings into the camera's room, in front of the wall's pieces
         keep.append(_rect(x1 - w, y_d - w / 2, x1, y_d + w / 2))
+        occluders = _boxes(items, _index(items, "room-E-door-leaf"))
     pieces = [bx for bx in _boxes(items, wall_ids) if bx.z_min < dims["height"]]
     sides = [[bx for bx in pieces if bx.center[1] < y_d], [bx for bx in pieces if bx.center[1] > y_d]]
-    return Site(items, [part], aim, _region(room, far=3.8), (1.0, 3.8), 30.0, keep, cover=[(side, MIN_COVER) for side in sides])
+    return Site(items, [part], aim, _region(room, far=3.8), (1.0, 3.8), 30.0, keep, cover=[(side, MIN_COVER) for side in sides],
+                occluders=occluders)
 
 
 # -- hallway ----------------------------------------------------------------------------------------

@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from . import scenes
 from .dataset import TrainingSet
-from .gmm import CLASSES, ObjectGMM, train_object_gmm
+from .gmm import CLASSES, REG_COVAR, ObjectGMM, train_object_gmm
 
 __all__ = ["collect", "train"]
 
@@ -28,7 +28,10 @@ def collect(seeds: Iterable[int], n_scenes: int, modes: Iterable[str], progress:
     return data
 
 
-def train(data: TrainingSet, threshold: float = 0.1, max_components: int = 8, outlier_share: float = 0.02) -> dict[str, ObjectGMM]:
+def train(data: TrainingSet, threshold: float = 0.1, max_components: int = 8, outlier_share: float = 0.02,
+          reg_covar: float = REG_COVAR) -> dict[str, ObjectGMM]:
     """The 8 O_k-GMMs trained on ``data`` (see :func:`.gmm.train_object_gmm`)."""
     arrays = data.arrays()
-    return {c: train_object_gmm(c, arrays[c], threshold, max_components, outlier_share=outlier_share) for c in CLASSES}
+    return {c: train_object_gmm(c, arrays[c], threshold, max_components, outlier_share=outlier_share,
+                                reg_covar=reg_covar)
+            for c in CLASSES}

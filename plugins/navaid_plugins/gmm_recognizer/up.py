@@ -13,9 +13,11 @@ the horizontal, y = z × x (left): bearings are atan2(y, x) (positive to the lef
 Heights are above the ground plane: ``floor`` when provided, else one of the near-horizontal
 patches at least ``min_drop_m`` below the camera and ``min_area_m2`` large: the lowest of those
 at least ``MIN_AREA_SHARE`` as large as the largest (a table top seen before the floor is above
-it; a small patch far below is a multipath artefact of a glossy floor), unless horizontal patches step down from the
-nearest one (horizontally, from the camera's foot: where the user stands) to the lowest in
-steps of at most ``STEP_M`` (treads of a stairway going down: the user stands at its top), else the camera is assumed ``default_height_m`` above the ground (a choice:
+it; a small patch far below is a multipath artefact of a glossy floor), unless the horizontal patches below the
+nearest one (horizontally, from the camera's foot: where the user stands) begin with two steps
+down of at most ``STEP_M``, or a patch sloped like a flight descends from it (treads of a
+stairway going down: the user stands at its top; the farther treads often blur into one
+slanted patch at 176×144), else the camera is assumed ``default_height_m`` above the ground (a choice:
 the paper measures Z in its registered map).
 """
 
@@ -31,8 +33,9 @@ __all__ = ["LevelFrame", "up_from_imu", "up_from_planes", "level_frame", "ground
 
 #: a patch is horizontal when its normal is within this of up (rad).
 HORIZONTAL_RAD = np.radians(15.0)
-#: largest height step (m) between horizontal patches that chain into a stairway going down.
+#: largest and smallest height steps (m) between horizontal patches that chain into a stairway going down.
 STEP_M = 0.3
+MIN_STEP_M = 0.05
 #: the ground is at least this share of the largest ground candidate's area.
 MIN_AREA_SHARE = 0.3
 
@@ -88,6 +91,35 @@ def level_frame(up_camera: np.ndarray, camera_height: float, source: str) -> Lev
     return LevelFrame(np.stack([x, y, z]), float(camera_height), source)
 
 
+def _steps_down(top: float, levels: list[float]) -> bool:
+    """Whether the horizontal levels (depths below the camera, m) below ``top`` begin with two
+    steps down of ``MIN_STEP_M``–``STEP_M`` each (the first treads of a stairway going down;
+    farther treads often blur into one slanted patch, so only the first two are required)."""
+    below = np.sort([h for h in levels if h > top + MIN_STEP_M])
+    return below.size >= 2 and below[0] - top <= STEP_M and MIN_STEP_M <= below[1] - below[0] <= STEP_M
+
+
+#: slope (rad) of a patch in which the treads of a flight blur together (stairs rise 23–39°), and
+#: the least area (m²) and height span (m) of such a patch.
+FLIGHT_SLOPE_RAD = (np.radians(20.0), np.radians(42.0))
+FLIGHT_AREA_M2 = 0.3
+FLIGHT_DROP_M = 0.3
+
+
+def _flight_down(top: float, up: np.ndarray, planes: list[np.ndarray], areas: list[float], points: list[np.ndarray]) -> bool:
+    """Whether a patch sloped like a flight of stairs (``FLIGHT_SLOPE_RAD``, at least
+    ``FLIGHT_AREA_M2``) starts within ``STEP_M`` below the level ``top`` (depth below the
+    camera, m) and descends at least ``FLIGHT_DROP_M`` below it (far treads blurred into a slope)."""
+    for pl, a, pts in zip(planes, areas, points):
+        slope = np.arccos(min(abs(float(np.asarray(pl[:3]) @ up)), 1.0))
+        if not (FLIGHT_SLOPE_RAD[0] <= slope <= FLIGHT_SLOPE_RAD[1]) or a < FLIGHT_AREA_M2:
+            continue
+        depth = -(pts[:: max(1, len(pts) // 500)] @ up)
+        if depth.min() <= top + STEP_M and depth.max() >= top + FLIGHT_DROP_M:
+            return True
+    return False
+
+
 def ground_height(
     up_camera: np.ndarray,
     planes: list[np.ndarray],
@@ -114,6 +146,7 @@ def ground_height(
         levels.append(h)
         if h < min_drop_m or a < min_area_m2:
             continue
+        pts = pts[:: max(1, len(pts) // 1000)]  # a regular subsample is enough for the 2nd percentile
         horizontal = pts - np.outer(pts @ up, up)
         candidates.append((float(np.percentile(np.linalg.norm(horizontal, axis=1), 2)), float(h), i))
     best = None
@@ -121,8 +154,7 @@ def ground_height(
         nearest = min(candidates)
         largest = max(areas[c[2]] for c in candidates)
         best = max((c for c in candidates if areas[c[2]] >= MIN_AREA_SHARE * largest), key=lambda c: c[1])
-        between = np.sort([h for h in levels if nearest[1] - 1e-6 <= h <= best[1] + 1e-6])
-        if best is not nearest and between.size >= 3 and np.all(np.diff(between) <= STEP_M):
+        if best is not nearest and (_steps_down(nearest[1], levels) or _flight_down(nearest[1], up, planes, areas, points)):
             best = nearest
     if floor is not None:
         return float(floor.plane_camera[3]), None if best is None else best[2]
