@@ -89,6 +89,11 @@ class SimConfig(PluginConfig):
     depth_max: float = Field(4.5, gt=0, description="rgbd: farthest measured depth (m)")
     color_noise: float = Field(2.0, ge=0, le=50, description="rgbd: colour noise standard deviation (grey levels of 255)")
     tof_wrap: bool = Field(True, description="tof: ranges beyond the 5 m ambiguity range wrap around as on the SR4000")
+    min_confidence: float = Field(
+        0.0, ge=0.0, le=1.0,
+        description="tof: pixels whose confidence (0–1) is below this get depth 0 and zero points, as the sr4000 sensor's "
+        "option of the same name (wrapped far ranges have low confidence)",
+    )
     imu_rate: float = Field(200.0, ge=0, le=2000, description="IMU sample rate (Hz); 0 = no IMU")
     render_threads: int = Field(
         2, ge=1, le=8, description="threads shading an rgbd frame in row bands (count, 1–8; Open3D's ray casting uses every core anyway)"
@@ -366,6 +371,8 @@ class SimSensor(Sensor):
         if tof:
             rng_m, amp, conf = tof_measure(r.depth, r.cos_incidence, r.ir, self._ray_norm, self._tof, self._bank, rng, c.noise)
             frame.points = self._unit_rays * rng_m[..., None]
+            if c.min_confidence > 0:
+                frame.points[conf < c.min_confidence] = 0.0
             frame.depth = frame.points[..., 2].copy()
             frame.amplitude = amp
             frame.confidence = conf

@@ -1,4 +1,5 @@
-"""``prerender``: the scripted walk rendered at open gives the frames rendered on demand."""
+"""Sim sensor options: ``prerender`` (the scripted walk rendered at open gives the frames rendered on
+demand) and ToF ``min_confidence``."""
 
 from __future__ import annotations
 
@@ -32,3 +33,12 @@ def test_prerendered_walk_is_the_rendered_walk():
 def test_prerender_refuses_a_guided_walk():
     with pytest.raises(ValidationError, match="prerender needs a scripted walk"):
         sim.SimConfig(prerender=True, walker="follow-guidance")
+
+
+def test_tof_min_confidence_drops_the_low_confidence_pixels():
+    sensor = sim.SimSensor(sim.SimConfig(scene="corridor", mode="tof", frames=1, min_confidence=0.3))
+    frame = sensor.read()
+    sensor.close()
+    low = frame.confidence < 0.3
+    assert low.any() and (~low & (frame.depth > 0)).any()
+    assert np.all(frame.depth[low] == 0) and np.all(frame.points[low] == 0)
