@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from navaid import Floor, PluginConfig, Scene, State, hookimpl
+from navaid import Floor, Frame, Intrinsics, PluginConfig, Scene, State, hookimpl
 
 from .cloud import grid_cloud
 from .manhattan import LineSet, detect_lines, fit_manhattan, rough_axes
@@ -82,6 +82,19 @@ class ManhattanFloor(Scene):
         self.since_lines = 0
         self.disagree = 0
         self.stats = {"line_estimates": 0, "drift_reestimates": 0, "floor_carried": 0, "floor_missing": 0}
+
+    def open(self) -> None:
+        """Load the compiled kernels (numba's on-disk cache, compiling when absent) on a small
+        synthetic floor-and-wall depth image, so that the first frames do not pay for it."""
+        k = Intrinsics(width=64, height=48, fx=50.0, fy=50.0, cx=31.5, cy=23.5)
+        v, u = np.mgrid[0:48, 0:64].astype(np.float64)
+        y = (v - k.cy) / k.fy
+        floor = np.where(y > 0.05, 0.6 / np.maximum(y, 1e-3), np.inf)  # the floor 0.6 m below
+        depth = np.minimum(floor, 3.0).astype(np.float32)  # a wall 3 m ahead
+        cloud = grid_cloud(Frame(index=0, timestamp=0.0, intrinsics=k, depth=depth), 1, 5)
+        c = self.config
+        planes = segment_planes(cloud.planar_points, cloud.planar_normals, np.eye(3), c.floor_inlier_m, c.floor_inlier_z2)
+        fit_manhattan(np.array([0.0, -1.0, 0.0]), np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]).T, planes, None, None)
 
     # -- helpers -----------------------------------------------------------------------------
     def _gray(self, state: State) -> np.ndarray | None:
