@@ -315,7 +315,7 @@ def fit_manhattan(
     lines: str = "auto",
     line_gate_deg: float = 0.5,
     assign_deg: float = 3.0,
-    plane_assign_deg: float = 5.0,
+    plane_assign_deg: float = 10.0,
     plane_inlier_deg: float = 1.0,
     plane_model_deg: float = 0.1,
     min_cos_incidence: float = 0.25,
@@ -356,8 +356,9 @@ def fit_manhattan(
                 out.append(p)
         return out
 
-    # --- planes only: L1, then L2 on the planes that agree ---
-    R = l1_step(R_rough)
+    # --- planes only: L1 (twice: the planes are re-assigned to the axes it moved), then L2 on
+    # the planes that agree ---
+    R = l1_step(l1_step(R_rough))
     rows = _plane_rows(inliers(R), R, assign_cos, model_var)
     allrows = _Rows.join(rows, up_rows)
     R = allrows.solve(R, False, 5)

@@ -307,11 +307,12 @@ def choose_floor(
     return max(cands, key=lambda p: p.d)
 
 
-def walls_abs(planes: list[PlaneFit], R_abs_cam: np.ndarray, t_abs_cam: np.ndarray, axis_tol_deg: float = 10.0) -> list[WallPlane]:
+def walls_abs(planes: list[PlaneFit], R_abs_cam: np.ndarray, t_abs_cam: np.ndarray, axis_tol_deg: float = 10.0,
+              max_points: int = 512) -> list[WallPlane]:
     """The vertical ``planes`` (normal within ``axis_tol_deg`` of the absolute ±x or ±y) as
     absolute-frame walls: the axis-aligned normal towards the side the plane was seen from, its
     offset the median of its points' coordinates, ``extent_m`` the horizontal spread of its points
-    along the wall."""
+    along the wall (from a regular subsample of about ``max_points`` of them)."""
     walls = []
     cos_t = np.cos(np.deg2rad(axis_tol_deg))
     for p in planes:
@@ -320,7 +321,7 @@ def walls_abs(planes: list[PlaneFit], R_abs_cam: np.ndarray, t_abs_cam: np.ndarr
         if abs(n_abs[a]) < cos_t:
             continue
         sign = float(np.sign(n_abs[a]))
-        pts = p.points @ R_abs_cam.T + t_abs_cam
+        pts = p.points[:: max(1, len(p.points) // max_points)] @ R_abs_cam.T + t_abs_cam
         n = np.zeros(3)
         n[a] = sign
         walls.append(WallPlane(plane_abs=np.array([*n, -sign * float(np.median(pts[:, a]))]), extent_m=float(np.ptp(pts[:, 1 - a]))))
