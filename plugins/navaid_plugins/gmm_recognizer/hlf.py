@@ -17,7 +17,9 @@ HLF-3, step-shape with distance d (stairway): A and C parallel, of the same orie
     each other (plane-distance below ``STEP_NEAR_M``: joined by the riser or tread B between
     them) and offset by one step: horizontal A, C differ in height by d (the riser); vertical
     A, C face the same way, are d apart (the tread) and a horizontal B (the tread) is adjacent to
-    both. Our addition for a flight seen from afar or from above (at 176×144 a tread is a few
+    both; A does not hang over a horizontal patch (HLF-5 with d2 below ``OVERHANG_M``: a
+    monitor's screen over its desk, whose front face below makes a step-shape with it). Our
+    addition for a flight seen from afar or from above (at 176×144 a tread is a few
     pixels deep and the treads and risers blur into one slanted patch): a patch of at least
     ``FLIGHT_AREA_M2`` sloped by ``FLIGHT_SLOPE_RAD`` (:mod:`.up`) (stairs rise 23–39°; no ramp is that
     steep) that spans two risers in height; d = its height span; Q_3[i, i].
@@ -202,10 +204,13 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None = None)
                             best = (j, d1, d2)
             if best is not None:
                 found[5] = (best[1], best[2])
+        # a vertical patch hanging over a horizontal one (a monitor's screen over its desk) is
+        # neither a riser (a riser stands on the tread below it) nor a box face
+        overhangs = 5 in found and found[5][1] < OVERHANG_M
         # HLF-3: step-shape (not the ground the user stands on)
         best = None
         for j, b in enumerate(patches):
-            if j == i or i == ground_index or not llf.is_parallel[i, j] or D[i, j] > STEP_NEAR_M:
+            if j == i or i == ground_index or overhangs or not llf.is_parallel[i, j] or D[i, j] > STEP_NEAR_M:
                 continue
             if horizontal[i] and horizontal[j]:
                 d = abs(a.centroid[2] - b.centroid[2])
@@ -236,7 +241,6 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None = None)
                         and a.size.min() >= FACE_M and b.size.min() >= FACE_M):
                     if a.distance_to_plane(b.centroid) < -CONVEX_M and b.distance_to_plane(a.centroid) < -CONVEX_M:
                         Q[3, i, j] = True
-            overhangs = 5 in found and found[5][1] < OVERHANG_M
             if (not Q[3, i].any() and vertical[i] and not overhangs and (a.free_top or (a.free_sides and a.size[0] <= BOX_SIDE_M))
                     and a.size.min() >= FACE_M and a.min_height < STANDING_M and a.H < DOOR_BAND_M[1]):
                 Q[3, i, i] = True
