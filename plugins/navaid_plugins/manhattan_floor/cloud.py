@@ -166,7 +166,8 @@ def grid_cloud(
     if frame.points is not None:
         pts = np.ascontiguousarray(np.asarray(frame.points)[::stride, ::stride], dtype=np.float64)
         z = pts[..., 2]
-        valid = np.isfinite(z) & (z > 0.05) & (z < max_range)
+        # every coordinate finite: one NaN would spread through the integral image
+        valid = np.isfinite(pts).all(axis=-1) & (z > 0.05) & (z < max_range)
         pts[~valid] = 0.0
     else:
         depth = np.asarray(frame.depth)
