@@ -34,8 +34,9 @@ HLF-4, parallelepiped-shape (box): A adjacent and perpendicular to B, meeting at
     stack's front whose top is cut by the image), and not hanging over a horizontal patch (HLF-5
     with d2 below ``OVERHANG_M``: a monitor's screen above its desk also has free edges); Q_4[i, i].
 HLF-5, side-above with distances d1, d2 (monitor): vertical A entirely above horizontal B;
-    d1 = A's projection-distance to B (m), d2 = the minimum horizontal distance between A's points
-    projected onto B and B's points (m).
+    d1 = A's projection-distance to B (m; ``ABOVE_D1_M``: from 2 cm, as a screen's stand reaches
+    within a few centimetres of its desk), d2 = the minimum horizontal distance between A's
+    points projected onto B and B's points (m).
 HLF-6, above-with-distance d (table): horizontal A above a parallel horizontal B (the largest
     one below, preferring those onto whose hull A projects: projection-overlap-rate > 0; usually
     the ground); d = parallel-distance (the height). When no lower patch is seen but the ground's
@@ -88,7 +89,7 @@ FACE_M = 0.15
 BOX_SIDE_M = 1.15
 OVERHANG_M = 0.1
 STANDING_M = 0.15
-ABOVE_D1_M = (0.04, 0.6)
+ABOVE_D1_M = (0.02, 0.6)
 ABOVE_D2_M = 0.6
 TABLE_D_M = (0.25, 1.6)
 GAP_BIN_M = 0.05
