@@ -75,6 +75,19 @@ def test_sim_scene_bars(scene, seed):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("scene,seed", [("stairs-down", 4), ("stairs-down", 5)])
+def test_stair_drop_edge_closes_the_polygon_over_whole_walks(scene, seed):
+    """The whole 60-frame straight walk of the stairs-down variants whose last frames (the drop
+    edge 2.5–3 m ahead) let the polygon slip over the stairwell: the grid point of a pixel cell
+    whose centre had no depth hid the step noses the rest of the cell saw, so no drop edge was
+    found in those columns. Every frame's unsafe fraction within the bar."""
+    r = _score(scene, seed, frames=60)
+    assert len(r["unsafe"]) == 60
+    assert max(r["unsafe"]) <= 0.01, np.round(r["unsafe"], 3).tolist()
+    assert np.median(r["iou"]) >= 0.90, r["iou"]
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("scene,seed", [("doorway", 5), ("wall-ahead", 0), ("stairs-up", 3), ("stairs-down", 1), ("office", 2), ("cluttered", 2)])
 def test_manhattan_and_floor_over_whole_walks(scene, seed):
     """manhattan-floor alone, without a pose, over the whole 60-frame straight walk of the variants

@@ -1,6 +1,8 @@
 """Scene plugin ``free-space``: obstacles and the free-space polygon (helmet paper §3.3, Fig. 2).
 
-Per frame: the depth image is back-projected on a pixel grid (every ``stride``-th pixel); the
+Per frame: the depth image is back-projected on a pixel grid (a point per ``stride`` × ``stride``
+pixel cell: its centre pixel, or, when the centre has no depth but the cell was seen, the cell's
+valid pixel nearest the centre; :func:`.kernels.grid_rays`); the
 height of each point above the ``floor`` plane classifies it as floor,
 obstacle (not floor and below the head + ``head_margin_m``) or out of reach; a point below the floor
 (e.g. a stairway going down) is an obstacle, and so is the point where its viewing ray crossed the
@@ -49,9 +51,11 @@ from .polygon import box_corners, free_space_polygon
 
 __all__ = ["FreeSpacePlugin"]
 
+_SEEN_FRACTION = 0.2  # a pixel cell with at least this fraction of valid pixels was seen
+
 
 class FreeSpaceConfig(PluginConfig):
-    stride: int = Field(6, ge=1, le=16, description="back-project every stride-th depth pixel (px at a 640-px-wide image, scaled with the width: 176-px ToF → 2; 1–16)")
+    stride: int = Field(6, ge=1, le=16, description="back-project one point per stride × stride pixel cell (px at a 640-px-wide image, scaled with the width: 176-px ToF → 2; 1–16)")
     voxel_m: float = Field(0.10, gt=0.01, le=0.5, description="voxel-grid filter edge (m, 0.01–0.5)")
     min_confidence: float = Field(0.0, ge=0.0, le=1.0, description="ToF frames: a pixel whose confidence (0–1) is below this is invalid (0–1; 0 keeps every pixel, as the sensor's own threshold is usually the place: an SR4000's phase-wrapped far ranges come back near with a low confidence, 0.3 drops them in the sim's ToF mode)")
     max_depth_m: float = Field(8.0, gt=0.5, le=20.0, description="ignore depth beyond this (m, 0.5–20)")
@@ -76,20 +80,25 @@ def _depth_map(frame, min_confidence: float) -> np.ndarray:
     return depth
 
 
-def _grid_points(state: State, depth: np.ndarray, stride: int, max_depth: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Camera-frame points (h, w, 3) of the frame on a pixel grid (m), their validity (h, w; from
-    the ``depth`` map of :func:`_depth_map`) and the viewing ray (h, w, 3; z = 1) of every grid
-    pixel, valid or not."""
+def _grid_points(state: State, depth: np.ndarray, stride: int, max_depth: float, cell_valid: np.ndarray,
+                 seen_fraction: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Camera-frame points (h, w, 3) of the frame, one per stride × stride pixel cell (m; the
+    cell's centre pixel, or its valid pixel nearest the centre when the centre is invalid and
+    ``seen_fraction`` of the cell is valid (``cell_valid``, :func:`_cell_valid_fraction`):
+    :func:`.kernels.grid_rays`), their validity (h, w;
+    from the ``depth`` map of :func:`_depth_map`) and the viewing ray (h, w, 3; z = 1) of every
+    grid point, valid or not."""
     frame = state.frame
     k = frame.intrinsics
-    z, valid, rays = grid_rays(np.ascontiguousarray(depth), stride, float(k.fx), float(k.fy), float(k.cx), float(k.cy), float(max_depth))
-    pts = np.asarray(frame.points, dtype=np.float64)[::stride, ::stride] if frame.points is not None else rays * z[..., None]
+    z, valid, rays, rows, cols = grid_rays(np.ascontiguousarray(depth), stride, float(k.fx), float(k.fy), float(k.cx),
+                                           float(k.cy), float(max_depth), cell_valid, float(seen_fraction))
+    pts = np.asarray(frame.points, dtype=np.float64)[rows, cols] if frame.points is not None else rays * z[..., None]
     return pts, valid, rays
 
 
 def _cell_valid_fraction(depth: np.ndarray, stride: int, shape: tuple[int, int], max_depth: float) -> np.ndarray:
     """(h, w): the fraction of valid depth pixels in the stride × stride pixel cell of each grid
-    point (the grid point at its top left). A random dropout of the grid pixel, frequent near the
+    point (the cell of :func:`.kernels.grid_rays`). A random dropout of the grid pixel, frequent near the
     range limit, leaves its cell mostly valid; a speckle seen through an opening leaves it empty."""
     h, w = shape
     depth = np.ascontiguousarray(depth)
@@ -101,7 +110,7 @@ def _cell_valid_fraction(depth: np.ndarray, stride: int, shape: tuple[int, int],
 
 def _drop_edges(
     grid: np.ndarray, valid: np.ndarray, cell_valid: np.ndarray, rays: np.ndarray, plane: np.ndarray, tol: float,
-    tol_z2: float, z_limit: float, range_margin: float = 0.1, seen_fraction: float = 0.2,
+    tol_z2: float, z_limit: float, range_margin: float = 0.1, seen_fraction: float = _SEEN_FRACTION,
     bridge_m: float = 0.5, step_m: float = 0.05,
 ) -> np.ndarray:
     """Points (m, 3) on the floor where the floor ends in the image (the edge of a drop).
@@ -237,7 +246,9 @@ class FreeSpacePlugin(Scene):
         plane = plane / np.linalg.norm(plane[:3])
         stride = max(1, round(c.stride * state.frame.intrinsics.width / 640))
         depth = _depth_map(state.frame, c.min_confidence)
-        grid, valid, rays = _grid_points(state, depth, stride, c.max_depth_m)
+        shape = (-(-depth.shape[0] // stride), -(-depth.shape[1] // stride))  # the grid's (h, w)
+        cells = _cell_valid_fraction(depth, stride, shape, c.max_depth_m)
+        grid, valid, rays = _grid_points(state, depth, stride, c.max_depth_m, cells, _SEEN_FRACTION)
         pts = grid[valid]
         if len(pts) == 0:
             return None
@@ -252,7 +263,6 @@ class FreeSpacePlugin(Scene):
         below = obstacle & (h_raw < 0)
         # the sensing limit as far as this frame shows it (edges; the view's test keeps a margin)
         z_view, z_limit = _percentiles(pts[:, 2], [99.5, 99.9])
-        cells = _cell_valid_fraction(depth, stride, valid.shape, c.max_depth_m)
         edges = _drop_edges(grid, valid, cells, rays, plane, c.floor_tol_m, c.floor_tol_z2, float(z_limit))
         obs_pts = np.concatenate([pts[obstacle], pts[below] * (plane[3] / (plane[3] - h_raw[below]))[:, None], edges])
         obs_pts_h = np.concatenate([h_raw[obstacle], h_raw[below], np.zeros(len(edges))])

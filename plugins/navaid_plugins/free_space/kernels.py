@@ -12,7 +12,8 @@ numba's on-disk cache) when the plugin opens.
 * :func:`simplify_ring`: drop near-duplicate and collinear vertices of the polygon.
 * :func:`voxel_centroids`: the voxel-grid filter.
 * :func:`group_extents`, :func:`group_means`: per-group minima, maxima and means.
-* :func:`grid_rays`, :func:`valid_mask_u8`: the depth grid and its rays, the valid-pixel mask.
+* :func:`grid_rays`, :func:`valid_mask_u8`: the depth grid (a point per pixel cell) and its rays, the
+  valid-pixel mask.
 * :func:`percentile75_exceeds`: the "camera sees past this point" test of a depth patch.
 * :func:`drop_edge_mask`: the column scan that finds where the floor ends at a drop.
 * :func:`label_cells`: connected components of integer cells (the Euclidean clustering and the
@@ -367,23 +368,48 @@ def group_voxels(points, cells, voxel, min_plane_points, min_plane_length, min_c
 
 
 @numba.njit(cache=True, nogil=True)
-def grid_rays(depth, stride, fx, fy, cx, cy, max_depth):
-    """On the grid of every ``stride``-th pixel of ``depth`` (H, W, m): the depth z (h, w), its
-    validity (finite, 0.05 < z < ``max_depth``) and the viewing ray (h, w, 3; z = 1) of every grid
-    pixel (pinhole fx, fy, cx, cy in px)."""
-    h, w = (depth.shape[0] + stride - 1) // stride, (depth.shape[1] + stride - 1) // stride
+def grid_rays(depth, stride, fx, fy, cx, cy, max_depth, cell_valid, seen_fraction):
+    """One point per ``stride`` × ``stride`` pixel cell of ``depth`` (H, W, m; cell (r, c) covers
+    rows r·stride … and columns c·stride …): its depth z (h, w), validity (finite,
+    0.05 < z < ``max_depth``), viewing ray (h, w, 3; z = 1; pinhole fx, fy, cx, cy in px) and
+    pixel (rows, cols: (h, w) int). The point is the cell's centre pixel; when that is invalid but
+    at least ``seen_fraction`` of the cell's pixels are valid (``cell_valid`` (h, w): the valid
+    fraction of each cell), it is the valid pixel nearest the
+    centre (the cell was seen: an invalid centre must not hide what the rest of the cell saw,
+    e.g. the nose of a step just beyond a drop edge, or an obstacle in the bottom rows)."""
+    height, width = depth.shape[0], depth.shape[1]
+    h, w = (height + stride - 1) // stride, (width + stride - 1) // stride
     z = np.empty((h, w))
     valid = np.empty((h, w), np.bool_)
     rays = np.empty((h, w, 3))
+    rows = np.empty((h, w), np.int64)
+    cols = np.empty((h, w), np.int64)
+    half = stride // 2
     for r in range(h):
+        r0, r1 = r * stride, min((r + 1) * stride, height)
         for c in range(w):
-            d = np.float64(depth[r * stride, c * stride])
+            c0, c1 = c * stride, min((c + 1) * stride, width)
+            pr, pc = min(r0 + half, r1 - 1), min(c0 + half, c1 - 1)
+            d = np.float64(depth[pr, pc])
+            ok = np.isfinite(d) and d > 0.05 and d < max_depth
+            if not ok and cell_valid[r, c] >= seen_fraction:
+                best, br, bc = -1, pr, pc
+                for rr in range(r0, r1):
+                    for cc in range(c0, c1):
+                        e = np.float64(depth[rr, cc])
+                        if np.isfinite(e) and e > 0.05 and e < max_depth:
+                            dist = (rr - pr) * (rr - pr) + (cc - pc) * (cc - pc)
+                            if best < 0 or dist < best:
+                                best, br, bc = dist, rr, cc
+                if best >= 0:
+                    pr, pc, d, ok = br, bc, np.float64(depth[br, bc]), True
             z[r, c] = d
-            valid[r, c] = np.isfinite(d) and d > 0.05 and d < max_depth
-            rays[r, c, 0] = (np.float64(c * stride) - cx) / fx
-            rays[r, c, 1] = (np.float64(r * stride) - cy) / fy
+            valid[r, c] = ok
+            rows[r, c], cols[r, c] = pr, pc
+            rays[r, c, 0] = (np.float64(pc) - cx) / fx
+            rays[r, c, 1] = (np.float64(pr) - cy) / fy
             rays[r, c, 2] = 1.0
-    return z, valid, rays
+    return z, valid, rays, rows, cols
 
 
 @numba.njit(cache=True, nogil=True)
@@ -488,7 +514,7 @@ def load_kernels() -> None:
     group_extents(np.zeros((2, 2)), np.zeros(2, np.int64), 1)
     group_means(np.zeros((2, 6)), np.zeros(2, np.int64), 1)
     for depth in (np.ones((4, 4), np.float32), np.ones((4, 4))):
-        grid_rays(depth, 2, 1.0, 1.0, 1.0, 1.0, 8.0)
+        grid_rays(depth, 2, 1.0, 1.0, 1.0, 1.0, 8.0, np.ones((2, 2)), 0.2)
         valid_mask_u8(depth, depth.dtype.type(0.05), depth.dtype.type(8.0), 4, 4)
         percentile75_exceeds(depth, 1, 1, 6, 0.5)
     grid = np.ones((4, 4, 3))
