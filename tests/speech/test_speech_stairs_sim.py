@@ -19,7 +19,8 @@ pytestmark = [pytest.mark.slow, pytest.mark.skipif(shutil.which("espeak-ng") is 
 def test_the_stairs_up_scene_gets_a_spoken_message_naming_the_stairway(tmp_path):
     profile = {
         "name": "stairs-speech",
-        "sensor": {"plugin": "sim", "scene": "stairs-up", "mode": "tof", "camera_height": 0.8, "pitch_deg": 25, "fps": 30},
+        "sensor": {"plugin": "sim", "scene": "stairs-up", "mode": "tof", "camera_height": 0.8, "pitch_deg": 25, "fps": 30,
+                   "min_confidence": 0.3},  # as crc.yaml's sr4000: wrapped far ranges dropped
         "scene": [{"plugin": "manhattan-floor"}, {"plugin": "free-space"}, {"plugin": "gmm-recognizer"}],
         "outputs": [{"plugin": "speech", "wav_dir": "wav"}],
         "run": {"mode": "offline"},
