@@ -4,10 +4,10 @@ Realtime: the sensor reads on its own thread into a keep-last-1 slot (a frame no
 next one arrives is dropped and counted); each estimator and scene plugin is a pipeline stage on
 its own thread: the first takes the latest frame, and each hands the state on to the next through
 a one-place queue (so odometry works on frame k+1 while the scene plugins work on frame k, and no
-frame is lost between stages); at most :data:`IN_FLIGHT` frames are between the first stage and
-the outputs, so a frame never waits behind a queue of older ones (the first stage takes the newest
-frame when there is room; ``run.in_flight`` changes the number); each output has its own thread and keep-last-1 slot, so a slow
-output (speech) never slows a fast one (phosphenes). The same plugin code runs in both modes, and
+frame is lost between stages); at most :data:`IN_FLIGHT` frames (``run.in_flight``) are between
+the first stage and the outputs, so a frame never waits behind a queue of older ones (the first
+stage takes the newest frame when there is room); each output has its own thread and keep-last-1
+slot, so a slow output (speech) never slows a fast one (phosphenes). The same plugin code runs in both modes, and
 every plugin is called from one thread only.
 
 Faults: an estimator, scene or output plugin that raises is logged and counted and the run goes on;
