@@ -56,14 +56,26 @@ class PluginProcessEnded(RuntimeError):
 
 
 class _Handed:
-    """A state as a child gets it: its frame pickled once per frame and shared by every child
-    (``frame_bytes``), and the fields provided so far (small, pickled per hand-over)."""
+    """A state as a child gets it: its frame pickled (``frame_bytes``, made once per frame and
+    shared by every child, see :class:`_FrameBytes`) and the given fields (small, pickled per
+    hand-over)."""
 
-    def __init__(self, state: State, frame_bytes: bytes):
-        self.frame_bytes = frame_bytes
-        self.fields = {name: state.get(name) for name in STATE_FIELDS if getattr(state, name) is not None}
-        self.extra = dict(state.extra)
-        self.t_received = state.t_received
+    def __init__(self, frame_bytes: bytes, fields: Mapping[str, Any], extra: Mapping[str, Any], t_received: float):
+        self.frame_bytes, self.fields, self.extra, self.t_received = frame_bytes, dict(fields), dict(extra), t_received
+
+    @classmethod
+    def of(cls, state: State, frame_bytes: bytes) -> _Handed:
+        """Every field provided so far."""
+        fields = {name: getattr(state, name) for name in STATE_FIELDS if getattr(state, name) is not None}
+        return cls(frame_bytes, fields, state.extra, state.t_received)
+
+    @classmethod
+    def fed_back(cls, state: State, names: tuple[str, ...]) -> _Handed:
+        """The ``names`` fields (a sensor's ``uses``) on an image-less copy of the frame, for
+        the sensor's ``feedback``."""
+        f = state.frame
+        bare = pickle.dumps(Frame(index=f.index, timestamp=f.timestamp, intrinsics=f.intrinsics))
+        return cls(bare, {name: state.get(name) for name in names}, {}, state.t_received)
 
     def state(self) -> State:
         state = State(pickle.loads(self.frame_bytes), self.t_received)
@@ -100,21 +112,6 @@ class _FrameBytes:
 #: pickled frames kept (a few frames are in flight at once in a realtime run)
 _FRAMES_KEPT = 8
 _FRAME_BYTES = _FrameBytes()
-
-
-class _FedBack:
-    """The ``uses`` fields of a processed state, as the child's sensor sees them in ``feedback``
-    (a :class:`~navaid.state.State` of an image-less copy of the frame with just those fields)."""
-
-    def __init__(self, frame: Frame, fields: Mapping[str, Any]):
-        self.index, self.timestamp, self.intrinsics = frame.index, frame.timestamp, frame.intrinsics
-        self.fields = dict(fields)
-
-    def state(self) -> State:
-        state = State(Frame(index=self.index, timestamp=self.timestamp, intrinsics=self.intrinsics))
-        for name, value in self.fields.items():
-            state.set(name, value)
-        return state
 
 
 # -- the child ----------------------------------------------------------------------------------
@@ -322,7 +319,7 @@ class _Proxy:
 
     def _hand(self, state: State) -> _Handed:
         wants_truth = "truth" in self.needs or "truth" in self.uses
-        return _Handed(state, _FRAME_BYTES.get(state.frame, wants_truth))
+        return _Handed.of(state, _FRAME_BYTES.get(state.frame, wants_truth))
 
     def finish(self) -> Mapping[str, Any] | None:
         if not self._child.alive():
@@ -382,7 +379,7 @@ class ProcessSensor(_Proxy, Sensor):
 
     def feedback(self, state: State) -> None:
         if not self._ended:
-            self._call("feedback", _FedBack(state.frame, {name: state.get(name) for name in self.uses}))
+            self._call("feedback", _Handed.fed_back(state, self.uses))
 
     def finish(self) -> Mapping[str, Any] | None:
         extra = super().finish()
