@@ -54,7 +54,7 @@ from navaid.tum import write_trajectory
 
 from .features import FeatureDetector, feature_points, ratio_matches
 from .ficp import point_to_plane_icp, source_points, surface_samples
-from .geometry import arun_batch, rotation_angle, so3_log
+from .geometry import rotation_angle, so3_log
 from .motion import Measurement, MotionSettings, estimate_motion
 from .pose_graph import PoseGraph
 from .uncertainty import bootstrap_sigmas, information_from_sigmas
@@ -160,8 +160,7 @@ def _load_kernels() -> None:
     T = ransac_arun(p, p, np.random.default_rng(0), iterations=32, min_inliers=4)
     bootstrap_sigmas(p, p, np.random.default_rng(0), draws=5)
     ratio_matches(np.eye(3, 128, dtype=np.float32), np.eye(4, 128, dtype=np.float32))
-    so3_log(T.T[:3, :3])
-    arun_batch(p[None, :3], p[None, :3])
+    so3_log(T.T[:3, :3])  # a strided 3×3 slice, the layout the motion and bootstrap code pass
 
 
 @dataclass

@@ -11,7 +11,6 @@ import numpy as np
 
 __all__ = [
     "arun",
-    "arun_batch",
     "arun_set",
     "make_pose",
     "transform_points",
@@ -22,31 +21,12 @@ __all__ = [
 ]
 
 
-def arun_batch(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares R, T with p_i ≈ R q_i + T for B sets of K correspondences (Arun et al. 1987).
-
-    ``p``, ``q``: (B, K, 3). Returns R (B, 3, 3) proper rotations (the SVD reflection case is
-    corrected as Umeyama 1991 does) and T (B, 3). This minimises the CRC paper's eq. (1),
-    e² = Σ‖p_i − R q_i − T‖². Compiled (numba, GIL released): RANSAC and the bootstrap call it
-    on batches of tens of small sets, where NumPy's per-call overhead dominated.
-    """
-    return _arun_batch(np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64))
-
-
-@numba.njit(cache=True, nogil=True)
-def _arun_batch(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    B = p.shape[0]
-    R = np.empty((B, 3, 3))
-    T = np.empty((B, 3))
-    for b in range(B):
-        R[b], T[b] = arun_set(p[b], q[b])
-    return R, T
-
-
 @numba.njit(cache=True, nogil=True)
 def arun_set(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Arun's R (3×3), T (3,) with p_k ≈ R q_k + T for one set of (K, 3) float64 points (compiled,
-    for the kernels that fit inside their own loops)."""
+    """Least-squares R (3×3), T (3,) with p_k ≈ R q_k + T for one set of (K, 3) float64 points
+    (Arun et al. 1987; the SVD reflection case corrected as Umeyama 1991 does): the CRC paper's
+    eq. (1), e² = Σ‖p_i − R q_i − T‖². Compiled, for the RANSAC and bootstrap kernels that fit
+    inside their own loops."""
     K = p.shape[0]
     pm = np.zeros(3)
     qm = np.zeros(3)
@@ -72,8 +52,8 @@ def arun_set(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def arun(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """4×4 T_p_q minimising Σ‖p_i − (R q_i + T)‖² for N×3 point sets (N ≥ 3, not collinear)."""
-    R, T = arun_batch(np.asarray(p)[None], np.asarray(q)[None])
-    return make_pose(R[0], T[0])
+    R, T = arun_set(np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64))
+    return make_pose(R, T)
 
 
 def make_pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:
