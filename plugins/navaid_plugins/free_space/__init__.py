@@ -77,7 +77,7 @@ def _depth_map(frame, min_confidence: float) -> np.ndarray:
     depth = frame.depth if frame.depth is not None else np.asarray(frame.points)[..., 2]
     if frame.confidence is not None and min_confidence > 0:
         depth = np.where(np.asarray(frame.confidence) >= min_confidence, depth, 0.0)
-    return depth
+    return np.ascontiguousarray(depth)  # once: a ToF frame's z is a strided view of its points
 
 
 def _grid_points(state: State, depth: np.ndarray, stride: int, max_depth: float, cell_valid: np.ndarray,
@@ -90,7 +90,7 @@ def _grid_points(state: State, depth: np.ndarray, stride: int, max_depth: float,
     grid point, valid or not."""
     frame = state.frame
     k = frame.intrinsics
-    z, valid, rays, rows, cols = grid_rays(np.ascontiguousarray(depth), stride, float(k.fx), float(k.fy), float(k.cx),
+    z, valid, rays, rows, cols = grid_rays(depth, stride, float(k.fx), float(k.fy), float(k.cx),
                                            float(k.cy), float(max_depth), cell_valid, float(seen_fraction))
     pts = np.asarray(frame.points, dtype=np.float64)[rows, cols] if frame.points is not None else rays * z[..., None]
     return pts, valid, rays
@@ -101,7 +101,6 @@ def _cell_valid_fraction(depth: np.ndarray, stride: int, shape: tuple[int, int],
     point (the cell of :func:`.kernels.grid_rays`). A random dropout of the grid pixel, frequent near the
     range limit, leaves its cell mostly valid; a speckle seen through an opening leaves it empty."""
     h, w = shape
-    depth = np.ascontiguousarray(depth)
     lo, hi = depth.dtype.type(0.05), depth.dtype.type(max_depth)  # compared in the depth's dtype
     ok = valid_mask_u8(depth, lo, hi, h * stride, w * stride)
     # area interpolation by an integer factor is the block mean (of 0/255, rounded to 1/255)
@@ -199,7 +198,7 @@ class _View:
     """What the camera saw: answers whether a point (absolute frame) is seen through."""
 
     def __init__(self, state: State, depth: np.ndarray, T_abs_cam: np.ndarray, plane_cam: np.ndarray, z_limit: float):
-        self.depth = np.ascontiguousarray(depth)
+        self.depth = depth
         self.k = state.frame.intrinsics
         self.T_cam_abs = np.linalg.inv(T_abs_cam)
         self.plane_abs = self.T_cam_abs.T @ plane_cam

@@ -356,14 +356,16 @@ def group_voxels(points, cells, voxel, min_plane_points, min_plane_length, min_c
         for i in range(len(rest)):
             if first[labels[i]] < 0:
                 first[labels[i]] = rest[i]
+        group_of_label = np.full(len(first), -1, np.int64)
         for lab in range(len(first)):
             # the size filter applies to the connected piece of the whole obstacle set
             if whole_size[whole[first[lab]]] >= min_cluster_points:
-                for i in range(len(rest)):
-                    if labels[i] == lab:
-                        group[rest[i]] = n_groups
+                group_of_label[lab] = n_groups
                 axes[n_groups] = -1
                 n_groups += 1
+        for i in range(len(rest)):
+            if group_of_label[labels[i]] >= 0:
+                group[rest[i]] = group_of_label[labels[i]]
     return group, axes[:n_groups]
 
 

@@ -15,11 +15,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["Polygons", "inside_any", "first_blocked_rows", "load_kernels"]
+__all__ = ["Polygons", "first_blocked_rows", "load_kernels"]
 
 
 class Polygons:
-    """Several polygons packed for :func:`inside_any`: vertices (V, 2) m, the start of each
+    """Several polygons packed for :func:`first_blocked_rows`: vertices (V, 2) m, the start of each
     polygon's vertices in them (P + 1,) and each polygon's bounding box (P, 2) lo / hi."""
 
     def __init__(self, polygons: list[np.ndarray]):
@@ -65,15 +65,6 @@ def _inside_one_of(x, y, vertices, starts, lo, hi):
 
 
 @numba.njit(cache=True, nogil=True)
-def _inside_any(points, mask, vertices, starts, lo, hi):
-    out = np.zeros(len(points), np.bool_)
-    for i in range(len(points)):
-        if mask[i]:
-            out[i] = _inside_one_of(points[i, 0], points[i, 1], vertices, starts, lo, hi)
-    return out
-
-
-@numba.njit(cache=True, nogil=True)
 def _first_blocked_rows(samples, observed, free_vertices, free_starts, free_lo, free_hi, vertices, starts, lo, hi):
     headings, rows, across = samples.shape[0], samples.shape[1], samples.shape[2]
     first = np.full(headings, rows, np.int64)
@@ -107,19 +98,8 @@ def first_blocked_rows(samples: np.ndarray, observed: np.ndarray, free: Polygons
     )
 
 
-def inside_any(points: np.ndarray, polygons: Polygons, mask: np.ndarray | None = None) -> np.ndarray:
-    """(N,) bool: which of the (N, 2) ``points`` (only where ``mask`` (N,) is True) lie inside at
-    least one of the ``polygons``."""
-    points = np.ascontiguousarray(points, np.float64).reshape(-1, 2)
-    mask = np.ones(len(points), np.bool_) if mask is None else np.ascontiguousarray(mask, np.bool_)
-    if len(polygons) == 0:
-        return np.zeros(len(points), np.bool_)
-    return _inside_any(points, mask, polygons.vertices, polygons.starts, polygons.lo, polygons.hi)
-
-
 def load_kernels() -> None:
     """Compile the kernels (or load them from numba's on-disk cache) now, not on the first frame."""
     triangle = Polygons([np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])])
-    inside_any(np.zeros((1, 2)), triangle)
     first_blocked_rows(np.zeros((1, 1, 1, 2)), np.ones((1, 1, 1), np.bool_), triangle, triangle)
     first_blocked_rows(np.zeros((1, 1, 1, 2)), np.ones((1, 1, 1), np.bool_), None, Polygons([]))
