@@ -90,15 +90,13 @@ def plane_inlier_mask(points: np.ndarray, plane: np.ndarray, base: float, quadra
 @dataclass
 class PlaneFit:
     """A plane n·X + d = 0 in the camera frame: ``normal`` unit, facing the camera (d > 0, m);
-    ``cov`` (3, 3) covariance of the unit normal (rad², rank 2: in the plane ⟂ normal);
-    ``points`` (m, 3) its inlier points; ``tangents`` (2, 3) the eigenvectors of ``cov`` across
-    the normal and ``tangent_var`` (2,) their variances (rad², ascending); ``cos_incidence`` the
+    ``points`` (m, 3) its inlier points; ``tangents`` (2, 3) the eigenvectors of the normal's
+    covariance across the normal and ``tangent_var`` (2,) their variances (rad², ascending); ``cos_incidence`` the
     mean |cos| of the angle between the viewing rays and the normal over its points (near 0:
     seen at grazing incidence)."""
 
     normal: np.ndarray
     d: float
-    cov: np.ndarray
     points: np.ndarray
     tangents: np.ndarray
     tangent_var: np.ndarray
@@ -221,10 +219,10 @@ def fit_plane(points: np.ndarray, base: float, quadratic: float, iterations: int
     of the previous fit. None with fewer than ``min_points`` inliers or a degenerate fit."""
     P = np.ascontiguousarray(points, dtype=np.float64)
     keep = np.empty(len(P), dtype=np.bool_)
-    n, d, cov, evals, evecs, count, cos_incidence = _fit_plane(P, base, quadratic, iterations, keep)
+    n, d, _, evals, evecs, count, cos_incidence = _fit_plane(P, base, quadratic, iterations, keep)
     if count < min_points:
         return None
-    return PlaneFit(normal=n, d=d, cov=cov, points=P[keep], tangents=evecs[:, 1:].T.copy(),
+    return PlaneFit(normal=n, d=d, points=P[keep], tangents=evecs[:, 1:].T.copy(),
                     tangent_var=np.maximum(evals[1:], 0.0), cos_incidence=float(cos_incidence))
 
 
