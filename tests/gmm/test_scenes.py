@@ -216,7 +216,7 @@ def test_door_leaf_hides_a_side_of_the_opening_from_the_coverage():
             continue
         assert site.occluders
         T = spec.world_from_camera
-        for boxes, need in site.cover:
+        for boxes, need, _ in site.cover_groups():
             seen = coverage(boxes, T, occluders=site.occluders)
             assert need == MIN_COVER and seen >= need
             assert seen <= coverage(boxes, T) + 1e-9

@@ -14,8 +14,12 @@ ground truth is the majority label of its pixels, so a few training vectors are 
 merely overlap an O_k object, and the very smallest density would let a complex GMM accept almost
 any vector with its HLF (our choice). A patch is an O_k-plane when p_k(x|λ) > p_min^k. A complex classification overrides an elementary one; among
 several complex (or elementary) classes the one whose log p_k(x) − log p_min^k is largest wins
-(the paper does not say; our choice). Densities are evaluated with numpy (scikit-learn is only
-needed for training).
+(the paper does not say; our choice). The elementary GMMs (ground, wall) read A and H capped at
+the 99th percentile of their training vectors (``caps``; our choice): a plane larger or taller
+than nearly all training walls (a whole wall seen from the head, 6–8 m² and 2.5 m high) is no less
+a wall, but the density's tail would reject it; the complex GMMs keep their features uncapped (a
+box face's size is what tells it from a wall). Densities are evaluated with numpy (scikit-learn
+is only needed for training).
 """
 
 from __future__ import annotations
@@ -32,13 +36,17 @@ CLASSES = ("doorway", "hallway", "stairway", "parallelepiped", "monitor", "table
 CLASS_HLF = {"doorway": 1, "hallway": 2, "stairway": 3, "parallelepiped": 4, "monitor": 5, "table": 6, "ground": 0, "wall": 0}
 COMPLEX = CLASSES[:6]
 QUANTILES = 101
+#: the BF dimensions (A, H) capped for the elementary GMMs, and the training quantile of the caps.
+CAPPED_DIMS = {"ground": (1, 2), "wall": (1, 2)}
+CAP_QUANTILE = 0.99
 
 
 @dataclass
 class ObjectGMM:
     """One trained O_k-GMM: ``weights`` ω (M,), ``means`` μ (M, D), ``covariances`` Σ (M, D, D);
     ``log_p_min`` = log p_min^k; ``log_p_quantiles`` the 0–100 % quantiles of log p over the
-    training vectors (for a confidence in [0, 1]); ``n_train`` training vectors."""
+    training vectors (for a confidence in [0, 1]); ``n_train`` training vectors; ``caps`` (D,)
+    upper bounds the features are clipped to before the density (inf = none)."""
 
     cls: str
     weights: np.ndarray
@@ -47,8 +55,11 @@ class ObjectGMM:
     log_p_min: float
     log_p_quantiles: np.ndarray
     n_train: int
+    caps: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        d = np.asarray(self.means).shape[1]
+        self.caps = np.full(d, np.inf) if self.caps is None else np.asarray(self.caps, float)
         self.weights = np.asarray(self.weights, float)
         self.means = np.asarray(self.means, float)
         self.covariances = np.asarray(self.covariances, float)
@@ -69,7 +80,7 @@ class ObjectGMM:
 
     def log_density(self, x: np.ndarray) -> np.ndarray:
         """log p(x|λ) of vectors x (n, D) (or one (D,) → scalar array)."""
-        x = np.atleast_2d(np.asarray(x, float))
+        x = np.minimum(np.atleast_2d(np.asarray(x, float)), self.caps)
         diff = x[:, None, :] - self.means[None]
         y = np.einsum("mij,nmj->nmi", self._inv_chol, diff)
         logs = self._log_norm[None] - 0.5 * (y * y).sum(axis=-1)
@@ -85,11 +96,14 @@ class ObjectGMM:
             "cls": self.cls, "weights": self.weights.tolist(), "means": self.means.tolist(),
             "covariances": self.covariances.tolist(), "log_p_min": self.log_p_min,
             "log_p_quantiles": self.log_p_quantiles.tolist(), "n_train": self.n_train,
+            "caps": [None if np.isinf(c) else float(c) for c in self.caps],
         }
 
     @classmethod
     def from_json(cls, d: dict) -> ObjectGMM:
-        return cls(d["cls"], d["weights"], d["means"], d["covariances"], d["log_p_min"], d["log_p_quantiles"], d["n_train"])
+        caps = d.get("caps")
+        caps = None if caps is None else [np.inf if c is None else c for c in caps]
+        return cls(d["cls"], d["weights"], d["means"], d["covariances"], d["log_p_min"], d["log_p_quantiles"], d["n_train"], caps)
 
 
 #: default variance added to the diagonal of every covariance (sklearn's ``reg_covar``): a floor
@@ -111,8 +125,13 @@ def train_object_gmm(
 ) -> ObjectGMM:
     """Train the O_k-GMM of class ``cls`` on its vectors ``x`` (n, D), choosing M and p_min^k as
     in the module docstring (M at most ``max_components`` and at most n/10; ``reg_covar`` added
-    to the covariances' diagonals)."""
+    to the covariances' diagonals; the features of :data:`CAPPED_DIMS` capped, see the module
+    docstring)."""
     x = np.asarray(x, float)
+    caps = np.full(x.shape[1], np.inf)
+    for k in CAPPED_DIMS.get(cls, ()):
+        caps[k] = float(np.quantile(x[:, k], CAP_QUANTILE))
+    x = np.minimum(x, caps)
     if len(x) < x.shape[1] + 1:
         raise ValueError(f"{cls}: {len(x)} training vectors are too few for a {x.shape[1]}-D GMM")
     limit = max(1, min(max_components, len(x) // 10))
@@ -123,7 +142,7 @@ def train_object_gmm(
         if np.mean(np.abs(p - q)) < threshold * np.mean(p):
             break
         current = nxt
-    g = ObjectGMM(cls, current.weights_, current.means_, current.covariances_, 0.0, np.zeros(QUANTILES), len(x))
+    g = ObjectGMM(cls, current.weights_, current.means_, current.covariances_, 0.0, np.zeros(QUANTILES), len(x), caps)
     logs = g.log_density(x)
     g.log_p_min = float(np.sort(logs)[int(np.floor(outlier_share * len(logs)))])
     g.log_p_quantiles = np.quantile(logs, np.linspace(0, 1, QUANTILES))

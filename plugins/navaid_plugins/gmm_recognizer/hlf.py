@@ -40,7 +40,10 @@ HLF-5, side-above with distances d1, d2 (monitor): vertical A entirely above hor
 HLF-6, above-with-distance d (table): horizontal A above a parallel horizontal B (the largest
     one below, preferring those onto whose hull A projects: projection-overlap-rate > 0; usually
     the ground); d = parallel-distance (the height). When no lower patch is seen but the ground's
-    height was measured (``ground_index``), B is the ground plane and d = A's height above it.
+    height was measured (on ``floor`` or a ground patch) or bounded (below the feet of the walls,
+    :func:`.up.ground_height`), B is the ground plane and d = A's height above it. The door band
+    of HLF-1 needs a measured ground (a bound may be a metre off: the lowest part of the wall in
+    view is then searched).
 
 The paper calls the HLFs mutually exclusive; here a patch may have several HLFs with different
 partners (the GMM-PC picks among them), except that a step-shape explains a convex edge and a
@@ -149,9 +152,14 @@ def _overlap_along(a: Patch, b: Patch) -> float:
     return float(min(sa.max(), sb.max()) - max(sa.min(), sb.min()))
 
 
-def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None = None) -> HlfResult:
+def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None = None, ground_source: str | None = None) -> HlfResult:
     """Detect the six HLFs of every patch (see the module docstring); ``ground_index`` is the
-    patch the ground height was measured on (None when it was assumed)."""
+    patch the ground height was measured on (None when none was), ``ground_source`` where the
+    ground's height came from (:func:`.up.ground_height`; default ``"patch"`` with a
+    ``ground_index``, else ``"assumed"``)."""
+    if ground_source is None:
+        ground_source = "assumed" if ground_index is None else "patch"
+    ground_measured = ground_source in ("floor", "patch")
     n = len(patches)
     Q = np.zeros((6, n, n), bool)
     vectors: list[dict[int, np.ndarray]] = [{} for _ in range(n)]
@@ -175,7 +183,7 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None = None)
                 found[1] = (D[i, best],)
                 door_centres[i] = _closest_midpoint(a, patches[best])
             else:
-                gap = _internal_gap(a, ground_index is not None)
+                gap = _internal_gap(a, ground_measured)
                 if gap is not None:
                     Q[0, i, i] = True
                     found[1] = (gap[0],)
@@ -261,8 +269,9 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None = None)
                         best = (key, j)
             if best is not None:
                 found[6] = (a.centroid[2] - patches[best[1]].centroid[2],)
-            elif ground_index is not None and ground_index != i and TABLE_D_M[0] <= a.centroid[2] <= TABLE_D_M[1]:
-                Q[5, i, ground_index] = True
+            elif ground_source != "assumed" and ground_index != i and TABLE_D_M[0] <= a.centroid[2] <= TABLE_D_M[1]:
+                if ground_index is not None:
+                    Q[5, i, ground_index] = True
                 found[6] = (a.centroid[2],)
         vectors[i] = {t: np.concatenate([bf, np.asarray(extra, float)]) for t, extra in found.items()}
     return HlfResult(vectors, Q, door_centres)

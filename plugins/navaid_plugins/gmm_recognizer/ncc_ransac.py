@@ -19,7 +19,11 @@ Dark surfaces (a monitor's black screen) return so little light to a ToF camera 
 noise (decimetres) defeats any normal; after NCC-RANSAC, every connected region of unassigned
 low-confidence pixels (``cloud.noisy``) of at least ``min_points`` is fitted by a robust least-squares
 plane (two rounds rejecting residuals beyond 2.5 × 1.48 × MAD); its inliers become a patch when
-they are at least ``noisy_inliers`` of the region (our addition to NCC-RANSAC).
+they are at least ``noisy_inliers`` of the region (our addition to NCC-RANSAC) and the plane does
+not (nearly) contain the region's mean viewing ray: the noise of such a region lies along its
+rays, so a least-squares plane through a thin strip of it (a far floor seen at a grazing angle, a
+side wall) contains the rays whatever the surface (the floor strip beyond a table fits a 25–35°
+slope, a false flight of stairs); a plane within ``noisy_ray_deg`` of the mean ray is dropped.
 """
 
 from __future__ import annotations
@@ -43,7 +47,9 @@ class NccRansacParams:
     ``angle_deg``: the normal-coherence angle; ``min_points``: the smallest patch (grid pixels);
     ``hypotheses``: seeds tried per extracted plane; ``score_points``: size of the scoring subset;
     ``max_failures``: fruitless hypotheses in a row before stopping; ``max_planes``: at most this
-    many patches; ``noisy_inliers``: the inlier share a low-confidence region needs.
+    many patches; ``noisy_inliers``: the inlier share a low-confidence region needs;
+    ``noisy_ray_deg``: the least angle (deg) between a low-confidence region's plane and its mean
+    viewing ray.
     """
 
     distance_m: float = 0.015
@@ -55,6 +61,7 @@ class NccRansacParams:
     max_failures: int = 4
     max_planes: int = 40
     noisy_inliers: float = 0.6
+    noisy_ray_deg: float = 10.0
 
 
 @dataclass
@@ -290,5 +297,8 @@ def _noisy_regions(cloud: OrganisedCloud, free: np.ndarray, params: NccRansacPar
                 break
         if keep.size >= max(params.min_points, params.noisy_inliers * region.size):
             p = pts[keep].astype(np.float64)
-            out.append(PlaneSegment(_fit_plane(p), keep, p))
+            plane = _fit_plane(p)
+            ray = (p / np.linalg.norm(p, axis=1, keepdims=True)).mean(axis=0)
+            if abs(plane[:3] @ ray) >= np.sin(np.radians(params.noisy_ray_deg)) * np.linalg.norm(ray):
+                out.append(PlaneSegment(plane, keep, p))
     return out

@@ -77,11 +77,11 @@ def analyse(
     t.append(time.perf_counter())
     areas = cloud.areas([s.pixels for s in segments], [s.plane[:3] for s in segments])
     up, source = _up(frame, segments, areas, world_from_camera)
-    height, ground = ground_height(up, [s.plane for s in segments], areas, [s.points for s in segments], floor, default_height_m=default_height_m)
+    height, ground, ground_source = ground_height(up, [s.plane for s in segments], areas, [s.points for s in segments], floor, default_height_m=default_height_m)
     level = level_frame(up, height, source)
     patches = make_patches(cloud, segments, areas, level)
     llf = compute_llf(patches)
-    hlf = extract_hlf(patches, llf, ground)
+    hlf = extract_hlf(patches, llf, ground, ground_source)
     t.append(time.perf_counter())
     timings = {name: 1e3 * (b - a) for name, a, b in zip(("cloud", "segmentation", "features"), t, t[1:])}
     return Analysis(cloud, segments, level, ground, patches, llf, hlf, timings_ms=timings)

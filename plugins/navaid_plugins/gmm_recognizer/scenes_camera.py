@@ -11,7 +11,10 @@ clear of its keep-out footprints, with a sight line the site accepts; the yaw is
 ± 5°; and every group of the site's ``cover`` boxes (e.g. each side of a doorway's opening, each
 wall of a hallway) must cover its minimum fraction of the ToF image (:func:`coverage`: the union
 of the projected faces that face the camera, less the silhouettes of the site's occluders: a
-door leaf swung into the camera's room hides the side of the opening behind it). Aim points, distances and
+door leaf swung into the camera's room hides the side of the opening behind it; a group may
+count only its faces of one orientation, e.g. a table top's upper face), and every group of
+its ``backdrop`` boxes must leave its fraction of the image to other surfaces (a box stack
+that fills the whole view shows none of its outline). Aim points, distances and
 bearings that fail are drawn again (the height and pitch too after every 10 failed aim points),
 so the height and pitch cover their whole ranges.
 """
@@ -91,7 +94,9 @@ def draw_camera(site: Site, rng: np.random.Generator, max_tries: int = 2000) -> 
             continue
         yaw = bearing + math.radians(float(rng.uniform(-YAW_JITTER_DEG, YAW_JITTER_DEG)))
         T = camera_pose(height, pitch, yaw, float(xy[0]), float(xy[1]))
-        if any(coverage(boxes, T, occluders=site.occluders) < need for boxes, need in site.cover):
+        if any(coverage(boxes, T, occluders=site.occluders, normal=face) < need for boxes, need, face in site.cover_groups()):
+            continue
+        if any(coverage(boxes, T) > 1.0 - free for boxes, free in site.backdrop):
             continue
         return {"mount": mount, "height": height, "pitch": pitch, "yaw": yaw,
                 "position": [float(xy[0]), float(xy[1])], "aim": [float(v) for v in aim]}
@@ -115,13 +120,14 @@ def _clip_near(pts: np.ndarray) -> np.ndarray:
     return np.array(out).reshape(-1, 3)
 
 
-def _silhouettes(boxes: list[Box], world_from_camera: np.ndarray, intr: Intrinsics) -> list[Polygon]:
-    """Image polygons (px) of the faces of ``boxes`` that face the camera."""
+def _silhouettes(boxes: list[Box], world_from_camera: np.ndarray, intr: Intrinsics, normal: np.ndarray | None = None) -> list[Polygon]:
+    """Image polygons (px) of the faces of ``boxes`` that face the camera (only those whose
+    outward normal is ``normal`` (world, unit) when given)."""
     R, t = world_from_camera[:3, :3], world_from_camera[:3, 3]
     polys = []
     for box in boxes:
         for n, _, _, corners in box.faces():
-            if float(n @ (t - corners[0])) <= 1e-9:
+            if float(n @ (t - corners[0])) <= 1e-9 or (normal is not None and float(n @ normal) < 0.99):
                 continue
             cam = _clip_near((corners - t) @ R)
             if len(cam) < 3:
@@ -134,12 +140,13 @@ def _silhouettes(boxes: list[Box], world_from_camera: np.ndarray, intr: Intrinsi
 
 
 def coverage(boxes: list[Box], world_from_camera: np.ndarray, intr: Intrinsics = TOF_INTRINSICS,
-             occluders: list[Box] = ()) -> float:
+             occluders: list[Box] = (), normal: np.ndarray | None = None) -> float:
     """Fraction of the image covered by the faces of ``boxes`` that face the camera at
-    ``world_from_camera`` (T_world_camera), less the silhouettes of ``occluders`` (boxes that are
-    nearer than ``boxes`` wherever they overlap in the image, e.g. a door leaf swung into the
-    camera's room); occlusion by anything else is ignored."""
-    polys = _silhouettes(boxes, world_from_camera, intr)
+    ``world_from_camera`` (T_world_camera) — only their faces whose outward normal is ``normal``
+    (world) when given, e.g. a table top's upper face — less the silhouettes of ``occluders``
+    (boxes that are nearer than ``boxes`` wherever they overlap in the image, e.g. a door leaf
+    swung into the camera's room); occlusion by anything else is ignored."""
+    polys = _silhouettes(boxes, world_from_camera, intr, normal)
     if not polys:
         return 0.0
     image = shapely.box(-0.5, -0.5, intr.width - 0.5, intr.height - 0.5)

@@ -82,7 +82,12 @@ class Site:
     within ±``bearing_deg``. ``visible(camera_xyz, aim_xyz)`` rejects sight lines the site knows
     to be blocked (stair nosings, wall openings). Each ``cover`` group of boxes must cover its
     minimum fraction of the ToF image less the silhouettes of the ``occluders`` (boxes nearer
-    than the cover groups wherever they overlap them in the image).
+    than the cover groups wherever they overlap them in the image); a ``cover`` entry may name a
+    third element, the outward normal (world) of the only faces that count (:data:`UP`: the
+    upper face of a table top: the plane HLF-6 describes, not its 3 cm edge or its underside
+    seen from a camera at or below the top's height). Each ``backdrop`` group of boxes must leave
+    at least its fraction of the image uncovered (the object's outline against its surroundings
+    is in view: a box face that fills the whole image is a wall to any single frame).
     """
 
     items: list[Item]
@@ -93,8 +98,17 @@ class Site:
     bearing_deg: float = 30.0
     keepout: list[np.ndarray] = field(default_factory=list)
     visible: Callable[[np.ndarray, np.ndarray], bool] = lambda cam, aim: True
-    cover: list[tuple[list[Box], float]] = field(default_factory=list)
+    cover: list[tuple] = field(default_factory=list)
     occluders: list[Box] = field(default_factory=list)
+    backdrop: list[tuple[list[Box], float]] = field(default_factory=list)
+
+    def cover_groups(self) -> list[tuple[list[Box], float, np.ndarray | None]]:
+        """``cover`` as (boxes, least fraction, face normal or None) triples."""
+        return [(c[0], c[1], c[2] if len(c) > 2 else None) for c in self.cover]
+
+
+#: outward normal (world) of upward faces.
+UP = np.array([0.0, 0.0, 1.0])
 
 
 def _pose(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
@@ -233,7 +247,7 @@ def build_table(dims: dict, layout: dict, rng) -> Site:
     part = ObjectPart("table", _pose(cx, cy, h), np.array([sx, sy, h]), dict(dims), [len(items) - 1])
     fp = _rect(cx - sx / 2, cy - sy / 2, cx + sx / 2, cy + sy / 2)
     return Site(items, [part, _wall_part(room, _index(items, "room-E"))], aim, _region(room), (1.0, 3.5), 30.0, [fp],
-                cover=[(items[-1].boxes[:1], MIN_COVER)])  # the top (the sim table's first box)
+                cover=[(items[-1].boxes[:1], MIN_COVER, UP)])  # the top's upper face (the sim table's first box)
 
 
 # -- monitor on a desk ------------------------------------------------------------------------------
@@ -283,7 +297,7 @@ def build_monitor(dims: dict, layout: dict, rng) -> Site:
                        {"height": h, "top_length": desk["width"], "top_depth": desk["depth"]}, [desk_item])
     fp = _rect(cx - desk["depth"] / 2, cy - desk["width"] / 2, cx + desk["depth"] / 2, cy + desk["width"] / 2)
     return Site(items, [screen, table, _wall_part(room, _index(items, "room-E"))], aim, _region(room), (1.0, 3.0), 25.0, [fp],
-                cover=[(items[-1].boxes, MIN_COVER / 2), (items[desk_item].boxes[:1], MIN_COVER)])
+                cover=[(items[-1].boxes, MIN_COVER / 2), (items[desk_item].boxes[:1], MIN_COVER, UP)])
 
 
 # -- boxes ------------------------------------------------------------------------------------------
@@ -331,8 +345,9 @@ def build_parallelepiped(dims: dict, layout: dict, rng) -> Site:
         bx = layout["boxes"][int(g.integers(len(layout["boxes"])))]
         return np.array([cx + bx["dx"], cy + bx["dy"], bx["z0"] + _u(g, 0.2, 0.8) * bx["size"][2]])
 
+    boxes = _boxes(items, [k for p in parts for k in p.items])
     return Site(items, [*parts, _wall_part(room, _index(items, "room-E"))], aim, _region(room), (0.8, 3.5), 30.0, footprints,
-                cover=[(_boxes(items, [k for p in parts for k in p.items]), MIN_COVER)])
+                cover=[(boxes, MIN_COVER)], backdrop=[(boxes, MIN_COVER)])
 
 
 # -- doorway ----------------------------------------------------------------------------------------

@@ -38,6 +38,11 @@ STEP_M = 0.3
 MIN_STEP_M = 0.05
 #: the ground is at least this share of the largest ground candidate's area.
 MIN_AREA_SHARE = 0.3
+#: the ground is not above the deepest point of a large patch that is not horizontal (a wall, a
+#: box face, a far floor whose noisy grazing view fits a tilted plane) by more than this (m): the
+#: ground is the lowest surface (more than the range noise and the 0.17 m of the SR4000's
+#: multipath floor artefacts; small or horizontal artefacts below the floor are not counted).
+FOOT_BELOW_M = 0.3
 
 
 @dataclass
@@ -129,21 +134,29 @@ def ground_height(
     min_drop_m: float = 0.3,
     min_area_m2: float = 0.1,
     default_height_m: float = 0.8,
-) -> tuple[float, int | None]:
-    """(camera height above the ground (m), index of the ground patch or None).
+) -> tuple[float, int | None, str]:
+    """(camera height above the ground (m), index of the ground patch or None, where the height
+    comes from: ``"floor"``, ``"patch"`` (the ground patch), ``"feet"`` (the deepest point of the
+    large patches that are not horizontal, when it is more than ``default_height_m`` below the
+    camera: a lower bound, usually the foot of a wall — the ground is at least that low) or
+    ``"assumed"`` (``default_height_m``)).
 
     ``planes`` [n, d], ``points`` (M, 3) of each patch, camera frame; with ``floor`` the camera
     height is the floor plane's d (n·X + d = 0, n up, so the camera at X = 0 is d above it)."""
     up = np.asarray(up_camera, float)
     candidates = []  # (reach, depth below the camera, index)
     levels = []  # depths below the camera of every horizontal patch
+    foot = 0.0  # deepest point (depth below the camera, m) of a large patch that is not horizontal
     for i, (pl, a, pts) in enumerate(zip(planes, areas, points)):
         n = np.asarray(pl[:3], float)
         c = float(n @ up)
         if abs(c) < np.cos(HORIZONTAL_RAD):
+            if a >= min_area_m2:
+                foot = max(foot, float(np.percentile(-(pts[:: max(1, len(pts) // 1000)] @ up), 99)))
             continue
         h = pl[3] / c  # plane n·X + d = 0 ⇒ up·X = −d/c on it; the camera is h above it
-        levels.append(h)
+        sub = pts[:: max(1, len(pts) // 1000)]
+        levels.append(float(np.median(-(sub @ up))))  # where its points are (a small patch's plane, extrapolated to the camera, is not)
         if h < min_drop_m or a < min_area_m2:
             continue
         pts = pts[:: max(1, len(pts) // 1000)]  # a regular subsample is enough for the 2nd percentile
@@ -152,12 +165,15 @@ def ground_height(
     best = None
     if candidates:
         nearest = min(candidates)
-        largest = max(areas[c[2]] for c in candidates)
-        best = max((c for c in candidates if areas[c[2]] >= MIN_AREA_SHARE * largest), key=lambda c: c[1])
-        if best is not nearest and (_steps_down(nearest[1], levels) or _flight_down(nearest[1], up, planes, areas, points)):
+        if _steps_down(nearest[1], levels) or _flight_down(nearest[1], up, planes, areas, points):
             best = nearest
+        else:
+            standing = [c for c in candidates if foot <= c[1] + FOOT_BELOW_M]
+            if standing:
+                largest = max(areas[c[2]] for c in standing)
+                best = max((c for c in standing if areas[c[2]] >= MIN_AREA_SHARE * largest), key=lambda c: c[1])
     if floor is not None:
-        return float(floor.plane_camera[3]), None if best is None else best[2]
+        return float(floor.plane_camera[3]), None if best is None else best[2], "floor"
     if best is None:
-        return default_height_m, None
-    return best[1], best[2]
+        return (foot, None, "feet") if foot > default_height_m else (default_height_m, None, "assumed")
+    return best[1], best[2], "patch"
