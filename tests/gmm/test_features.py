@@ -124,3 +124,30 @@ def test_free_edges_of_a_box_seen_close():
             if t == "ground" and p.pixels.size > 3000:
                 assert not p.free_top
     assert faces >= 2
+
+
+def _plane_patch(normal, d, points):
+    """(plane [n, d], points) of a synthetic camera-frame patch."""
+    return np.array([*normal, d], float), np.asarray(points, float)
+
+
+def test_ground_is_not_above_the_foot_of_a_wall():
+    """Camera frame (y down, z forward), up = −y. A wall 3 m ahead seen from 0 to 1.6 m below the
+    camera and no floor: the camera is at least 1.6 m high (a head camera), not the assumed
+    0.8 m. A 1.5 m² horizontal patch 0.75 m below the camera with the same wall reaching 0.85 m
+    below it is a table top, not the ground."""
+    from navaid_plugins.gmm_recognizer.up import ground_height
+
+    up = np.array([0.0, -1.0, 0.0])
+    ys, xs = np.meshgrid(np.linspace(-1.0, 1.6, 27), np.linspace(-1.5, 1.5, 31))
+    wall = _plane_patch([0.0, 0.0, -1.0], 3.0, np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, 3.0)], 1))
+    h, index, source = ground_height(up, [wall[0]], [7.8], [wall[1]], None)
+    assert source == "feet" and index is None and abs(h - 1.6) < 0.03
+    zs, xs2 = np.meshgrid(np.linspace(1.2, 2.4, 13), np.linspace(-0.6, 0.6, 13))
+    top = _plane_patch([0.0, -1.0, 0.0], 0.75, np.stack([xs2.ravel(), np.full(xs2.size, 0.75), zs.ravel()], 1))
+    h, index, source = ground_height(up, [wall[0], top[0]], [7.8, 1.5], [wall[1], top[1]], None)
+    assert index is None and source == "feet" and abs(h - 1.6) < 0.03
+    # the same top with the wall seen only down to 0.9 m below the camera is the ground
+    high = wall[1][wall[1][:, 1] <= 0.9]
+    h, index, source = ground_height(up, [wall[0], top[0]], [5.0, 1.5], [high, top[1]], None)
+    assert index == 1 and source == "patch" and abs(h - 0.75) < 1e-6

@@ -222,3 +222,24 @@ def test_door_leaf_hides_a_side_of_the_opening_from_the_coverage():
             assert seen <= coverage(boxes, T) + 1e-9
         checked += 1
     assert checked >= 3
+
+
+def test_table_tops_show_their_upper_face_and_box_stacks_their_outline():
+    """A table's (and a desk's) top counts only its upper face towards its cover (a camera at or
+    below the top sees only its 3 cm edge); a box stack and the floor it stands on leave at least
+    MIN_COVER of the image to the rest of the room (applied to Type I and Type II alike)."""
+    from navaid_plugins.gmm_recognizer.scenes import _site
+    from navaid_plugins.gmm_recognizer.scenes_sites import MIN_COVER, UP
+
+    for kind in ("type1", "type2"):
+        for spec in draw_specs("table", 10, seed=3, kind=kind):
+            site = _site(spec.cls, spec.dims, spec.layout, spec.scene_entropy)
+            (top, need, face), = site.cover_groups()
+            assert face is UP and need == MIN_COVER
+            assert coverage(top, spec.world_from_camera, normal=UP) >= need
+            assert spec.camera_height > spec.dims["height"]  # the upper face faces the camera
+        for spec in draw_specs("parallelepiped", 10, seed=3, kind=kind):
+            site = _site(spec.cls, spec.dims, spec.layout, spec.scene_entropy)
+            (group, free), = site.backdrop
+            assert free == MIN_COVER and len(group) > spec.dims["count"]  # the boxes and the floor
+            assert coverage(group, spec.world_from_camera) <= 1.0 - free

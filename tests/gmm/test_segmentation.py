@@ -92,3 +92,21 @@ def test_real_sr4000_frame_has_floor_and_wall_planes():
     assert floor.O < np.radians(5) and floor.A > 1.0
     assert 0.3 < a.level.camera_height < 1.2
     assert any(p.O > np.radians(85) and p.A > 0.5 for p in a.patches)
+
+
+def test_noisy_regions_whose_plane_contains_the_rays_are_dropped():
+    """Low-confidence regions are fitted by least squares; a thin strip of far floor seen at a
+    grazing angle (beyond a table, from the head) has its noise along the rays, and its plane
+    contained the rays (a 26° slope: a false flight of stairs down, which made the table top the
+    ground). Such planes are dropped: the floor is found and the camera height is right."""
+    from navaid_plugins.gmm_recognizer.ncc_ransac import NccRansacParams
+
+    lf = labelled("table", 20)  # head camera 1.58 m, 9° down, a table in front of the far wall
+    a = analyse(lf.frame)
+    noisy = a.cloud.noisy.reshape(-1)
+    limit = np.sin(np.radians(NccRansacParams().noisy_ray_deg))
+    for s in a.segments:
+        if noisy[s.pixels].all():
+            ray = (s.points / np.linalg.norm(s.points, axis=1, keepdims=True)).mean(axis=0)
+            assert abs(s.plane[:3] @ ray) >= limit * np.linalg.norm(ray)
+    assert a.ground_index is not None and abs(a.level.camera_height - lf.spec.camera_height) < 0.05

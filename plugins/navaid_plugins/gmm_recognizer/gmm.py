@@ -14,11 +14,13 @@ ground truth is the majority label of its pixels, so a few training vectors are 
 merely overlap an O_k object, and the very smallest density would let a complex GMM accept almost
 any vector with its HLF (our choice). A patch is an O_k-plane when p_k(x|λ) > p_min^k. A complex classification overrides an elementary one; among
 several complex (or elementary) classes the one whose log p_k(x) − log p_min^k is largest wins
-(the paper does not say; our choice). The elementary GMMs (ground, wall) read A and H capped at
-the 99th percentile of their training vectors (``caps``; our choice): a plane larger or taller
-than nearly all training walls (a whole wall seen from the head, 6–8 m² and 2.5 m high) is no less
-a wall, but the density's tail would reject it; the complex GMMs keep their features uncapped (a
-box face's size is what tells it from a wall). Densities are evaluated with numpy (scikit-learn
+(the paper does not say; our choice). The wall GMM reads A and H, the ground GMM A, capped at
+the 90th percentile of their training vectors (``caps``, applied when the density is evaluated,
+for p_min too; the GMM is fitted on the vectors as they are; our choice): a plane larger or
+taller than most training walls (a whole wall seen from the head, 6–8 m² and 2.5 m high) is no
+less a wall, but the density's thin tail would reject it; a ground's height is not capped (a
+table top is not the ground) and the complex GMMs keep their features uncapped (a box face's
+size is what tells it from a wall). Densities are evaluated with numpy (scikit-learn
 is only needed for training).
 """
 
@@ -37,8 +39,8 @@ CLASS_HLF = {"doorway": 1, "hallway": 2, "stairway": 3, "parallelepiped": 4, "mo
 COMPLEX = CLASSES[:6]
 QUANTILES = 101
 #: the BF dimensions (A, H) capped for the elementary GMMs, and the training quantile of the caps.
-CAPPED_DIMS = {"ground": (1, 2), "wall": (1, 2)}
-CAP_QUANTILE = 0.99
+CAPPED_DIMS = {"ground": (1,), "wall": (1, 2)}
+CAP_QUANTILE = 0.9
 
 
 @dataclass
@@ -131,7 +133,6 @@ def train_object_gmm(
     caps = np.full(x.shape[1], np.inf)
     for k in CAPPED_DIMS.get(cls, ()):
         caps[k] = float(np.quantile(x[:, k], CAP_QUANTILE))
-    x = np.minimum(x, caps)
     if len(x) < x.shape[1] + 1:
         raise ValueError(f"{cls}: {len(x)} training vectors are too few for a {x.shape[1]}-D GMM")
     limit = max(1, min(max_components, len(x) // 10))

@@ -14,7 +14,7 @@ of the projected faces that face the camera, less the silhouettes of the site's 
 door leaf swung into the camera's room hides the side of the opening behind it; a group may
 count only its faces of one orientation, e.g. a table top's upper face), and every group of
 its ``backdrop`` boxes must leave its fraction of the image to other surfaces (a box stack
-that fills the whole view shows none of its outline). Aim points, distances and
+that fills the whole view but for the floor at its foot shows none of its outline). Aim points, distances and
 bearings that fail are drawn again (the height and pitch too after every 10 failed aim points),
 so the height and pitch cover their whole ranges.
 """

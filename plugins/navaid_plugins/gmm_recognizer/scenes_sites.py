@@ -87,7 +87,9 @@ class Site:
     upper face of a table top: the plane HLF-6 describes, not its 3 cm edge or its underside
     seen from a camera at or below the top's height). Each ``backdrop`` group of boxes must leave
     at least its fraction of the image uncovered (the object's outline against its surroundings
-    is in view: a box face that fills the whole image is a wall to any single frame).
+    is in view: a box stack's group is its boxes and the floor they stand on — a box face that
+    fills the view but for the floor at its foot is, to any single frame, a wall, which meets the
+    floor the same way).
     """
 
     items: list[Item]
@@ -346,8 +348,10 @@ def build_parallelepiped(dims: dict, layout: dict, rng) -> Site:
         return np.array([cx + bx["dx"], cy + bx["dy"], bx["z0"] + _u(g, 0.2, 0.8) * bx["size"][2]])
 
     boxes = _boxes(items, [k for p in parts for k in p.items])
+    # the stack is seen against the room (walls, the space above it), not only against the floor
+    # it stands on, whose edge with a face every wall shares
     return Site(items, [*parts, _wall_part(room, _index(items, "room-E"))], aim, _region(room), (0.8, 3.5), 30.0, footprints,
-                cover=[(boxes, MIN_COVER)], backdrop=[(boxes, MIN_COVER)])
+                cover=[(boxes, MIN_COVER)], backdrop=[(boxes + _boxes(items, _index(items, "room-floor")), MIN_COVER)])
 
 
 # -- doorway ----------------------------------------------------------------------------------------
