@@ -1,16 +1,27 @@
 """Benchmark of ``manhattan-floor`` + ``free-space`` on every built-in ``sim`` scene.
 
 For each scene the ``sim`` sensor (rgbd, 640×480, Kinect-like depth 0.5–4.5 m) walks its
-``straight`` path (``--trajectory`` to change) for ``--frames`` frames; ``manhattan-floor`` runs
-without a pose (every frame estimated from that frame alone, the previous one only labelling the
-axes) and two ``free-space`` instances run on its output:
+``straight`` path (``--trajectory`` to change) for ``--frames`` frames (0: the whole walk). Two
+pairs of the plugins run on the same frames:
+
+* **with a pose** (the helmet profile's configuration, the figures the bars are checked on):
+  ``dense-odometry`` runs on the frames and its ``pose`` goes to ``manhattan-floor`` (which carries
+  the Manhattan frame and the floor between re-estimations) and to ``free-space`` (whose
+  blind-zone memory keeps the obstacles that went under the image's bottom edge);
+  ``--pose truth`` gives them the sim's true motion instead (to tell perception errors from
+  odometry errors);
+* **without a pose** (``single_frame`` in the JSON): every frame alone, the paper's per-frame
+  polygon. A head camera 1.65 m up pitched 15° down sees the floor only from ~2 m on, so a low
+  box or a stair edge the user walks up to is inside this polygon in the last frames before it.
+
+Each pair has two ``free-space`` instances:
 
 * the default one (rays to 10 m, as the paper and the sim's truth contract), scored against the
   contract's ``free_space_abs`` → ``iou_median``, ``unsafe_p99``;
 * one whose rays stop at the sensor's depth range (``max_range_m`` = 4.5 m), scored against the
   sim's ``free_space_sensed_abs`` (the visibility region cut at the sensor's 4.5 m range) →
   ``iou_median_sensed``, ``unsafe_p99_sensed`` (what a 4.5 m depth camera can know; the figures
-  the bars are checked on).
+  the bars are checked on), ``unsafe_frames_over_1pct_sensed``.
 
 IoU and unsafe fraction are exact polygon intersections (shapely, as the ``truth-metrics`` output).
 
@@ -19,21 +30,21 @@ T_world_camera, so the pose of the absolute frame does not enter the free-space 
 ``floor_err_deg`` / ``manhattan_err_deg`` are medians (``..._p99`` the 99th percentiles) of the
 floor-normal error and of the rotation error of world_from_camera (strict: axis labels count).
 
-Timing: ``ms_per_frame_median`` = manhattan-floor + default free-space per frame in that run
-(no pose: lines every frame). ``ms_per_frame_median_with_pose`` reruns the pair with a ``pose``
-field (taken from the sim's ground truth, standing in for the odometry; timing only) so that
-manhattan-floor carries the orientation and re-runs LSD every ``lines_every`` frames as in the
-helmet profile. The machine is shared: both are medians measured in the same process, as wall
-time and as this process's CPU time (``cpu_ms_...``, which other processes' load inflates less);
-the 1-minute load average is reported with them. ``manhattan_floor_cpu_ms_median`` (``..._with_pose``)
-is manhattan-floor's own share (CPU).
+Timing: ``ms_per_frame_median`` = manhattan-floor + default free-space per frame without a pose
+(lines every frame), ``ms_per_frame_median_with_pose`` with one (manhattan-floor carries the
+orientation and re-runs LSD every ``lines_every`` frames as in the helmet profile); the
+odometry's own time is not counted. The machine is shared: both are medians measured in the same
+process, as wall time and as this process's CPU time (``cpu_ms_...``, which other processes' load
+inflates less); the 1-minute load average is reported with them.
+``manhattan_floor_cpu_ms_median`` (``..._with_pose``) is manhattan-floor's own share (CPU).
 
-The last table ("bars") checks issue 4's bars per scene: sensed IoU median ≥ 0.90, unsafe
-fraction ≤ 1 % in 99 % of frames (p99), floor-normal and Manhattan errors ≤ 2° (p99 over the
-frames, stricter than a median), and the ms/frame median ≤ 15 (wall and CPU, with and without a
-pose); ``--json`` adds them under ``bars``.
+The "bars" tables check issue 4's bars per scene, for both pairs: sensed IoU median ≥ 0.90,
+unsafe fraction ≤ 1 % in 99 % of frames (p99), floor-normal and Manhattan errors ≤ 2° (p99 over
+the frames, stricter than a median), and the ms/frame median ≤ 15 (wall and CPU, with and
+without a pose); ``--json`` adds them under ``bars`` (the pair without a pose under
+``single_frame.bars``).
 
-Usage: ``.venv/bin/python benchmarks/free_space.py [--seed N] [--frames N] [--json]``.
+Usage: ``.venv/bin/python benchmarks/free_space.py [--seed N] [--frames N] [--pose odometry|truth] [--json]``.
 """
 
 from __future__ import annotations
@@ -72,78 +83,120 @@ def _apply(plugin, state: State) -> np.ndarray:
     return ms
 
 
-def run_scene(scene: str, seed: int, frames: int, trajectory: str) -> dict:
+class _Pair:
+    """One ``manhattan-floor`` and two ``free-space`` instances (rays to 10 m; rays cut at the
+    sensed range) on the frames of one scene, with their scores and timings."""
+
+    def __init__(self):
+        self.mf = ManhattanFloor()
+        self.fs = FreeSpacePlugin()
+        self.fs_sensed = FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=SENSED_RANGE_M))
+        for plugin in (self.mf, self.fs, self.fs_sensed):
+            plugin.open()
+        self.scores = {key: [] for key in ("iou", "unsafe", "iou_s", "unsafe_s", "floor_err", "manh_err")}
+        self.ms, self.mf_ms = [], []
+
+    def step(self, frame, pose: np.ndarray | None) -> None:
+        """Run the pair on ``frame`` (with ``pose`` as the odometry's, if given) and score it."""
+        truth = frame.truth
+        T = np.asarray(truth["world_from_camera"])
+        state = State(frame)
+        if pose is not None:
+            state.set("pose", pose)
+        t = _apply(self.mf, state)
+        sc = self.scores
+        sc["manh_err"].append(manhattan_error_deg(state.world_from_camera, T))
+        if state.floor is None:  # no floor: nothing to score, counted as a failure
+            for key in ("iou", "iou_s", "unsafe", "unsafe_s"):
+                sc[key].append(0.0)
+            sc["floor_err"].append(180.0)
+            return
+        self.mf_ms.append(t.copy())
+        sensed = State(frame)
+        for key in ("pose", "floor", "world_from_camera"):
+            if state.get(key) is not None:
+                sensed.set(key, state.get(key))
+        t += _apply(self.fs, state)
+        self.ms.append(t)
+        _apply(self.fs_sensed, sensed)
+        for poly_cam, true_abs, iou_key, unsafe_key in (
+            (state.free_space.polygon_camera, truth["free_space_abs"], "iou", "unsafe"),
+            (sensed.free_space.polygon_camera, truth["free_space_sensed_abs"], "iou_s", "unsafe_s"),
+        ):
+            iou, unsafe = iou_and_unsafe_fraction(polygon_camera_to_world(poly_cam, T), np.asarray(true_abs))
+            sc[iou_key].append(iou)
+            sc[unsafe_key].append(unsafe)
+        sc["floor_err"].append(plane_normal_error_deg(state.floor.plane_camera, truth["floor_plane_camera"]))
+
+    def close(self) -> None:
+        for plugin in (self.mf, self.fs, self.fs_sensed):
+            plugin.close()
+
+    def figures(self) -> dict:
+        def p99(x):
+            return float(np.percentile(x, 99)) if x else float("nan")
+
+        sc = self.scores
+        return {
+            "frames": len(sc["iou"]),
+            "iou_median": float(np.median(sc["iou"])),
+            "unsafe_p99": p99(sc["unsafe"]),
+            "iou_median_sensed": float(np.median(sc["iou_s"])),
+            "unsafe_p99_sensed": p99(sc["unsafe_s"]),
+            "unsafe_frames_over_1pct_sensed": int(np.sum(np.asarray(sc["unsafe_s"]) > 0.01)),
+            "floor_err_deg": float(np.median(sc["floor_err"])),
+            "floor_err_p99_deg": p99(sc["floor_err"]),
+            "manhattan_err_deg": float(np.median(sc["manh_err"])),
+            "manhattan_err_p99_deg": p99(sc["manh_err"]),
+        }
+
+
+def _odometry():
+    """The helmet profile's estimator (``dense-odometry``), opened."""
+    from navaid_plugins.dense_odometry import DenseOdometry
+
+    odometry = DenseOdometry()
+    odometry.open()
+    return odometry
+
+
+def run_scene(scene: str, seed: int, frames: int, trajectory: str, pose_source: str) -> dict:
+    """Both pairs on one scene's walk: ``single`` without a pose (the paper's per-frame figures)
+    and ``posed`` with the ``pose`` of ``pose_source`` (``odometry``: dense-odometry run on the
+    frames, as the helmet profile; ``truth``: the sim's true motion, for diagnosis)."""
     sensor = SimSensor(SimSensor.Config(scene=scene, seed=seed, trajectory=trajectory, frames=frames, depth_max=SENSED_RANGE_M))
     sensor.open()
-    mf = ManhattanFloor()
-    fs = FreeSpacePlugin()
-    fs_sensed = FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=SENSED_RANGE_M))
-    mf_pose, fs_pose = ManhattanFloor(), FreeSpacePlugin()
-    iou, unsafe, iou_s, unsafe_s, floor_err, manh_err, ms, ms_pose, mf_ms, mf_ms_pose = ([] for _ in range(10))
+    single, posed = _Pair(), _Pair()
+    odometry = _odometry() if pose_source == "odometry" else None
     T0 = None
     try:
         while (frame := sensor.read()) is not None:
-            truth = frame.truth
-            T = np.asarray(truth["world_from_camera"])
-            state = State(frame)
-            t = _apply(mf, state)
-            if state.floor is None:  # no floor: nothing to score (counted as a failure below)
-                floor_err.append(180.0)
-                manh_err.append(manhattan_error_deg(state.world_from_camera, T))
-                iou.append(0.0)
-                iou_s.append(0.0)
-                unsafe.append(0.0)
-                unsafe_s.append(0.0)
-                continue
-            mf_ms.append(t.copy())
-            t += _apply(fs, state)
-            ms.append(t)
-            poly = polygon_camera_to_world(state.free_space.polygon_camera, T)
-            scores = iou_and_unsafe_fraction(poly, np.asarray(truth["free_space_abs"]))
-            iou.append(scores[0])
-            unsafe.append(scores[1])
-            sensed = State(frame)
-            sensed.set("floor", state.floor)
-            sensed.set("world_from_camera", state.world_from_camera)
-            _apply(fs_sensed, sensed)
-            poly_s = polygon_camera_to_world(sensed.free_space.polygon_camera, T)
-            scores = iou_and_unsafe_fraction(poly_s, np.asarray(truth["free_space_sensed_abs"]))
-            iou_s.append(scores[0])
-            unsafe_s.append(scores[1])
-            floor_err.append(plane_normal_error_deg(state.floor.plane_camera, truth["floor_plane_camera"]))
-            manh_err.append(manhattan_error_deg(state.world_from_camera, T))
-            # timing with a pose (ground truth standing in for odometry)
-            T0 = T if T0 is None else T0
-            posed = State(frame)
-            posed.set("pose", np.linalg.inv(T0) @ T)
-            t = _apply(mf_pose, posed)
-            mf_ms_pose.append(t.copy())
-            if posed.floor is not None:
-                t += _apply(fs_pose, posed)
-                ms_pose.append(t)
+            single.step(frame, None)
+            if odometry is not None:
+                state = State(frame)
+                pose = odometry.process(state)["pose"]
+            else:
+                T = np.asarray(frame.truth["world_from_camera"])
+                T0 = T if T0 is None else T0
+                pose = np.linalg.inv(T0) @ T
+            posed.step(frame, pose)
     finally:
         sensor.close()
-
-    def p99(x):
-        return float(np.percentile(x, 99)) if x else float("nan")
-
-    return {
-        "frames": len(iou),
-        "iou_median": float(np.median(iou)),
-        "unsafe_p99": p99(unsafe),
-        "iou_median_sensed": float(np.median(iou_s)),
-        "unsafe_p99_sensed": p99(unsafe_s),
-        "floor_err_deg": float(np.median(floor_err)),
-        "floor_err_p99_deg": p99(floor_err),
-        "manhattan_err_deg": float(np.median(manh_err)),
-        "manhattan_err_p99_deg": p99(manh_err),
-        "ms": [m[0] for m in ms],
-        "ms_pose": [m[0] for m in ms_pose],
-        "cpu_ms": [m[1] for m in ms],
-        "cpu_ms_pose": [m[1] for m in ms_pose],
-        "mf_cpu_ms": [m[1] for m in mf_ms],
-        "mf_cpu_ms_pose": [m[1] for m in mf_ms_pose],
-    }
+        for pair in (single, posed):
+            pair.close()
+        if odometry is not None:
+            odometry.close()
+    result = posed.figures()
+    result["single_frame"] = single.figures()
+    result.update({
+        "ms": [m[0] for m in single.ms],
+        "ms_pose": [m[0] for m in posed.ms],
+        "cpu_ms": [m[1] for m in single.ms],
+        "cpu_ms_pose": [m[1] for m in posed.ms],
+        "mf_cpu_ms": [m[1] for m in single.mf_ms],
+        "mf_cpu_ms_pose": [m[1] for m in posed.mf_ms],
+    })
+    return result
 
 
 BAR_IOU, BAR_UNSAFE, BAR_DEG, BAR_MS = 0.90, 0.01, 2.0, 15.0
@@ -163,22 +216,31 @@ def scene_bars(r: dict) -> dict[str, bool]:
     }
 
 
+def _row(name: str, r: dict) -> str:
+    return (f"{name:12s} {r['frames']:4d} {r['iou_median']:6.3f} {r['unsafe_p99']:8.3f} {r['iou_median_sensed']:7.3f} "
+            f"{r['unsafe_p99_sensed']:7.3f} {r['unsafe_frames_over_1pct_sensed']:5d} {r['floor_err_deg']:7.2f} "
+            f"{r['floor_err_p99_deg']:6.2f} {r['manhattan_err_deg']:6.2f} {r['manhattan_err_p99_deg']:6.2f}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=0, help="sim seed: new random variants of every scene")
-    ap.add_argument("--frames", type=int, default=60, help="frames per scene")
+    ap.add_argument("--frames", type=int, default=60, help="frames per scene (0: the whole walk)")
     ap.add_argument("--trajectory", default="straight", choices=["straight", "turn", "loop", "look-around"])
     ap.add_argument("--scenes", nargs="*", default=list(BUILTIN_SCENES), help="scenes to run")
+    ap.add_argument("--pose", default="odometry", choices=["odometry", "truth"],
+                    help="the pose of the posed pair: dense-odometry on the frames (the helmet profile) or the sim's true motion")
     ap.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     args = ap.parse_args(argv)
 
     scenes, timing = {}, {"ms": [], "ms_pose": [], "cpu_ms": [], "cpu_ms_pose": [], "mf_cpu_ms": [], "mf_cpu_ms_pose": []}
-    print(f"seed {args.seed}, {args.frames} frames per scene, trajectory {args.trajectory}")
-    print(f"{'scene':12s} {'n':>4s} {'IoU':>6s} {'unsafe99':>8s} {'IoU4.5':>7s} {'uns4.5':>7s} {'floor°':>7s} "
-          f"{'fl99°':>6s} {'manh°':>6s} {'mh99°':>6s} {'ms':>6s} {'cpu':>5s} {'ms(pose)':>8s} {'cpu(pose)':>9s} {'mf cpu':>6s} "
-          f"{'mf(pose)':>8s}")
+    print(f"seed {args.seed}, {args.frames or 'all'} frames per scene, trajectory {args.trajectory}, pose from {args.pose}")
+    header = (f"{'scene':12s} {'n':>4s} {'IoU':>6s} {'unsafe99':>8s} {'IoU4.5':>7s} {'uns4.5':>7s} {'n>1%':>5s} {'floor°':>7s} "
+              f"{'fl99°':>6s} {'manh°':>6s} {'mh99°':>6s}")
+    timing_header = f"{'scene':12s} {'ms':>6s} {'cpu':>5s} {'ms(pose)':>8s} {'cpu(pose)':>9s} {'mf cpu':>6s} {'mf(pose)':>8s}"
+    rows_posed, rows_single, rows_timing = [], [], []
     for name in args.scenes:
-        r = run_scene(name, args.seed, args.frames, args.trajectory)
+        r = run_scene(name, args.seed, args.frames or None, args.trajectory, args.pose)
         for key in timing:
             timing[key] += r[key]
         medians = {key: _median(r.pop(key)) for key in list(timing)}
@@ -187,14 +249,13 @@ def main(argv=None) -> int:
         r["manhattan_floor_cpu_ms_median"] = medians["mf_cpu_ms"]
         r["manhattan_floor_cpu_ms_median_with_pose"] = medians["mf_cpu_ms_pose"]
         r["bars"] = scene_bars(r)
+        r["single_frame"]["bars"] = scene_bars(r["single_frame"])
         scenes[name] = r
-        print(
-            f"{name:12s} {r['frames']:4d} {r['iou_median']:6.3f} {r['unsafe_p99']:8.3f} {r['iou_median_sensed']:7.3f} "
-            f"{r['unsafe_p99_sensed']:7.3f} {r['floor_err_deg']:7.2f} {r['floor_err_p99_deg']:6.2f} "
-            f"{r['manhattan_err_deg']:6.2f} {r['manhattan_err_p99_deg']:6.2f} {medians['ms']:6.1f} "
-            f"{medians['cpu_ms']:5.1f} {medians['ms_pose']:8.1f} {medians['cpu_ms_pose']:9.1f} {medians['mf_cpu_ms']:6.1f} "
-            f"{medians['mf_cpu_ms_pose']:8.1f}"
-        )
+        rows_posed.append(_row(name, r))
+        rows_single.append(_row(name, r["single_frame"]))
+        rows_timing.append(f"{name:12s} {medians['ms']:6.1f} {medians['cpu_ms']:5.1f} {medians['ms_pose']:8.1f} "
+                           f"{medians['cpu_ms_pose']:9.1f} {medians['mf_cpu_ms']:6.1f} {medians['mf_cpu_ms_pose']:8.1f}")
+        print(rows_posed[-1], flush=True)
     summary = {
         "scenes": scenes,
         "ms_per_frame_median": _median(timing["ms"]),
@@ -207,6 +268,7 @@ def main(argv=None) -> int:
         "seed": args.seed,
         "frames_per_scene": args.frames,
         "trajectory": args.trajectory,
+        "pose": args.pose,
     }
     timing_bars = {
         key: bool(summary[key] <= BAR_MS)
@@ -218,15 +280,20 @@ def main(argv=None) -> int:
     def mark(ok: bool) -> str:
         return "met" if ok else "MISSED"
 
-    print(f"\nbars (sensed free space; errors p99 over frames): IoU median ≥ {BAR_IOU}, unsafe p99 ≤ "
-          f"{BAR_UNSAFE:.0%}, floor and Manhattan ≤ {BAR_DEG}°")
-    print(f"{'scene':12s} {'IoU4.5':>7s} {'':6s} {'uns99':>6s} {'':6s} {'fl99°':>6s} {'':6s} {'mh99°':>6s}")
-    for n, r in scenes.items():
-        b = r["bars"]
-        print(f"{n:12s} {r['iou_median_sensed']:7.3f} {mark(b['iou']):6s} {r['unsafe_p99_sensed']:6.3f} "
-              f"{mark(b['unsafe']):6s} {r['floor_err_p99_deg']:6.2f} {mark(b['floor']):6s} "
-              f"{r['manhattan_err_p99_deg']:6.2f} {mark(b['manhattan'])}")
-    print(f"manhattan-floor + free-space, median over all scenes (bar ≤ {BAR_MS:.0f} ms): no pose "
+    print(f"\nwith a pose ({args.pose}), as the helmet profile:\n{header}", *rows_posed, sep="\n")
+    print(f"\nwithout a pose (every frame alone, the paper's per-frame polygon):\n{header}", *rows_single, sep="\n")
+    print(f"\ntiming (ms per frame, median):\n{timing_header}", *rows_timing, sep="\n")
+    for label, pick in ((f"with a pose ({args.pose})", lambda r: r), ("without a pose", lambda r: r["single_frame"])):
+        print(f"\nbars {label} (sensed free space; errors p99 over frames): IoU median ≥ {BAR_IOU}, unsafe p99 ≤ "
+              f"{BAR_UNSAFE:.0%}, floor and Manhattan ≤ {BAR_DEG}°")
+        print(f"{'scene':12s} {'IoU4.5':>7s} {'':6s} {'uns99':>6s} {'':6s} {'fl99°':>6s} {'':6s} {'mh99°':>6s}")
+        for n, r in scenes.items():
+            f = pick(r)
+            b = f["bars"]
+            print(f"{n:12s} {f['iou_median_sensed']:7.3f} {mark(b['iou']):6s} {f['unsafe_p99_sensed']:6.3f} "
+                  f"{mark(b['unsafe']):6s} {f['floor_err_p99_deg']:6.2f} {mark(b['floor']):6s} "
+                  f"{f['manhattan_err_p99_deg']:6.2f} {mark(b['manhattan'])}")
+    print(f"\nmanhattan-floor + free-space, median over all scenes (bar ≤ {BAR_MS:.0f} ms): no pose "
           f"{summary['ms_per_frame_median']:.1f} ms wall / {summary['cpu_ms_per_frame_median']:.1f} ms CPU; with a pose "
           f"{summary['ms_per_frame_median_with_pose']:.1f} ms wall / {summary['cpu_ms_per_frame_median_with_pose']:.1f} ms CPU; "
           f"load average {summary['load_average_1min']:.1f}")

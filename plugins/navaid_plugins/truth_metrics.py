@@ -126,7 +126,10 @@ class TruthMetrics(Output):
 
 
 def _polygonal(points: np.ndarray) -> shapely.Geometry:
-    """The (N, 2) ring as a valid shapely geometry (its polygonal part when it self-touches)."""
+    """The (N, 2) ring as a valid shapely geometry (its polygonal part when it self-touches; empty
+    for fewer than 3 vertices)."""
+    if len(points) < 3:
+        return shapely.Polygon()
     shape = shapely.Polygon(points)
     if shape.is_valid:
         return shape

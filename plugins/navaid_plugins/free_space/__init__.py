@@ -29,6 +29,10 @@ floor) bound the polygon but are not listed in ``obstacles`` (``manhattan-floor`
 a vertical plane at least ``wall_length_m`` long whose end the camera does not see past (cut by the
 image border or the depth range, or hidden) is assumed to continue there (``extend_walls``), so rays do not slip past the end of what the camera saw of it.
 
+With a ``pose`` (odometry), obstacles seen in earlier frames that are now wholly out of the image
+(a low box under its bottom edge as the user walks up to it) still bound the polygon for
+``memory_s`` seconds (:mod:`.memory`; our addition, the paper's polygon is per frame).
+
 A ToF frame's pixels whose ``confidence`` is below ``min_confidence`` are invalid (default 0: the
 sensor's own threshold decides; an SR4000's ranges beyond its 5 m ambiguity range come back near,
 with a low confidence, and would otherwise be an obstacle at the user's feet).
@@ -46,6 +50,7 @@ from pydantic import Field
 from navaid import FreeSpace, Obstacle, PluginConfig, Scene, State, hookimpl
 
 from .kernels import drop_edge_mask, grid_rays, group_extents, group_means, load_kernels, percentile75_exceeds, valid_mask_u8
+from .memory import BlindZoneMemory
 from .obstacles import classify_heights, group_obstacles, voxel_downsample
 from .polygon import box_corners, free_space_polygon
 
@@ -69,6 +74,7 @@ class FreeSpaceConfig(PluginConfig):
     wall_length_m: float = Field(1.0, gt=0.0, description="a vertical plane at least this long (m, > 0) reaching wall_height_m is a wall: it bounds the polygon but is not listed as an obstacle")
     extend_walls: bool = Field(True, description="a vertical plane at least wall_length_m long that the view cut (the camera does not see past its end) continues: its box is extended by max_range_m there")
     wall_height_m: float = Field(1.5, gt=0.0, description="height above the floor (m, > 0) the top of a vertical plane must reach to be a wall")
+    memory_s: float = Field(3.0, ge=0.0, le=30.0, description="with a `pose`: the boxes of obstacles seen within this many seconds that are now out of the image (under its bottom edge: the camera's blind zone near the feet) still bound the polygon (s, 0–30; 0 = per frame only, as the paper)")
 
 
 def _depth_map(frame, min_confidence: float) -> np.ndarray:
@@ -230,7 +236,12 @@ class FreeSpacePlugin(Scene):
     name = "free-space"
     Config = FreeSpaceConfig
     needs = ("depth", "floor", "world_from_camera")
+    uses = ("pose",)
     provides = ("free_space", "obstacles")
+
+    def __init__(self, config=None, context=None):
+        super().__init__(config, context)
+        self._memory = BlindZoneMemory(self.config.memory_s, tolerance_m=self.config.voxel_m)
 
     def open(self) -> None:
         load_kernels()
@@ -255,7 +266,7 @@ class FreeSpacePlugin(Scene):
         # and a shoe would average them into the floor)
         h_raw = pts @ plane[:3] + plane[3]
         head = float(plane[3])  # the camera's height above the floor
-        _, obstacle = classify_heights(h_raw, pts[:, 2], head + c.head_margin_m, c.floor_tol_m, c.floor_tol_z2)
+        on_floor, obstacle = classify_heights(h_raw, pts[:, 2], head + c.head_margin_m, c.floor_tol_m, c.floor_tol_z2)
         # a point below the floor was seen through a hole: where its ray crossed the floor plane
         # the floor is missing (the edge of a drop, e.g. a stairway going down); so is it past a
         # floor edge behind which the view jumps farther
@@ -277,10 +288,15 @@ class FreeSpacePlugin(Scene):
         view = _View(state, depth, T, plane, float(z_view))
         origin_cam = -plane[3] * plane[:3]  # camera centre projected on the floor
         origin = (R @ origin_cam + t)[:2]
-        boxes, obstacles = [], []
+        boxes, obstacles, seen = [], [], []
         if len(plane_axis):
-            boxes, obstacles = self._boxes(plane_axis, group_of_voxel, voxel_of, pts_abs, obs_abs, obs_cam, obs_h, origin, view)
+            boxes, obstacles, seen = self._boxes(plane_axis, group_of_voxel, voxel_of, pts_abs, obs_abs, obs_cam, obs_h, origin, view)
         k = state.frame.intrinsics
+        if c.memory_s > 0 and state.pose is not None:  # the absolute frame is fixed to the world
+            remembered = self._memory.update(state.timestamp, seen, pts[on_floor, :] @ R[:2].T + t[:2], origin)
+            boxes = boxes + [box_corners(lo, hi) for lo, hi in remembered]
+        else:
+            self._memory.clear()
         # the image's left and right edges (pixel borders) seen from the optical axis
         left, right = np.arctan((k.cx + 0.5) / k.fx), np.arctan((k.width - 0.5 - k.cx) / k.fx)
         heading = camera_heading(R) + (left - right) / 2.0
@@ -290,10 +306,10 @@ class FreeSpacePlugin(Scene):
         return {"free_space": FreeSpace(polygon_abs=poly, polygon_camera=poly_cam), "obstacles": obstacles}
 
     def _boxes(self, plane_axis, group_of_voxel, voxel_of, pts_abs, obs_abs, obs_cam, obs_h, origin, view):
-        """The floor boxes (4, 2 corners, absolute frame) that bound the polygon and the
-        obstacles (walls left out) of the groups of :func:`.obstacles.group_obstacles`; see the
-        module docstring. The per-group extremes, heights and centroids are compiled reductions
-        (:mod:`.kernels`)."""
+        """The floor boxes (4, 2 corners, absolute frame) that bound the polygon, the obstacles
+        (walls left out) of the groups of :func:`.obstacles.group_obstacles` and their (lo, hi)
+        corners for the blind-zone memory; see the module docstring. The per-group extremes,
+        heights and centroids are compiled reductions (:mod:`.kernels`)."""
         c = self.config
         n = len(plane_axis)
         # the boxes come from the points themselves, not the voxel centroids: group of each point
@@ -328,7 +344,8 @@ class FreeSpacePlugin(Scene):
                      distance=float(distance[gi]), bearing=float(bearing[gi]))
             for gi in np.flatnonzero(~is_wall)
         ]
-        return boxes, obstacles
+        seen = [(lo[gi], hi[gi]) for gi in np.flatnonzero(~is_wall)]
+        return boxes, obstacles, seen
 
     def _extend_cut_ends(self, lo, hi, axis: int, wall_axis: int, surface: float, along: np.ndarray,
                          view: "_View") -> None:

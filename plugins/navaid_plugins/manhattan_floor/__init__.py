@@ -4,9 +4,10 @@ Per frame it builds an organised grid cloud with local inverse-depth plane norma
 (:mod:`.cloud`), the rough up and yaw from their distribution, the dominant planes along the rough
 axes with their precision (:mod:`.planes`), and a planes-only Manhattan rotation
 (:func:`.manhattan.fit_manhattan` without lines, cheap). The floor is the lowest horizontal plane
-(:func:`.planes.choose_floor`); its normal is the z_Abs of that rotation, which every dominant
-plane constrains (a floor seen as a thin far band is ill-conditioned alone; the walls fix its
-pitch), and its offset the weighted mean over its inliers.
+(:func:`.planes.choose_floor`); its normal is the z_Abs of the output orientation (that rotation
+on a re-estimation, which every dominant plane constrains: a floor seen as a thin far band is
+ill-conditioned alone, the walls fix its pitch; else the orientation carried by the pose), and
+its offset the weighted mean over its inliers.
 
 The Manhattan directions are re-estimated (planes, and lines when the planes leave the rotation
 uncertain: :mod:`.manhattan`) on a schedule or when the carried orientation drifts from the
@@ -50,7 +51,7 @@ class ManhattanFloorConfig(PluginConfig):
     lines: Literal["auto", "always"] = Field("auto", description="auto: detect lines only when the planes leave a rotation direction with a standard deviation above line_gate_deg; always: every re-estimation (the paper's scheme)")
     line_gate_deg: float = Field(0.5, gt=0.0, le=10.0, description="rotation standard deviation from the planes alone above which lines are detected (deg, 0–10)")
     lines_every: int = Field(10, ge=1, description="with a pose, re-estimate the Manhattan directions every N frames, carrying them by the pose in between (frames, ≥ 1; without a pose: every frame)")
-    drift_deg: float = Field(2.0, gt=0.0, le=20.0, description="re-estimate when the frame's planes-only orientation (its z, or all of it when well determined) departs from the carried one by more than this (deg, 0–20)")
+    drift_deg: float = Field(2.0, gt=0.0, le=20.0, description="re-estimate when the frame's planes-only orientation (its z, or all of it when well determined) departs from the carried one by more than this for drift_frames frames (deg, 0–20)")
     assign_deg: float = Field(3.0, gt=0.1, le=10.0, description="line-to-vanishing-point assignment threshold on |d_opt| (deg, 0.1–10)")
     plane_model_deg: float = Field(0.1, ge=0.0, le=10.0, description="model standard deviation of a plane's normal about its Manhattan axis, added to its fit's (deg, 0–10)")
     line_model_deg: float = Field(0.2, ge=0.0, le=10.0, description="model standard deviation of a line's d_opt, added to its LSD precision (deg, 0–10)")
@@ -59,6 +60,8 @@ class ManhattanFloorConfig(PluginConfig):
     min_plane_points: int = Field(40, ge=10, description="grid points a plane needs (count, ≥ 10)")
     floor_inlier_m: float = Field(0.02, gt=0.0, le=0.2, description="plane inlier distance at zero depth; also the depth noise model of the plane fits (m, 0–0.2)")
     floor_inlier_z2: float = Field(0.004, ge=0.0, le=0.05, description="inlier distance growth with depth² (m/m², 0–0.05)")
+    drift_rate_deg: float = Field(0.005, ge=0.0, le=1.0, description="with a pose, the carried orientation's standard deviation grows by this per frame from the σ of the last re-estimation; a scheduled re-estimation less certain than that keeps the carried one (deg per frame, 0–1)")
+    drift_frames: int = Field(5, ge=1, description="with a pose, frames the frame's orientation must depart from the carried one (drift_deg) before it replaces it, on a schedule or not (frames, ≥ 1; 1 = at once)")
     floor_switch_frames: int = Field(5, ge=1, description="frames a floor that disagrees with the carried one must persist before it replaces it (frames, ≥ 1)")
     seed: int = Field(0, description="random seed of the normal clustering")
 
@@ -81,7 +84,9 @@ class ManhattanFloor(Scene):
         self.plane_abs: np.ndarray | None = None  # floor in the absolute frame
         self.since_lines = 0
         self.disagree = 0
-        self.stats = {"line_estimates": 0, "drift_reestimates": 0, "floor_carried": 0, "floor_missing": 0}
+        self.departing = 0  # consecutive frames whose fit departs from the carried orientation
+        self.sigma_carried_deg = 0.0  # the carried orientation's standard deviation (deg)
+        self.stats = {"line_estimates": 0, "drift_reestimates": 0, "reestimates_kept_carried": 0, "floor_carried": 0, "floor_missing": 0}
 
     def open(self) -> None:
         """Load the compiled kernels (numba's on-disk cache, compiling when absent) on a small
@@ -132,7 +137,6 @@ class ManhattanFloor(Scene):
         pose = state.pose
         T_pred = self._predicted(pose)
         prior = None if T_pred is None else T_pred[:3, :3].T  # R_cam_abs
-        carried = None if (T_pred is None or self.plane_abs is None) else T_pred.T @ self.plane_abs
 
         up = rough_up(N, self._reference_up(state), None if prior is None else prior[:, 2], self.rng)
         self.since_lines += 1
@@ -141,15 +145,25 @@ class ManhattanFloor(Scene):
         R_rough = rough_axes(up, N, prior)[0] if reestimate else prior
         planes = segment_planes(P, N, R_rough, c.floor_inlier_m, c.floor_inlier_z2, gap_m=c.plane_gap_m, min_points=c.min_plane_points)
         fit = self._fit(up, R_rough, planes, prior, state if reestimate else None)
-        if not reestimate:  # carried: re-estimate when the frame's own planes disagree
-            R_carried = prior
-            drift = np.arccos(np.clip(fit.R_cam_abs[:, 2] @ R_carried[:, 2], -1, 1)) > np.deg2rad(c.drift_deg) or (
-                fit.sigma_deg <= c.line_gate_deg and angle_between_rotations(fit.R_cam_abs, R_carried) > np.deg2rad(c.drift_deg)
-            )
-            if drift:
+        carrying = pose is not None and prior is not None and self.T_abs_odom is not None
+        if carrying:
+            # the frame's fit departs from the carried orientation: drift, or a frame whose planes
+            # mislead (a stairwell's treads and walls at the top of a flight); only a departure
+            # that persists for drift_frames frames replaces the carried orientation
+            self.departing = self.departing + 1 if self._departs(fit, prior) else 0
+            self.sigma_carried_deg += c.drift_rate_deg
+            if reestimate and 0 < self.departing < c.drift_frames:
+                reestimate = False  # a scheduled re-estimation waits (and is retried next frame)
+            elif reestimate and not self.departing and fit.sigma_deg > self.sigma_carried_deg:
+                reestimate = False  # less certain than the carried orientation: kept
+                self.since_lines = 0
+                self.stats["reestimates_kept_carried"] += 1
+            elif not reestimate and self.departing >= c.drift_frames:
                 self.stats["drift_reestimates"] += 1
                 fit = self._fit(up, R_rough, planes, prior, state)
                 reestimate = True
+        if reestimate:
+            self.sigma_carried_deg = fit.sigma_deg
         if reestimate:
             self.since_lines = 0
             R_abs_cam = fit.R_cam_abs.T
@@ -164,9 +178,16 @@ class ManhattanFloor(Scene):
             T = self.T_abs_odom @ pose
         self.last_T = T
 
-        floor = choose_floor(planes, fit.R_cam_abs[:, 2], carried)
+        # the floor's normal is the output's z_Abs (in camera coordinates): the frame's fit on a
+        # re-estimation, else the orientation carried by the pose (a floor seen beside a single
+        # wall fixes its own tilt worse than the odometry carries it)
+        up_cam = T[2, :3].copy()
+        # the floor carried into this frame by its final orientation (after a re-estimation, the
+        # new one: the floor's normal stays z_Abs)
+        carried = None if (T_pred is None or self.plane_abs is None) else T.T @ self.plane_abs
+        floor = choose_floor(planes, up_cam, carried)
         floor_plane, inlier_ratio = self._choose_floor(
-            None if floor is None else self._floor_plane(floor, fit.R_cam_abs[:, 2]), carried, pts
+            None if floor is None else self._floor_plane(floor, up_cam), carried, pts
         )
         out = {"world_from_camera": T}
         if floor_plane is not None:
@@ -179,6 +200,14 @@ class ManhattanFloor(Scene):
         if walls:
             out["walls"] = walls
         return out
+
+    def _departs(self, fit, R_carried: np.ndarray) -> bool:
+        """Whether ``fit`` departs from the carried R_cam_abs by more than ``drift_deg``: its z,
+        or all of it when well determined (σ ≤ ``line_gate_deg``)."""
+        limit = np.deg2rad(self.config.drift_deg)
+        return bool(np.arccos(np.clip(fit.R_cam_abs[:, 2] @ R_carried[:, 2], -1, 1)) > limit or (
+            fit.sigma_deg <= self.config.line_gate_deg and angle_between_rotations(fit.R_cam_abs, R_carried) > limit
+        ))
 
     def _fit(self, up: np.ndarray, R_rough: np.ndarray, planes: list[PlaneFit], prior: np.ndarray | None, state: State | None):
         """The frame's Manhattan fit: planes only (``state`` None), or a re-estimation that may

@@ -1,0 +1,103 @@
+"""free-space's blind-zone memory (``memory_s``): obstacles seen earlier that are now under the
+image's bottom edge still bound the polygon when a ``pose`` keeps the absolute frame fixed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from navaid import State
+from navaid.metrics.polygon import polygon_camera_to_world
+
+sim = pytest.importorskip("navaid_plugins.sim", reason="the sim sensor")
+
+from navaid_plugins.free_space import FreeSpacePlugin  # noqa: E402
+from navaid_plugins.free_space.memory import BlindZoneMemory  # noqa: E402
+from navaid_plugins.manhattan_floor import ManhattanFloor  # noqa: E402
+from navaid_plugins.truth_metrics import iou_and_unsafe_fraction  # noqa: E402
+
+def _box(x0: float, x1: float, y0: float, y1: float):
+    return (np.array([x0, y0]), np.array([x1, y1]))
+
+
+def _floor(x0: float, x1: float, y0: float = -1.5, y1: float = 1.5) -> np.ndarray:
+    """Floor points (absolute x, y) every 5 cm over [x0, x1] × [y0, y1]: what the frame sees."""
+    x, y = np.meshgrid(np.arange(x0, x1, 0.05), np.arange(y0, y1, 0.05))
+    return np.column_stack([x.ravel(), y.ravel()])
+
+
+def test_a_box_under_the_image_is_remembered_until_the_horizon():
+    memory = BlindZoneMemory(horizon_s=3.0)
+    origin = np.array([0.0, 0.0])
+    # seen 2 m ahead with the floor from 1.9 m on: nothing remembered from earlier yet
+    assert memory.update(0.0, [_box(2.0, 2.3, -0.15, 0.15)], _floor(1.9, 4.5), origin) == []
+    # 1 m on, the box is under the image (the floor now seen from 2.9 m): it still bounds the polygon
+    hidden = memory.update(1.0, [], _floor(2.9, 5.5), np.array([1.0, 0.0]))
+    assert len(hidden) == 1 and np.allclose(hidden[0][0], [2.0, -0.15]) and np.allclose(hidden[0][1], [2.3, 0.15])
+    assert len(memory.update(3.0, [], _floor(3.0, 5.5), np.array([1.1, 0.0]))) == 1
+    assert memory.update(3.1, [], _floor(3.0, 5.5), np.array([1.1, 0.0])) == []  # seen 3.1 s ago
+
+
+def test_a_box_is_forgotten_where_the_floor_is_seen_or_when_seen_again():
+    memory = BlindZoneMemory(horizon_s=3.0, tolerance_m=0.1)
+    origin = np.array([0.0, 0.0])
+    memory.update(0.0, [_box(2.0, 2.3, -0.15, 0.15)], _floor(1.9, 4.5), origin)
+    # the frame sees floor where the box was (it moved, or was an unseen floor's edge): forgotten
+    assert memory.update(0.1, [], _floor(1.9, 4.5), origin) == []
+    assert len(memory) == 0
+    memory.update(0.2, [_box(2.0, 2.3, -0.15, 0.15)], _floor(1.9, 4.5), origin)
+    # seen again a few cm off: the new box replaces it (one remembered box, not two)
+    assert memory.update(0.3, [_box(2.04, 2.33, -0.12, 0.17)], _floor(1.9, 4.5), origin) == []
+    assert len(memory) == 1
+
+
+def test_a_riser_keeps_its_whole_width_when_its_ends_go_under_the_image():
+    memory = BlindZoneMemory(horizon_s=3.0, tolerance_m=0.1)
+    memory.update(0.0, [_box(2.0, 2.15, -0.85, 0.85)], _floor(1.9, 2.0), np.array([0.0, 0.0]))
+    # nearer, only the middle 1.1 m is in the image (the ends under its bottom corners)
+    hidden = memory.update(0.5, [_box(2.0, 2.15, -0.55, 0.55)], _floor(1.6, 2.0, -0.5, 0.5), np.array([0.5, 0.0]))
+    assert len(hidden) == 1 and np.allclose(hidden[0][0], [2.0, -0.85]) and np.allclose(hidden[0][1], [2.15, 0.85])
+
+
+def test_a_box_the_user_stands_in_does_not_bound_the_polygon():
+    memory = BlindZoneMemory(horizon_s=3.0)
+    memory.update(0.0, [_box(1.0, 1.4, -0.2, 0.2)], _floor(1.9, 4.5), np.array([0.0, 0.0]))
+    # the user's floor point inside the remembered box (a false obstacle, or one stepped over):
+    # bounding the polygon with it would leave no polygon; it stays remembered but is not returned
+    assert memory.update(0.1, [], _floor(3.0, 5.0), np.array([1.2, 0.0])) == []
+    # once the user has left it, it bounds the polygon again
+    assert len(memory.update(0.2, [], _floor(3.5, 5.5), np.array([1.6, 0.0]))) == 1
+
+
+def _unsafe_fractions(memory_s: float, frames: int = 50) -> list[float]:
+    """Sensed unsafe fractions of cluttered seed 5's straight walk (a 0.23 m box goes under the
+    image's bottom edge from frame 37 on) with the sim's true motion as the odometry pose."""
+    sensor = sim.SimSensor(sim.SimConfig(scene="cluttered", seed=5, trajectory="straight", frames=frames, depth_max=4.5))
+    sensor.open()
+    mf, fs = ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=4.5, memory_s=memory_s))
+    mf.open()
+    fs.open()
+    unsafe, T0 = [], None
+    try:
+        while (frame := sensor.read()) is not None:
+            T = np.asarray(frame.truth["world_from_camera"])
+            T0 = T if T0 is None else T0
+            state = State(frame)
+            state.set("pose", np.linalg.inv(T0) @ T)
+            for plugin in (mf, fs):
+                for k, v in (plugin.process(state) or {}).items():
+                    state.set(k, v)
+            poly = polygon_camera_to_world(state.free_space.polygon_camera, T)
+            unsafe.append(iou_and_unsafe_fraction(poly, np.asarray(frame.truth["free_space_sensed_abs"]))[1])
+    finally:
+        sensor.close()
+    return unsafe
+
+
+@pytest.mark.slow
+def test_a_low_box_under_the_image_stays_out_of_the_polygon():
+    without = _unsafe_fractions(0.0)
+    with_memory = _unsafe_fractions(3.0)
+    assert len(with_memory) == 50
+    assert max(without[37:]) > 0.05, np.round(without, 3).tolist()  # per frame, the box is inside
+    assert max(with_memory) <= 0.01, np.round(with_memory, 3).tolist()
