@@ -201,3 +201,39 @@ def test_stairs_down_edge_is_not_free(seed):
     assert len(unsafe) == 16
     assert max(unsafe) <= 0.01, unsafe
     assert np.median(iou) >= 0.90, iou
+
+
+def _manhattan_floor_with_true_motion(scene: str, seed: int, **config) -> tuple[list[float], list[float]]:
+    """(floor-normal, Manhattan) errors in degrees of manhattan-floor over a whole straight walk,
+    given the sim's true motion as the odometry ``pose``."""
+    sensor = sim.SimSensor(sim.SimConfig(scene=scene, seed=seed, trajectory="straight"))
+    sensor.open()
+    plugin = ManhattanFloor(ManhattanFloor.Config(**config))
+    floor, manhattan, T0 = [], [], None
+    try:
+        while (frame := sensor.read()) is not None:
+            T = frame.truth["world_from_camera"]
+            T0 = T if T0 is None else T0
+            state = State(frame)
+            state.set("pose", np.linalg.inv(T0) @ T)
+            out = plugin.process(state)
+            floor.append(plane_normal_error_deg(out["floor"].plane_camera, frame.truth["floor_plane_camera"]))
+            manhattan.append(manhattan_error_deg(out["world_from_camera"], T))
+    finally:
+        sensor.close()
+    return floor, manhattan
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene,seed,ungated_deg", [("stairs-down", 0, 2.0), ("wall-ahead", 2, 0.3)])
+def test_the_carried_orientation_survives_misleading_frames(scene, seed, ungated_deg):
+    """With a pose, the walks' last frames mislead the frame's own fit: at the top of stairs-down
+    0 the stairwell's treads and walls tilt it 3–4° for a few frames, walking up to wall-ahead 2's
+    wall the one plane in view leaves its roll 0.4° off. Taking every re-estimation at once (the
+    ungated scheme: drift_frames 1, a carried σ that grows at once) passes those errors to the
+    floor and the Manhattan frame; the gated default keeps the carried orientation (every frame
+    within 0.25°)."""
+    floor, manhattan = _manhattan_floor_with_true_motion(scene, seed)
+    assert max(floor) <= 0.25 and max(manhattan) <= 0.25, (max(floor), max(manhattan))
+    floor_ungated, _ = _manhattan_floor_with_true_motion(scene, seed, drift_frames=1, drift_rate_deg=1.0)
+    assert max(floor_ungated) > ungated_deg, max(floor_ungated)

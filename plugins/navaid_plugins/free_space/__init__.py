@@ -29,9 +29,10 @@ floor) bound the polygon but are not listed in ``obstacles`` (``manhattan-floor`
 a vertical plane at least ``wall_length_m`` long whose end the camera does not see past (cut by the
 image border or the depth range, or hidden) is assumed to continue there (``extend_walls``), so rays do not slip past the end of what the camera saw of it.
 
-With a ``pose`` (odometry), obstacles seen in earlier frames that are now wholly out of the image
-(a low box under its bottom edge as the user walks up to it) still bound the polygon for
-``memory_s`` seconds (:mod:`.memory`; our addition, the paper's polygon is per frame).
+With a ``pose`` (odometry), the boxes of obstacles seen in the last ``memory_s`` seconds still
+bound the polygon until the frame sees them again or sees floor where they were (a low box or a
+stair edge under the image's bottom edge as the user walks up to it; :mod:`.memory`, our
+addition: the paper's polygon is per frame).
 
 A ToF frame's pixels whose ``confidence`` is below ``min_confidence`` are invalid (default 0: the
 sensor's own threshold decides; an SR4000's ranges beyond its 5 m ambiguity range come back near,
@@ -74,7 +75,7 @@ class FreeSpaceConfig(PluginConfig):
     wall_length_m: float = Field(1.0, gt=0.0, description="a vertical plane at least this long (m, > 0) reaching wall_height_m is a wall: it bounds the polygon but is not listed as an obstacle")
     extend_walls: bool = Field(True, description="a vertical plane at least wall_length_m long that the view cut (the camera does not see past its end) continues: its box is extended by max_range_m there")
     wall_height_m: float = Field(1.5, gt=0.0, description="height above the floor (m, > 0) the top of a vertical plane must reach to be a wall")
-    memory_s: float = Field(3.0, ge=0.0, le=30.0, description="with a `pose`: the boxes of obstacles seen within this many seconds that are now out of the image (under its bottom edge: the camera's blind zone near the feet) still bound the polygon (s, 0–30; 0 = per frame only, as the paper)")
+    memory_s: float = Field(3.0, ge=0.0, le=30.0, description="with a `pose`: the boxes of obstacles seen within this many seconds still bound the polygon until seen again or seen to be floor (the camera's blind zone under the image's bottom edge; s, 0–30; 0 = per frame only, as the paper)")
 
 
 def _depth_map(frame, min_confidence: float) -> np.ndarray:

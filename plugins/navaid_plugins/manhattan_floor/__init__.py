@@ -164,7 +164,6 @@ class ManhattanFloor(Scene):
                 reestimate = True
         if reestimate:
             self.sigma_carried_deg = fit.sigma_deg
-        if reestimate:
             self.since_lines = 0
             R_abs_cam = fit.R_cam_abs.T
             if pose is not None:
