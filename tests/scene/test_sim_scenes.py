@@ -237,3 +237,66 @@ def test_the_carried_orientation_survives_misleading_frames(scene, seed, ungated
     assert max(floor) <= 0.25 and max(manhattan) <= 0.25, (max(floor), max(manhattan))
     floor_ungated, _ = _manhattan_floor_with_true_motion(scene, seed, drift_frames=1, drift_rate_deg=1.0)
     assert max(floor_ungated) > ungated_deg, max(floor_ungated)
+
+
+@pytest.mark.slow
+def test_a_box_turned_off_the_axes_does_not_turn_the_carried_orientation():
+    """Looking around cluttered 1, the two faces of a box turned 26° off the room's axes fill the
+    view for seconds: the frame's own fit is 26° off (with or without lines). With a pose that
+    keeps tracking, a departure beyond max_departure_deg is no drift and the carried orientation
+    stays (every frame within 2°); let in, it leaves the Manhattan frame 26° off."""
+    sensor = sim.SimSensor(sim.SimConfig(scene="cluttered", seed=1, trajectory="look-around", frames=150))
+    sensor.open()
+    gated, ungated = ManhattanFloor(), ManhattanFloor(ManhattanFloor.Config(max_departure_deg=180.0))
+    errors = {id(gated): [], id(ungated): []}
+    T0 = None
+    try:
+        while (frame := sensor.read()) is not None:
+            T = frame.truth["world_from_camera"]
+            T0 = T if T0 is None else T0
+            for plugin in (gated, ungated):
+                state = State(frame)
+                state.set("pose", np.linalg.inv(T0) @ T)
+                errors[id(plugin)].append(manhattan_error_deg(plugin.process(state)["world_from_camera"], T))
+    finally:
+        sensor.close()
+    assert max(errors[id(gated)]) <= 2.0, np.round(errors[id(gated)], 1).tolist()
+    assert gated.stats["departures_not_drift"] > 0
+    assert max(errors[id(ungated)]) > 10.0
+
+
+def _errors_after_an_odometry_jump(lost_at_jump: bool) -> list[float]:
+    """Manhattan errors (deg) over corridor 0's first 30 frames when the odometry comes back from
+    frame 10 on with its yaw 30° off, reporting the lost tracking at frame 10 or not."""
+    from navaid import Tracking
+
+    sensor = sim.SimSensor(sim.SimConfig(scene="corridor", seed=0, trajectory="straight", frames=30))
+    sensor.open()
+    plugin = ManhattanFloor()
+    c, s = np.cos(np.deg2rad(30.0)), np.sin(np.deg2rad(30.0))
+    jump = np.eye(4)
+    jump[:2, :2] = [[c, -s], [s, c]]  # 30° about the odometry frame's z
+    errors, T0 = [], None
+    try:
+        while (frame := sensor.read()) is not None:
+            T = frame.truth["world_from_camera"]
+            T0 = T if T0 is None else T0
+            state = State(frame)
+            pose = np.linalg.inv(T0) @ T
+            state.set("pose", jump @ pose if frame.index >= 10 else pose)
+            state.set("tracking", Tracking(ok=not (lost_at_jump and frame.index == 10), reason="residual"))
+            errors.append(manhattan_error_deg(plugin.process(state)["world_from_camera"], T))
+    finally:
+        sensor.close()
+    return errors
+
+
+@pytest.mark.slow
+def test_a_lost_tracking_makes_the_orientation_re_estimated_at_once():
+    """The odometry loses tracking at frame 10 and comes back with its yaw 30° off: the frame
+    re-estimates the Manhattan frame from its own view (every frame within 2°). A jump the
+    odometry does not report is carried (the gating trusts a tracking odometry)."""
+    reported = _errors_after_an_odometry_jump(lost_at_jump=True)
+    assert len(reported) == 30 and max(reported) <= 2.0, np.round(reported, 1).tolist()
+    silent = _errors_after_an_odometry_jump(lost_at_jump=False)
+    assert max(silent[:10]) <= 2.0 and min(silent[10:]) > 20.0, np.round(silent, 1).tolist()

@@ -32,7 +32,7 @@ image border or the depth range, or hidden) is assumed to continue there (``exte
 With a ``pose`` (odometry), the boxes of obstacles seen in the last ``memory_s`` seconds still
 bound the polygon until the frame sees them again or sees floor where they were (a low box or a
 stair edge under the image's bottom edge as the user walks up to it; :mod:`.memory`, our
-addition: the paper's polygon is per frame).
+addition: the paper's polygon is per frame). A frame whose ``tracking`` is lost clears them.
 
 A ToF frame's pixels whose ``confidence`` is below ``min_confidence`` are invalid (default 0: the
 sensor's own threshold decides; an SR4000's ranges beyond its 5 m ambiguity range come back near,
@@ -237,7 +237,7 @@ class FreeSpacePlugin(Scene):
     name = "free-space"
     Config = FreeSpaceConfig
     needs = ("depth", "floor", "world_from_camera")
-    uses = ("pose",)
+    uses = ("pose", "tracking")
     provides = ("free_space", "obstacles")
 
     def __init__(self, config=None, context=None):
@@ -293,7 +293,8 @@ class FreeSpacePlugin(Scene):
         if len(plane_axis):
             boxes, obstacles, seen = self._boxes(plane_axis, group_of_voxel, voxel_of, pts_abs, obs_abs, obs_cam, obs_h, origin, view)
         k = state.frame.intrinsics
-        if c.memory_s > 0 and state.pose is not None:  # the absolute frame is fixed to the world
+        tracking = state.tracking is None or state.tracking.ok  # a lost odometry's pose may jump
+        if c.memory_s > 0 and state.pose is not None and tracking:  # the absolute frame is fixed to the world
             remembered = self._memory.update(state.timestamp, seen, pts[on_floor, :] @ R[:2].T + t[:2], origin)
             boxes = boxes + [box_corners(lo, hi) for lo, hi in remembered]
         else:

@@ -61,6 +61,7 @@ class ManhattanFloorConfig(PluginConfig):
     floor_inlier_m: float = Field(0.02, gt=0.0, le=0.2, description="plane inlier distance at zero depth; also the depth noise model of the plane fits (m, 0–0.2)")
     floor_inlier_z2: float = Field(0.004, ge=0.0, le=0.05, description="inlier distance growth with depth² (m/m², 0–0.05)")
     drift_rate_deg: float = Field(0.005, ge=0.0, le=1.0, description="with a pose, the carried orientation's standard deviation grows by this per frame from the σ of the last re-estimation; a scheduled re-estimation less certain than that keeps the carried one (deg per frame, 0–1)")
+    max_departure_deg: float = Field(10.0, gt=0.0, le=180.0, description="with a pose that keeps tracking (a lost `tracking` makes the next frames re-estimate at once), a frame departing from the carried orientation by more than this is not drift and is ignored (deg, 0–180)")
     drift_frames: int = Field(5, ge=1, description="with a pose, frames the frame's orientation must depart from the carried one (drift_deg) before it replaces it, on a schedule or not (frames, ≥ 1; 1 = at once)")
     floor_switch_frames: int = Field(5, ge=1, description="frames a floor that disagrees with the carried one must persist before it replaces it (frames, ≥ 1)")
     seed: int = Field(0, description="random seed of the normal clustering")
@@ -73,7 +74,7 @@ class ManhattanFloor(Scene):
     name = "manhattan-floor"
     Config = ManhattanFloorConfig
     needs = ("depth",)
-    uses = ("pose", "color", "imu")
+    uses = ("pose", "tracking", "color", "imu")
     provides = ("world_from_camera", "floor", "walls")
 
     def __init__(self, config=None, context=None):
@@ -86,7 +87,8 @@ class ManhattanFloor(Scene):
         self.disagree = 0
         self.departing = 0  # consecutive frames whose fit departs from the carried orientation
         self.sigma_carried_deg = 0.0  # the carried orientation's standard deviation (deg)
-        self.stats = {"line_estimates": 0, "drift_reestimates": 0, "reestimates_kept_carried": 0, "floor_carried": 0, "floor_missing": 0}
+        self.lost_since_reestimate = False  # the odometry lost tracking since the last re-estimation
+        self.stats = {"line_estimates": 0, "drift_reestimates": 0, "reestimates_kept_carried": 0, "departures_not_drift": 0, "floor_carried": 0, "floor_missing": 0}
 
     def open(self) -> None:
         """Load the compiled kernels (numba's on-disk cache, compiling when absent) on a small
@@ -135,24 +137,38 @@ class ManhattanFloor(Scene):
             return None
         P, N = cloud.planar_points, cloud.planar_normals
         pose = state.pose
-        T_pred = self._predicted(pose)
+        lost = state.tracking is not None and not state.tracking.ok  # the pose was extrapolated
+        self.lost_since_reestimate |= lost
+        # tracking lost: re-estimate as without a pose, the previous frame's orientation the prior
+        # (the pose may have jumped)
+        T_pred = self._predicted(None if self.lost_since_reestimate else pose)
         prior = None if T_pred is None else T_pred[:3, :3].T  # R_cam_abs
 
         up = rough_up(N, self._reference_up(state), None if prior is None else prior[:, 2], self.rng)
         self.since_lines += 1
-        reestimate = pose is None or prior is None or self.T_abs_odom is None or self.since_lines >= c.lines_every
+        reestimate = (pose is None or prior is None or self.T_abs_odom is None or self.since_lines >= c.lines_every
+                      or self.lost_since_reestimate)
         # rough axes: from the normals on a re-estimation, else the carried orientation
         R_rough = rough_axes(up, N, prior)[0] if reestimate else prior
         planes = segment_planes(P, N, R_rough, c.floor_inlier_m, c.floor_inlier_z2, gap_m=c.plane_gap_m, min_points=c.min_plane_points)
         fit = self._fit(up, R_rough, planes, prior, state if reestimate else None)
         carrying = pose is not None and prior is not None and self.T_abs_odom is not None
-        if carrying:
-            # the frame's fit departs from the carried orientation: drift, or a frame whose planes
-            # mislead (a stairwell's treads and walls at the top of a flight); only a departure
-            # that persists for drift_frames frames replaces the carried orientation
-            self.departing = self.departing + 1 if self._departs(fit, prior) else 0
+        if carrying and not self.lost_since_reestimate:
+            # the odometry tracks; the frame's fit departs from the carried orientation: drift, or
+            # a frame whose planes mislead (a stairwell's treads and walls at the top of a flight);
+            # only a departure that persists for drift_frames frames replaces the carried one
+            departure = self._departure_deg(fit, prior)
+            misleading = departure > c.max_departure_deg
+            self.departing = self.departing + 1 if c.drift_deg < departure and not misleading else 0
             self.sigma_carried_deg += c.drift_rate_deg
-            if reestimate and 0 < self.departing < c.drift_frames:
+            if misleading:
+                # more than the odometry drifts while it tracks: the view misleads (the faces of
+                # a box turned off the room's axes filling the image); the carried orientation stays
+                self.stats["departures_not_drift"] += 1
+                if reestimate:
+                    reestimate = False
+                    self.since_lines = 0
+            elif reestimate and 0 < self.departing < c.drift_frames:
                 reestimate = False  # a scheduled re-estimation waits (and is retried next frame)
             elif reestimate and not self.departing and fit.sigma_deg > self.sigma_carried_deg:
                 reestimate = False  # less certain than the carried orientation: kept
@@ -164,6 +180,7 @@ class ManhattanFloor(Scene):
                 reestimate = True
         if reestimate:
             self.sigma_carried_deg = fit.sigma_deg
+            self.lost_since_reestimate = lost
             self.since_lines = 0
             R_abs_cam = fit.R_cam_abs.T
             if pose is not None:
@@ -186,7 +203,7 @@ class ManhattanFloor(Scene):
         carried = None if (T_pred is None or self.plane_abs is None) else T.T @ self.plane_abs
         floor = choose_floor(planes, up_cam, carried)
         floor_plane, inlier_ratio = self._choose_floor(
-            None if floor is None else self._floor_plane(floor, up_cam), carried, pts
+            None if floor is None else self._floor_plane(floor, up_cam, own_normal=reestimate), carried, pts
         )
         out = {"world_from_camera": T}
         if floor_plane is not None:
@@ -200,13 +217,13 @@ class ManhattanFloor(Scene):
             out["walls"] = walls
         return out
 
-    def _departs(self, fit, R_carried: np.ndarray) -> bool:
-        """Whether ``fit`` departs from the carried R_cam_abs by more than ``drift_deg``: its z,
-        or all of it when well determined (σ ≤ ``line_gate_deg``)."""
-        limit = np.deg2rad(self.config.drift_deg)
-        return bool(np.arccos(np.clip(fit.R_cam_abs[:, 2] @ R_carried[:, 2], -1, 1)) > limit or (
-            fit.sigma_deg <= self.config.line_gate_deg and angle_between_rotations(fit.R_cam_abs, R_carried) > limit
-        ))
+    def _departure_deg(self, fit, R_carried: np.ndarray) -> float:
+        """How far ``fit`` departs from the carried R_cam_abs (deg): its z, or all of it when well
+        determined (σ ≤ ``line_gate_deg``)."""
+        angle = np.arccos(np.clip(fit.R_cam_abs[:, 2] @ R_carried[:, 2], -1, 1))
+        if fit.sigma_deg <= self.config.line_gate_deg:
+            angle = max(angle, angle_between_rotations(fit.R_cam_abs, R_carried))
+        return float(np.rad2deg(angle))
 
     def _fit(self, up: np.ndarray, R_rough: np.ndarray, planes: list[PlaneFit], prior: np.ndarray | None, state: State | None):
         """The frame's Manhattan fit: planes only (``state`` None), or a re-estimation that may
@@ -225,12 +242,14 @@ class ManhattanFloor(Scene):
             plane_model_deg=c.plane_model_deg, line_px=c.line_px, line_model_deg=c.line_model_deg,
         )
 
-    def _floor_plane(self, floor: PlaneFit, up: np.ndarray) -> np.ndarray:
+    def _floor_plane(self, floor: PlaneFit, up: np.ndarray, own_normal: bool) -> np.ndarray:
         """[n, d] of the chosen floor plane: n = ``up`` (the Manhattan z_Abs, constrained by every
-        dominant plane) unless the floor's own normal is more than 3° from it, d the mean of −n·X
-        over its inliers weighted 1/σ² (σ the depth-dependent inlier distance)."""
+        dominant plane) unless ``own_normal`` (``up`` is this frame's own estimate) and the floor's
+        own normal is more than 3° from it; d the mean of −n·X over its inliers weighted 1/σ² (σ
+        the depth-dependent inlier distance). An ``up`` carried by the pose is kept: a floor patch
+        3–10° off it is a poor fit (a sliver of floor beside a stairwell), not a tilted floor."""
         c = self.config
-        n = up if floor.normal @ up > np.cos(np.deg2rad(3.0)) else floor.normal
+        n = up if (not own_normal or floor.normal @ up > np.cos(np.deg2rad(3.0))) else floor.normal
         z = floor.points[:, 2]
         w = 1.0 / (c.floor_inlier_m + c.floor_inlier_z2 * z * z) ** 2
         d = -float(((floor.points @ n) * w).sum() / w.sum())
