@@ -151,3 +151,19 @@ def test_ground_is_not_above_the_foot_of_a_wall():
     high = wall[1][wall[1][:, 1] <= 0.9]
     h, index, source = ground_height(up, [wall[0], top[0]], [5.0, 1.5], [high, top[1]], None)
     assert index == 1 and source == "patch" and abs(h - 0.75) < 1e-6
+
+
+def test_a_flight_in_view_bounds_no_ground():
+    """A patch sloped like a flight (30°, 2 m²) going 2 m down from the camera's foot: the
+    stairwell goes below the floor the user stands on, so its depth is no lower bound of the
+    camera height (with no ground patch the assumed height stays)."""
+    from navaid_plugins.gmm_recognizer.up import ground_height
+
+    up = np.array([0.0, -1.0, 0.0])
+    s, xs = np.meshgrid(np.linspace(0.0, 4.0, 41), np.linspace(-0.6, 0.6, 13))
+    slope = np.radians(30.0)
+    pts = np.stack([xs.ravel(), 0.8 + s.ravel() * np.sin(slope), 1.0 + s.ravel() * np.cos(slope)], 1)
+    n = np.array([0.0, -np.cos(slope), np.sin(slope)])
+    flight = (np.array([*n, -float(n @ pts[0])]), pts)
+    h, index, source = ground_height(up, [flight[0]], [4.8], [flight[1]], None, default_height_m=0.8)
+    assert source == "assumed" and index is None and h == 0.8

@@ -41,7 +41,9 @@ MIN_AREA_SHARE = 0.3
 #: the ground is not above the deepest point of a large patch that is not horizontal (a wall, a
 #: box face, a far floor whose noisy grazing view fits a tilted plane) by more than this (m): the
 #: ground is the lowest surface (more than the range noise and the 0.17 m of the SR4000's
-#: multipath floor artefacts; small or horizontal artefacts below the floor are not counted).
+#: multipath floor artefacts; small or horizontal artefacts below the floor are not counted). Not
+#: applied when a patch sloped like a flight is in view: a stairwell's flight and walls go down
+#: below the floor the user stands on.
 FOOT_BELOW_M = 0.3
 
 
@@ -111,13 +113,19 @@ FLIGHT_AREA_M2 = 0.3
 FLIGHT_DROP_M = 0.3
 
 
+def _flight_like(plane: np.ndarray, up: np.ndarray, area: float) -> bool:
+    """Whether a patch is sloped like a flight of stairs (``FLIGHT_SLOPE_RAD``) and at least
+    ``FLIGHT_AREA_M2`` large."""
+    slope = np.arccos(min(abs(float(np.asarray(plane[:3]) @ up)), 1.0))
+    return bool(FLIGHT_SLOPE_RAD[0] <= slope <= FLIGHT_SLOPE_RAD[1]) and area >= FLIGHT_AREA_M2
+
+
 def _flight_down(top: float, up: np.ndarray, planes: list[np.ndarray], areas: list[float], points: list[np.ndarray]) -> bool:
-    """Whether a patch sloped like a flight of stairs (``FLIGHT_SLOPE_RAD``, at least
-    ``FLIGHT_AREA_M2``) starts within ``STEP_M`` below the level ``top`` (depth below the
-    camera, m) and descends at least ``FLIGHT_DROP_M`` below it (far treads blurred into a slope)."""
+    """Whether a patch sloped like a flight of stairs (:func:`_flight_like`) starts within
+    ``STEP_M`` below the level ``top`` (depth below the camera, m) and descends at least
+    ``FLIGHT_DROP_M`` below it (far treads blurred into a slope)."""
     for pl, a, pts in zip(planes, areas, points):
-        slope = np.arccos(min(abs(float(np.asarray(pl[:3]) @ up)), 1.0))
-        if not (FLIGHT_SLOPE_RAD[0] <= slope <= FLIGHT_SLOPE_RAD[1]) or a < FLIGHT_AREA_M2:
+        if not _flight_like(pl, up, a):
             continue
         depth = -(pts[:: max(1, len(pts) // 500)] @ up)
         if depth.min() <= top + STEP_M and depth.max() >= top + FLIGHT_DROP_M:
@@ -162,6 +170,8 @@ def ground_height(
         pts = pts[:: max(1, len(pts) // 1000)]  # a regular subsample is enough for the 2nd percentile
         horizontal = pts - np.outer(pts @ up, up)
         candidates.append((float(np.percentile(np.linalg.norm(horizontal, axis=1), 2)), float(h), i))
+    if any(_flight_like(pl, up, a) for pl, a in zip(planes, areas)):
+        foot = 0.0  # a stairwell's flight and walls go down below the floor the user stands on
     best = None
     if candidates:
         nearest = min(candidates)
