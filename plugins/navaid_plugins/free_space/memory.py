@@ -95,10 +95,10 @@ class BlindZoneMemory:
 
     def update(self, time_s: float, seen: list[tuple[np.ndarray, np.ndarray]], floor_xy: np.ndarray,
                origin: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Remember this frame's obstacle boxes ``seen`` — (lo, hi) corners, absolute frame — forget those the module docstring says, and return the (lo, hi) boxes
-        remembered from earlier frames that bound the polygon (not containing ``origin``, the
-        user's floor point (x, y)); ``floor_xy`` (n, 2) are this frame's floor points (absolute
-        frame, m)."""
+        """Remember this frame's obstacle boxes ``seen`` ((lo, hi) corners, absolute frame, m),
+        forget those the module docstring says, and return the (lo, hi) boxes remembered from
+        earlier frames that bound the polygon (not containing ``origin``, the user's floor point
+        (x, y)); ``floor_xy`` (n, 2) are this frame's floor points (absolute frame, m)."""
         fresh = [_Remembered(time_s, np.array(lo, float), np.array(hi, float)) for lo, hi in seen]
         floor = _FloorCells(floor_xy, self.tolerance_m)
         tol = self.tolerance_m
