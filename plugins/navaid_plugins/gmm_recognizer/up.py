@@ -11,14 +11,19 @@ The Basic Features need the Z axis (up) and heights above the ground. Sources, i
 The *level frame* L has its origin at the camera, z up, x the camera's optical axis projected on
 the horizontal, y = z × x (left): bearings are atan2(y, x) (positive to the left).
 Heights are above the ground plane: ``floor`` when provided, else one of the near-horizontal
-patches at least ``min_drop_m`` below the camera and ``min_area_m2`` large: the lowest of those
-at least ``MIN_AREA_SHARE`` as large as the largest (a table top seen before the floor is above
-it; a small patch far below is a multipath artefact of a glossy floor), unless the horizontal patches below the
-nearest one (horizontally, from the camera's foot: where the user stands) begin with two steps
-down of at most ``STEP_M``, or a patch sloped like a flight descends from it (treads of a
-stairway going down: the user stands at its top; the farther treads often blur into one
-slanted patch at 176×144), else the camera is assumed ``default_height_m`` above the ground (a choice:
-the paper measures Z in its registered map).
+patches at least ``min_drop_m`` below the camera and ``min_area_m2`` large: the nearest of those
+(horizontally, from the camera's foot: where the user stands) when the horizontal levels below it
+(each patch's median point depth) begin with two steps down of at most ``STEP_M``, or a patch
+sloped like a flight descends from it (treads of a stairway going down: the user stands at its
+top; the farther treads often blur into one slanted patch at 176×144); else the lowest of those
+at least ``MIN_AREA_SHARE`` as large as the largest (a small patch far below is a multipath
+artefact of a glossy floor) that no large patch that is not horizontal reaches more than
+``FOOT_BELOW_M`` below (the ground is the lowest surface: a table top seen by a head camera above
+a hidden floor is not the ground when the wall behind it goes on down). Without such a patch the
+camera is at least as high as the deepest point of those non-horizontal patches (usually the
+foot of a wall) when that exceeds ``default_height_m`` (a *bounded* ground), else it is assumed
+``default_height_m`` above the ground (a choice: the paper measures Z in its registered map). With
+a patch sloped like a flight in view the depths bound nothing (a stairwell goes below the floor).
 """
 
 from __future__ import annotations
