@@ -11,11 +11,11 @@ truth-metrics.classes_in_view:
 truth-metrics.classes_recognised: []
 truth-metrics.clearance_min_m: 1.0016294813134745
 truth-metrics.collisions: 0
-truth-metrics.floor_err_deg_max: 0.05331259126564912
-truth-metrics.floor_err_deg_median: 0.01574998471918821
+truth-metrics.floor_err_deg_max: 0.038160715064571624
+truth-metrics.floor_err_deg_median: 0.0154277540221033
 truth-metrics.frames_scored: 40
-truth-metrics.iou_median: 0.973285764439805
-truth-metrics.iou_min: 0.9702452745394384
+truth-metrics.iou_median: 0.9733281697832752
+truth-metrics.iou_min: 0.9703420071315426
 truth-metrics.manhattan_err_deg_max: 0.039184204193615
 truth-metrics.manhattan_err_deg_median: 0.017119533201136142
-truth-metrics.unsafe_p99: 0.00031759520006345733
+truth-metrics.unsafe_p99: 0.00018438969851997328
