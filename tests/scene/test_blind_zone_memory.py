@@ -30,43 +30,53 @@ def test_a_box_under_the_image_is_remembered_until_the_horizon():
     memory = BlindZoneMemory(horizon_s=3.0)
     origin = np.array([0.0, 0.0])
     # seen 2 m ahead with the floor from 1.9 m on: nothing remembered from earlier yet
-    assert memory.update(0.0, [_box(2.0, 2.3, -0.15, 0.15)], _floor(1.9, 4.5), origin) == []
+    assert memory.update(0.0, [_box(2.0, 2.3, -0.15, 0.15)], _floor(1.9, 4.5), origin, 10.0) == []
     # 1 m on, the box is under the image (the floor now seen from 2.9 m): it still bounds the polygon
-    hidden = memory.update(1.0, [], _floor(2.9, 5.5), np.array([1.0, 0.0]))
+    hidden = memory.update(1.0, [], _floor(2.9, 5.5), np.array([1.0, 0.0]), 10.0)
     assert len(hidden) == 1 and np.allclose(hidden[0][0], [2.0, -0.15]) and np.allclose(hidden[0][1], [2.3, 0.15])
-    assert len(memory.update(3.0, [], _floor(3.0, 5.5), np.array([1.1, 0.0]))) == 1
-    assert memory.update(3.1, [], _floor(3.0, 5.5), np.array([1.1, 0.0])) == []  # seen 3.1 s ago
+    assert len(memory.update(3.0, [], _floor(3.0, 5.5), np.array([1.1, 0.0]), 10.0)) == 1
+    assert memory.update(3.1, [], _floor(3.0, 5.5), np.array([1.1, 0.0]), 10.0) == []  # seen 3.1 s ago
 
 
 def test_a_box_is_forgotten_where_the_floor_is_seen_or_when_seen_again():
     memory = BlindZoneMemory(horizon_s=3.0, tolerance_m=0.1)
     origin = np.array([0.0, 0.0])
-    memory.update(0.0, [_box(2.0, 2.3, -0.15, 0.15)], _floor(1.9, 4.5), origin)
+    memory.update(0.0, [_box(2.0, 2.3, -0.15, 0.15)], _floor(1.9, 4.5), origin, 10.0)
     # the frame sees floor where the box was (it moved, or was an unseen floor's edge): forgotten
-    assert memory.update(0.1, [], _floor(1.9, 4.5), origin) == []
+    assert memory.update(0.1, [], _floor(1.9, 4.5), origin, 10.0) == []
     assert len(memory) == 0
-    memory.update(0.2, [_box(2.0, 2.3, -0.15, 0.15)], _floor(1.9, 4.5), origin)
+    memory.update(0.2, [_box(2.0, 2.3, -0.15, 0.15)], _floor(1.9, 4.5), origin, 10.0)
     # seen again a few cm off: the new box replaces it (one remembered box, not two)
-    assert memory.update(0.3, [_box(2.04, 2.33, -0.12, 0.17)], _floor(1.9, 4.5), origin) == []
+    assert memory.update(0.3, [_box(2.04, 2.33, -0.12, 0.17)], _floor(1.9, 4.5), origin, 10.0) == []
     assert len(memory) == 1
 
 
 def test_a_riser_keeps_its_whole_width_when_its_ends_go_under_the_image():
     memory = BlindZoneMemory(horizon_s=3.0, tolerance_m=0.1)
-    memory.update(0.0, [_box(2.0, 2.15, -0.85, 0.85)], _floor(1.9, 2.0), np.array([0.0, 0.0]))
+    memory.update(0.0, [_box(2.0, 2.15, -0.85, 0.85)], _floor(1.9, 2.0), np.array([0.0, 0.0]), 10.0)
     # nearer, only the middle 1.1 m is in the image (the ends under its bottom corners)
-    hidden = memory.update(0.5, [_box(2.0, 2.15, -0.55, 0.55)], _floor(1.6, 2.0, -0.5, 0.5), np.array([0.5, 0.0]))
+    hidden = memory.update(0.5, [_box(2.0, 2.15, -0.55, 0.55)], _floor(1.6, 2.0, -0.5, 0.5), np.array([0.5, 0.0]), 10.0)
     assert len(hidden) == 1 and np.allclose(hidden[0][0], [2.0, -0.85]) and np.allclose(hidden[0][1], [2.15, 0.85])
+
+
+def test_only_boxes_within_reach_of_the_blind_zone_are_remembered():
+    memory = BlindZoneMemory(horizon_s=3.0)
+    origin = np.array([0.0, 0.0])
+    memory.update(0.0, [_box(2.0, 2.3, -0.15, 0.15), _box(4.0, 4.3, -0.15, 0.15)], _floor(1.9, 4.5), origin, 3.0)
+    assert len(memory) == 1  # the far box is in view, and will be seen again when nearer
+    # walking back, the near box drops out of reach too
+    assert memory.update(0.1, [], _floor(4.5, 6.0), np.array([-1.5, 0.0]), 3.0) == []
+    assert len(memory) == 0
 
 
 def test_a_box_the_user_stands_in_does_not_bound_the_polygon():
     memory = BlindZoneMemory(horizon_s=3.0)
-    memory.update(0.0, [_box(1.0, 1.4, -0.2, 0.2)], _floor(1.9, 4.5), np.array([0.0, 0.0]))
+    memory.update(0.0, [_box(1.0, 1.4, -0.2, 0.2)], _floor(1.9, 4.5), np.array([0.0, 0.0]), 10.0)
     # the user's floor point inside the remembered box (a false obstacle, or one stepped over):
     # bounding the polygon with it would leave no polygon; it stays remembered but is not returned
-    assert memory.update(0.1, [], _floor(3.0, 5.0), np.array([1.2, 0.0])) == []
+    assert memory.update(0.1, [], _floor(3.0, 5.0), np.array([1.2, 0.0]), 10.0) == []
     # once the user has left it, it bounds the polygon again
-    assert len(memory.update(0.2, [], _floor(3.5, 5.5), np.array([1.6, 0.0]))) == 1
+    assert len(memory.update(0.2, [], _floor(3.5, 5.5), np.array([1.6, 0.0]), 10.0)) == 1
 
 
 def _unsafe_fractions(memory_s: float, frames: int = 50) -> list[float]:

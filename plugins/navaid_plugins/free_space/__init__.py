@@ -48,7 +48,7 @@ import cv2
 import numpy as np
 from pydantic import Field
 
-from navaid import FreeSpace, Obstacle, PluginConfig, Scene, State, hookimpl
+from navaid import FreeSpace, Intrinsics, Obstacle, PluginConfig, Scene, State, hookimpl
 
 from .kernels import drop_edge_mask, grid_rays, group_extents, group_means, load_kernels, percentile75_exceeds, valid_mask_u8
 from .memory import BlindZoneMemory
@@ -192,6 +192,23 @@ def _percentiles(x: np.ndarray, q: list[float], median: bool = False) -> list[fl
     return out
 
 
+_MEMORY_MARGIN_M = 1.0  # remembered boxes reach this far beyond the blind zone (m)
+
+
+def _blind_zone_m(k: Intrinsics, plane_cam: np.ndarray, max_range_m: float) -> float:
+    """Horizontal distance (m) from the camera's floor point to where the ray of the image's
+    bottom-centre pixel meets the floor (``plane_cam`` [n, d], camera frame): the near floor the
+    camera does not see; ``max_range_m`` when that ray misses the floor."""
+    ray = np.array([0.0, (k.height - 1 - k.cy) / k.fy, 1.0])
+    n, d = plane_cam[:3], plane_cam[3]
+    denom = float(n @ ray)
+    if denom >= -1e-9:
+        return max_range_m
+    hit = ray * (-d / denom)
+    foot = -d * n  # the camera centre's floor point
+    return float(min(np.linalg.norm(hit - foot), max_range_m))
+
+
 def camera_heading(R_abs_cam: np.ndarray) -> float:
     """Horizontal viewing direction (rad, absolute frame) of the camera: its optical axis projected
     on the floor, or its image-up direction (−y) when it looks straight down."""
@@ -295,7 +312,8 @@ class FreeSpacePlugin(Scene):
         k = state.frame.intrinsics
         tracking = state.tracking is None or state.tracking.ok  # a lost odometry's pose may jump
         if c.memory_s > 0 and state.pose is not None and tracking:  # the absolute frame is fixed to the world
-            remembered = self._memory.update(state.timestamp, seen, pts[on_floor, :] @ R[:2].T + t[:2], origin)
+            reach = _blind_zone_m(k, plane, c.max_range_m) + _MEMORY_MARGIN_M
+            remembered = self._memory.update(state.timestamp, seen, pts[on_floor, :] @ R[:2].T + t[:2], origin, reach)
             boxes = boxes + [box_corners(lo, hi) for lo, hi in remembered]
         else:
             self._memory.clear()

@@ -9,7 +9,9 @@ the odometry), so the floor boxes of obstacles seen in earlier frames stay valid
 Each frame (:meth:`BlindZoneMemory.update`) the frame's obstacle boxes are remembered, and a
 remembered box is forgotten when
 
-1. it was seen more than ``horizon_s`` ago;
+1. it was seen more than ``horizon_s`` ago, or it is farther from the user than the blind zone
+   and a margin (``reach_m``: farther boxes are in view, and are seen again before they can
+   enter the blind zone; so the memory stays small);
 2. it and a box of this frame, each grown by ``tolerance_m`` on every side, cover ≥ 90 % of
    each other: the same obstacle seen again (the new box replaces it);
 3. or this frame has floor points (``free_fraction``, 50 %) in at least half of its ``tolerance_m``
@@ -94,17 +96,23 @@ class BlindZoneMemory:
         return len(self._items)
 
     def update(self, time_s: float, seen: list[tuple[np.ndarray, np.ndarray]], floor_xy: np.ndarray,
-               origin: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+               origin: np.ndarray, reach_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
         """Remember this frame's obstacle boxes ``seen`` ((lo, hi) corners, absolute frame, m),
         forget those the module docstring says, and return the (lo, hi) boxes remembered from
         earlier frames that bound the polygon (not containing ``origin``, the user's floor point
-        (x, y)); ``floor_xy`` (n, 2) are this frame's floor points (absolute frame, m)."""
-        fresh = [_Remembered(time_s, np.array(lo, float), np.array(hi, float)) for lo, hi in seen]
+        (x, y)); ``floor_xy`` (n, 2) are this frame's floor points (absolute frame, m). Only
+        boxes within ``reach_m`` of ``origin`` are remembered (the blind zone and a margin: what
+        is farther is in view, or will be seen again before it can enter the blind zone)."""
+
+        def near(lo: np.ndarray, hi: np.ndarray) -> bool:
+            return float(np.linalg.norm(np.clip(origin, lo, hi) - origin)) <= reach_m
+
+        fresh = [_Remembered(time_s, np.array(lo, float), np.array(hi, float)) for lo, hi in seen if near(lo, hi)]
         floor = _FloorCells(floor_xy, self.tolerance_m)
         tol = self.tolerance_m
         kept = []
         for old in self._items:
-            if time_s - old.time_s > self.horizon_s:
+            if time_s - old.time_s > self.horizon_s or not near(old.lo, old.hi):
                 continue
             if any(_same_box(old, new, tol) for new in fresh) or floor.fraction(old.lo, old.hi) >= self.free_fraction:
                 continue  # seen again, or seen to be floor now

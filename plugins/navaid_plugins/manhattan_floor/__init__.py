@@ -24,6 +24,7 @@ not visible, or a horizontal plane that disagrees with the carried floor is seen
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Literal
 
 import cv2
@@ -35,7 +36,7 @@ from navaid import Floor, Frame, Intrinsics, PluginConfig, Scene, State, hookimp
 from .cloud import grid_cloud
 from .manhattan import LineSet, detect_lines, fit_manhattan, rough_axes
 from .planes import PlaneFit, choose_floor, plane_inlier_mask, rough_up, segment_planes, walls_abs
-from .so3 import angle_between_rotations
+from .so3 import angle_between_rotations, blend_rotations
 
 __all__ = ["ManhattanFloor"]
 
@@ -60,7 +61,7 @@ class ManhattanFloorConfig(PluginConfig):
     min_plane_points: int = Field(40, ge=10, description="grid points a plane needs (count, ≥ 10)")
     floor_inlier_m: float = Field(0.02, gt=0.0, le=0.2, description="plane inlier distance at zero depth; also the depth noise model of the plane fits (m, 0–0.2)")
     floor_inlier_z2: float = Field(0.004, ge=0.0, le=0.05, description="inlier distance growth with depth² (m/m², 0–0.05)")
-    drift_rate_deg: float = Field(0.005, ge=0.0, le=1.0, description="with a pose, the carried orientation's standard deviation grows by this per frame from the σ of the last re-estimation; a scheduled re-estimation less certain than that keeps the carried one (deg per frame, 0–1)")
+    drift_rate_deg: float = Field(0.005, ge=0.0, le=1.0, description="with a pose, the carried orientation's standard deviation grows by this per frame; a scheduled re-estimation updates it weighted by the two variances (deg per frame, 0–1)")
     max_departure_deg: float = Field(10.0, gt=0.0, le=180.0, description="with a pose that keeps tracking (a lost `tracking` makes the next frames re-estimate at once), a frame departing from the carried orientation by more than this is not drift and is ignored (deg, 0–180)")
     drift_frames: int = Field(5, ge=1, description="with a pose, frames the frame's orientation must depart from the carried one (drift_deg) before it replaces it, on a schedule or not (frames, ≥ 1; 1 = at once)")
     floor_switch_frames: int = Field(5, ge=1, description="frames a floor that disagrees with the carried one must persist before it replaces it (frames, ≥ 1)")
@@ -88,7 +89,7 @@ class ManhattanFloor(Scene):
         self.departing = 0  # consecutive frames whose fit departs from the carried orientation
         self.sigma_carried_deg = 0.0  # the carried orientation's standard deviation (deg)
         self.lost_since_reestimate = False  # the odometry lost tracking since the last re-estimation
-        self.stats = {"line_estimates": 0, "drift_reestimates": 0, "reestimates_kept_carried": 0, "departures_not_drift": 0, "floor_carried": 0, "floor_missing": 0}
+        self.stats = {"line_estimates": 0, "drift_reestimates": 0, "reestimates_fused": 0, "departures_not_drift": 0, "floor_carried": 0, "floor_missing": 0}
 
     def open(self) -> None:
         """Load the compiled kernels (numba's on-disk cache, compiling when absent) on a small
@@ -146,8 +147,10 @@ class ManhattanFloor(Scene):
 
         up = rough_up(N, self._reference_up(state), None if prior is None else prior[:, 2], self.rng)
         self.since_lines += 1
+        # the carried orientation uncertain (a start with no wall in view): gather evidence every frame
+        uncertain = self.sigma_carried_deg > c.line_gate_deg
         reestimate = (pose is None or prior is None or self.T_abs_odom is None or self.since_lines >= c.lines_every
-                      or self.lost_since_reestimate)
+                      or uncertain or self.lost_since_reestimate)
         # rough axes: from the normals on a re-estimation, else the carried orientation
         R_rough = rough_axes(up, N, prior)[0] if reestimate else prior
         planes = segment_planes(P, N, R_rough, c.floor_inlier_m, c.floor_inlier_z2, gap_m=c.plane_gap_m, min_points=c.min_plane_points)
@@ -170,10 +173,14 @@ class ManhattanFloor(Scene):
                     self.since_lines = 0
             elif reestimate and 0 < self.departing < c.drift_frames:
                 reestimate = False  # a scheduled re-estimation waits (and is retried next frame)
-            elif reestimate and not self.departing and fit.sigma_deg > self.sigma_carried_deg:
-                reestimate = False  # less certain than the carried orientation: kept
-                self.since_lines = 0
-                self.stats["reestimates_kept_carried"] += 1
+            elif reestimate and not self.departing:
+                # a re-estimation within drift of the carried orientation updates it as a Kalman
+                # filter would: weighted by the two variances (the frame's σ from its fit)
+                sc2, sf2 = self.sigma_carried_deg ** 2, fit.sigma_deg ** 2
+                fused = blend_rotations(prior, fit.R_cam_abs, sc2 / max(sc2 + sf2, 1e-12))
+                fused_sigma = float(np.sqrt(sc2 * sf2 / max(sc2 + sf2, 1e-12)))
+                fit = dataclasses.replace(fit, R_cam_abs=fused, sigma_deg=fused_sigma)
+                self.stats["reestimates_fused"] += 1
             elif not reestimate and self.departing >= c.drift_frames:
                 self.stats["drift_reestimates"] += 1
                 fit = self._fit(up, R_rough, planes, prior, state)
