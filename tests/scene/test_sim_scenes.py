@@ -203,25 +203,27 @@ def test_stairs_down_edge_is_not_free(seed):
     assert np.median(iou) >= 0.90, iou
 
 
-def _manhattan_floor_with_true_motion(scene: str, seed: int, **config) -> tuple[list[float], list[float]]:
-    """(floor-normal, Manhattan) errors in degrees of manhattan-floor over a whole straight walk,
-    given the sim's true motion as the odometry ``pose``."""
-    sensor = sim.SimSensor(sim.SimConfig(scene=scene, seed=seed, trajectory="straight"))
+def _manhattan_floor_with_true_motion(scene: str, seed: int, configs: list[dict], trajectory: str = "straight",
+                                      frames: int | None = None) -> list[tuple[ManhattanFloor, list[float], list[float]]]:
+    """One manhattan-floor per config on the same walk (whole unless ``frames``), given the sim's
+    true motion as the odometry ``pose``: (plugin, floor-normal errors, Manhattan errors) in deg."""
+    sensor = sim.SimSensor(sim.SimConfig(scene=scene, seed=seed, trajectory=trajectory, frames=frames))
     sensor.open()
-    plugin = ManhattanFloor(ManhattanFloor.Config(**config))
-    floor, manhattan, T0 = [], [], None
+    runs = [(ManhattanFloor(ManhattanFloor.Config(**config)), [], []) for config in configs]
+    T0 = None
     try:
         while (frame := sensor.read()) is not None:
             T = frame.truth["world_from_camera"]
             T0 = T if T0 is None else T0
-            state = State(frame)
-            state.set("pose", np.linalg.inv(T0) @ T)
-            out = plugin.process(state)
-            floor.append(plane_normal_error_deg(out["floor"].plane_camera, frame.truth["floor_plane_camera"]))
-            manhattan.append(manhattan_error_deg(out["world_from_camera"], T))
+            for plugin, floor, manhattan in runs:
+                state = State(frame)
+                state.set("pose", np.linalg.inv(T0) @ T)
+                out = plugin.process(state)
+                floor.append(plane_normal_error_deg(out["floor"].plane_camera, frame.truth["floor_plane_camera"]))
+                manhattan.append(manhattan_error_deg(out["world_from_camera"], T))
     finally:
         sensor.close()
-    return floor, manhattan
+    return runs
 
 
 @pytest.mark.slow
@@ -233,9 +235,9 @@ def test_the_carried_orientation_survives_misleading_frames(scene, seed, ungated
     ungated scheme: drift_frames 1, a carried σ that grows at once) passes those errors to the
     floor and the Manhattan frame; the gated default keeps the carried orientation (every frame
     within 0.25°)."""
-    floor, manhattan = _manhattan_floor_with_true_motion(scene, seed)
+    (_, floor, manhattan), (_, floor_ungated, _) = _manhattan_floor_with_true_motion(
+        scene, seed, [{}, {"drift_frames": 1, "drift_rate_deg": 1.0}])
     assert max(floor) <= 0.25 and max(manhattan) <= 0.25, (max(floor), max(manhattan))
-    floor_ungated, _ = _manhattan_floor_with_true_motion(scene, seed, drift_frames=1, drift_rate_deg=1.0)
     assert max(floor_ungated) > ungated_deg, max(floor_ungated)
 
 
@@ -245,24 +247,11 @@ def test_a_box_turned_off_the_axes_does_not_turn_the_carried_orientation():
     view for seconds: the frame's own fit is 26° off (with or without lines). With a pose that
     keeps tracking, a departure beyond max_departure_deg is no drift and the carried orientation
     stays (every frame within 2°); let in, it leaves the Manhattan frame 26° off."""
-    sensor = sim.SimSensor(sim.SimConfig(scene="cluttered", seed=1, trajectory="look-around", frames=150))
-    sensor.open()
-    gated, ungated = ManhattanFloor(), ManhattanFloor(ManhattanFloor.Config(max_departure_deg=180.0))
-    errors = {id(gated): [], id(ungated): []}
-    T0 = None
-    try:
-        while (frame := sensor.read()) is not None:
-            T = frame.truth["world_from_camera"]
-            T0 = T if T0 is None else T0
-            for plugin in (gated, ungated):
-                state = State(frame)
-                state.set("pose", np.linalg.inv(T0) @ T)
-                errors[id(plugin)].append(manhattan_error_deg(plugin.process(state)["world_from_camera"], T))
-    finally:
-        sensor.close()
-    assert max(errors[id(gated)]) <= 2.0, np.round(errors[id(gated)], 1).tolist()
+    (gated, _, errors), (_, _, errors_ungated) = _manhattan_floor_with_true_motion(
+        "cluttered", 1, [{}, {"max_departure_deg": 180.0}], trajectory="look-around", frames=150)
+    assert max(errors) <= 2.0, np.round(errors, 1).tolist()
     assert gated.stats["departures_not_drift"] > 0
-    assert max(errors[id(ungated)]) > 10.0
+    assert max(errors_ungated) > 10.0
 
 
 def _errors_after_an_odometry_jump(lost_at_jump: bool) -> list[float]:

@@ -195,18 +195,16 @@ def _percentiles(x: np.ndarray, q: list[float], median: bool = False) -> list[fl
 _MEMORY_MARGIN_M = 1.0  # remembered boxes reach this far beyond the blind zone (m)
 
 
-def _blind_zone_m(k: Intrinsics, plane_cam: np.ndarray, max_range_m: float) -> float:
-    """Horizontal distance (m) from the camera's floor point to where the ray of the image's
+def _blind_zone_m(k: Intrinsics, plane_cam: np.ndarray, foot_cam: np.ndarray, max_range_m: float) -> float:
+    """Distance (m) from the camera's floor point ``foot_cam`` to where the ray of the image's
     bottom-centre pixel meets the floor (``plane_cam`` [n, d], camera frame): the near floor the
     camera does not see; ``max_range_m`` when that ray misses the floor."""
     ray = np.array([0.0, (k.height - 1 - k.cy) / k.fy, 1.0])
-    n, d = plane_cam[:3], plane_cam[3]
-    denom = float(n @ ray)
+    denom = float(plane_cam[:3] @ ray)
     if denom >= -1e-9:
         return max_range_m
-    hit = ray * (-d / denom)
-    foot = -d * n  # the camera centre's floor point
-    return float(min(np.linalg.norm(hit - foot), max_range_m))
+    hit = ray * (-plane_cam[3] / denom)
+    return float(min(np.linalg.norm(hit - foot_cam), max_range_m))
 
 
 def camera_heading(R_abs_cam: np.ndarray) -> float:
@@ -312,8 +310,10 @@ class FreeSpacePlugin(Scene):
         k = state.frame.intrinsics
         tracking = state.tracking is None or state.tracking.ok  # a lost odometry's pose may jump
         if c.memory_s > 0 and state.pose is not None and tracking:  # the absolute frame is fixed to the world
-            reach = _blind_zone_m(k, plane, c.max_range_m) + _MEMORY_MARGIN_M
-            remembered = self._memory.update(state.timestamp, seen, pts[on_floor, :] @ R[:2].T + t[:2], origin, reach)
+            reach = _blind_zone_m(k, plane, origin_cam, c.max_range_m) + _MEMORY_MARGIN_M
+            # the floor points only matter to boxes remembered from earlier frames
+            floor_xy = pts[on_floor, :] @ R[:2].T + t[:2] if len(self._memory) else np.zeros((0, 2))
+            remembered = self._memory.update(state.timestamp, seen, floor_xy, origin, reach)
             boxes = boxes + [box_corners(lo, hi) for lo, hi in remembered]
         else:
             self._memory.clear()

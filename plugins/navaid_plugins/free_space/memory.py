@@ -108,7 +108,7 @@ class BlindZoneMemory:
             return float(np.linalg.norm(np.clip(origin, lo, hi) - origin)) <= reach_m
 
         fresh = [_Remembered(time_s, np.array(lo, float), np.array(hi, float)) for lo, hi in seen if near(lo, hi)]
-        floor = _FloorCells(floor_xy, self.tolerance_m)
+        floor = _FloorCells(floor_xy, self.tolerance_m) if self._items else None
         tol = self.tolerance_m
         kept = []
         for old in self._items:
