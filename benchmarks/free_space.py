@@ -96,13 +96,14 @@ class _Pair:
         self.scores = {key: [] for key in ("iou", "unsafe", "iou_s", "unsafe_s", "floor_err", "manh_err")}
         self.ms, self.mf_ms = [], []
 
-    def step(self, frame, pose: np.ndarray | None) -> None:
-        """Run the pair on ``frame`` (with ``pose`` as the odometry's, if given) and score it."""
+    def step(self, frame, odometry: dict) -> None:
+        """Run the pair on ``frame`` with the odometry's fields (``pose``, ``tracking``; none
+        for the pair without a pose) and score it."""
         truth = frame.truth
         T = np.asarray(truth["world_from_camera"])
         state = State(frame)
-        if pose is not None:
-            state.set("pose", pose)
+        for key, value in odometry.items():
+            state.set(key, value)
         t = _apply(self.mf, state)
         sc = self.scores
         sc["manh_err"].append(manhattan_error_deg(state.world_from_camera, T))
@@ -113,7 +114,7 @@ class _Pair:
             return
         self.mf_ms.append(t.copy())
         sensed = State(frame)
-        for key in ("pose", "floor", "world_from_camera"):
+        for key in ("pose", "tracking", "floor", "world_from_camera"):
             if state.get(key) is not None:
                 sensed.set(key, state.get(key))
         t += _apply(self.fs, state)
@@ -171,15 +172,15 @@ def run_scene(scene: str, seed: int, frames: int, trajectory: str, pose_source: 
     T0 = None
     try:
         while (frame := sensor.read()) is not None:
-            single.step(frame, None)
+            single.step(frame, {})
             if odometry is not None:
-                state = State(frame)
-                pose = odometry.process(state)["pose"]
+                out = odometry.process(State(frame))
+                fields = {"pose": out["pose"], "tracking": out["tracking"]}
             else:
                 T = np.asarray(frame.truth["world_from_camera"])
                 T0 = T if T0 is None else T0
-                pose = np.linalg.inv(T0) @ T
-            posed.step(frame, pose)
+                fields = {"pose": np.linalg.inv(T0) @ T}
+            posed.step(frame, fields)
     finally:
         sensor.close()
         for pair in (single, posed):
