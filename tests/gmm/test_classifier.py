@@ -64,9 +64,10 @@ def test_shipped_model_recognises_type2_scenes():
 def test_wall_gmm_caps_area_and_height():
     """The wall GMM evaluates A and H capped at its training's 90th percentile (a whole wall seen
     from the head is larger than most training walls and no less a wall); O is not capped."""
-    g = load_model().gmms["wall"]
+    clf = load_model()
+    g = clf.gmms["wall"]
     assert np.isinf(g.caps[0]) and np.isfinite(g.caps[1:]).all()
     big = np.array([np.pi / 2, 3 * g.caps[1], 2 * g.caps[2]])
     assert float(g.log_density(big)[0]) == float(g.log_density(np.array([np.pi / 2, *g.caps[1:]]))[0])
-    assert load_model().classify(big, {}).cls == "wall"
-    assert np.isinf(load_model().gmms["ground"].caps[2])  # a ground's height is not capped
+    assert clf.classify(big, {}).cls == "wall"
+    assert np.isinf(clf.gmms["ground"].caps[2])  # a ground's height is not capped

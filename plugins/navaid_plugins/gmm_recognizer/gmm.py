@@ -60,15 +60,14 @@ class ObjectGMM:
     caps: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        d = np.asarray(self.means).shape[1]
-        self.caps = np.full(d, np.inf) if self.caps is None else np.asarray(self.caps, float)
         self.weights = np.asarray(self.weights, float)
         self.means = np.asarray(self.means, float)
+        d = self.means.shape[1]
+        self.caps = np.full(d, np.inf) if self.caps is None else np.asarray(self.caps, float)
         self.covariances = np.asarray(self.covariances, float)
         self.log_p_quantiles = np.asarray(self.log_p_quantiles, float)
         chol = np.linalg.cholesky(self.covariances)
         self._inv_chol = np.linalg.inv(chol)
-        d = self.means.shape[1]
         self._log_norm = (np.log(self.weights) - 0.5 * d * math.log(2 * math.pi)
                           - np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1))
 

@@ -152,13 +152,10 @@ def _overlap_along(a: Patch, b: Patch) -> float:
     return float(min(sa.max(), sb.max()) - max(sa.min(), sb.min()))
 
 
-def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None = None, ground_source: str | None = None) -> HlfResult:
+def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground_source: str) -> HlfResult:
     """Detect the six HLFs of every patch (see the module docstring); ``ground_index`` is the
     patch the ground height was measured on (None when none was), ``ground_source`` where the
-    ground's height came from (:func:`.up.ground_height`; default ``"patch"`` with a
-    ``ground_index``, else ``"assumed"``)."""
-    if ground_source is None:
-        ground_source = "assumed" if ground_index is None else "patch"
+    ground's height came from (:func:`.up.ground_height`)."""
     ground_measured = ground_source in ("floor", "patch")
     n = len(patches)
     Q = np.zeros((6, n, n), bool)

@@ -160,22 +160,24 @@ def ground_height(
     candidates = []  # (reach, depth below the camera, index)
     levels = []  # depths below the camera of every horizontal patch
     foot = 0.0  # deepest point (depth below the camera, m) of a large patch that is not horizontal
+    flight = False  # a patch sloped like a flight of stairs is in view
     for i, (pl, a, pts) in enumerate(zip(planes, areas, points)):
         n = np.asarray(pl[:3], float)
         c = float(n @ up)
+        sub = pts[:: max(1, len(pts) // 1000)]  # a regular subsample is enough for percentiles
+        depth = -(sub @ up)
         if abs(c) < np.cos(HORIZONTAL_RAD):
             if a >= min_area_m2:
-                foot = max(foot, float(np.percentile(-(pts[:: max(1, len(pts) // 1000)] @ up), 99)))
+                foot = max(foot, float(np.percentile(depth, 99)))
+            flight = flight or _flight_like(pl, up, a)  # a horizontal patch never is
             continue
         h = pl[3] / c  # plane n·X + d = 0 ⇒ up·X = −d/c on it; the camera is h above it
-        sub = pts[:: max(1, len(pts) // 1000)]
-        levels.append(float(np.median(-(sub @ up))))  # where its points are (a small patch's plane, extrapolated to the camera, is not)
+        levels.append(float(np.median(depth)))  # where its points are (a small patch's plane, extrapolated to the camera, is not)
         if h < min_drop_m or a < min_area_m2:
             continue
-        pts = pts[:: max(1, len(pts) // 1000)]  # a regular subsample is enough for the 2nd percentile
-        horizontal = pts - np.outer(pts @ up, up)
+        horizontal = sub + np.outer(depth, up)
         candidates.append((float(np.percentile(np.linalg.norm(horizontal, axis=1), 2)), float(h), i))
-    if any(_flight_like(pl, up, a) for pl, a in zip(planes, areas)):
+    if flight:
         foot = 0.0  # a stairwell's flight and walls go down below the floor the user stands on
     best = None
     if candidates:
