@@ -62,6 +62,10 @@ def _score(scene: str, seed: int, frames: int = 12) -> dict[str, list[float]]:
 
 # seed 0 of every scene, and variants that missed the Manhattan bar before the plane-based estimate
 VARIANTS = [("office", 3), ("doorway", 5), ("stairs-down", 1), ("office", 2), ("wall-ahead", 2), ("stairs-up", 3)]
+# and variants whose first frames see only the floor in depth, the yaw left to the lines: on
+# wall-ahead 11 the wall's foot is as bright as the floor (found in colour only); on stairs-down
+# 14 the structural lines are few and LSD broke them into pieces (34° and 2.6° off before)
+VARIANTS += [("wall-ahead", 11), ("stairs-down", 14)]
 
 
 @pytest.mark.slow
@@ -173,24 +177,34 @@ def test_conformance(plugin, navaid_conformance):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 1])
-def test_stairs_down_edge_is_not_free(seed):
+@pytest.mark.parametrize("seed,posed", [(0, False), (1, False), (14, True)])
+def test_stairs_down_edge_is_not_free(seed, posed):
     """Walking up to a stairway going down (the last 16 frames of the 60-frame straight walk, the
     edge 3.5–4.2 m ahead, its steps beyond the 4.5 m depth range or hidden behind the edge): the
-    free-space polygon stops at the floor's edge (unsafe ≤ 1 % of it in every frame)."""
+    free-space polygon stops at the floor's edge (unsafe ≤ 1 % of it in every frame). Seed 14,
+    with the true motion as the pose: in its last frame the floor's edge is 4.26 m deep and the
+    floor beyond it would have been 4.41 m deep, within the 0.1 m margin below the sensing limit
+    in which floor may be lost to noise; its pixel cells, though, are wholly empty, which noise
+    never does (4.6 % unsafe before)."""
     sensor = sim.SimSensor(sim.SimConfig(scene="stairs-down", seed=seed, trajectory="straight", frames=60))
     sensor.open()
     plugins = [ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=RANGE_M))]
     iou, unsafe = [], []
+    T0 = None
     try:
         for i in range(60):
             frame = sensor.read()
-            if i < 44:
+            T0 = frame.truth["world_from_camera"] if T0 is None else T0
+            if i < 44 and not posed:
                 continue
             state = State(frame)
+            if posed:
+                state.set("pose", np.linalg.inv(T0) @ frame.truth["world_from_camera"])
             for p in plugins:
                 for k, v in (p.process(state) or {}).items():
                     state.set(k, v)
+            if i < 44:
+                continue
             truth = frame.truth
             poly = polygon_camera_to_world(state.free_space.polygon_camera, truth["world_from_camera"])
             true_xy = np.asarray(truth["free_space_sensed_abs"])

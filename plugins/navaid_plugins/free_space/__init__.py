@@ -126,12 +126,16 @@ def _drop_edges(
     point above it (across any run of missing depth) is not ground and lies below the floor plane
     or farther by a jump (0.25 m + 0.02·z²): the line of sight passes over the edge into a hidden
     region (e.g. the first step of a stairway going down hidden behind its edge); or when no pixel
-    cell above its upper neighbour's is seen (``cells_seen``, see :func:`_cells_seen`) although the ray of the grid
-    point above would meet the floor plane nearer than the sensing limit ``z_limit`` −
-    ``range_margin`` (m): the floor was in range there and was not seen (the stairwell beyond the
-    edge is out of range). Missing depth followed by ground again is a hole in the floor, not an
-    edge; floor that leaves the sensing range is not an edge either; a valid grid point without a
-    valid neighbour above or below it in its column is speckle and is not the next point above.
+    cell above its upper neighbour's is seen (has ``seen_fraction`` of its pixels valid) although
+    the ray of the grid point above would meet the floor plane nearer than the sensing limit
+    ``z_limit`` − ``range_margin`` (m), or nearer than ``z_limit`` itself when its pixel cell has
+    no valid pixel at all: the floor was in range there and was not seen (the stairwell beyond
+    the edge is out of range). Floor near the limit loses pixels to noise, hence the margin, but
+    it keeps some in every cell: in the sim's Kinect model, on open floor, 0.73–0.35 of a cell's
+    pixels on average where its ray meets the floor 4.40–4.55 m deep, and no empty cell nearer
+    than 4.55 m. Missing depth followed by ground again is a hole in the floor, not an edge;
+    floor that leaves the sensing range is not an edge either; a valid grid point without a valid
+    neighbour above or below it in its column is speckle and is not the next point above.
 
     The edge is a line across the image but its points, one per column, lie up to a grid row
     apart on the floor (~0.15 m at 4 m): points of neighbouring columns (≤ 2 apart) closer than

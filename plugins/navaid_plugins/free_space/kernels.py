@@ -484,7 +484,10 @@ def drop_edge_mask(grid, height, valid, cell_valid, down, d, tol, tol_z2, z_limi
                 last = r
             nearest[r] = last
             dr = down[r, c]
-            in_range[r] = dr < 0 and -d / (dr if dr < 0 else -1.0) < reach
+            # a cell with no valid pixel at all has no margin: the floor at the limit has dropouts
+            # but always leaves some pixels in its cells
+            limit = z_limit if cell_valid[r, c] == 0.0 else reach
+            in_range[r] = dr < 0 and -d / (dr if dr < 0 else -1.0) < limit
             seen_any = seen_any or (in_range[r] and cell_valid[r, c] >= seen_fraction)
             seen_in_range[r] = seen_any
         for e in range(rows - 1):

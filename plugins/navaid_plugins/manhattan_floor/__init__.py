@@ -27,7 +27,6 @@ from __future__ import annotations
 import dataclasses
 from typing import Literal
 
-import cv2
 import numpy as np
 from pydantic import Field
 
@@ -105,11 +104,11 @@ class ManhattanFloor(Scene):
         fit_manhattan(np.array([0.0, -1.0, 0.0]), np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]).T, planes, None, None)
 
     # -- helpers -----------------------------------------------------------------------------
-    def _gray(self, state: State) -> np.ndarray | None:
+    @staticmethod
+    def _line_image(state: State) -> np.ndarray | None:
+        """The image LSD runs on: the colour image (RGB), else the gray one, else None."""
         color = state.frame.color
-        if color is not None:
-            return cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY)
-        return state.frame.gray
+        return np.ascontiguousarray(color) if color is not None else state.frame.gray
 
     @staticmethod
     def _reference_up(state: State) -> np.ndarray:
@@ -240,10 +239,10 @@ class ManhattanFloor(Scene):
         if state is not None:
             def detect() -> LineSet:
                 self.stats["line_estimates"] += 1
-                gray = self._gray(state)
-                if gray is None:
+                image = self._line_image(state)
+                if image is None:
                     return LineSet(np.zeros((0, 3)), np.zeros(0))
-                return detect_lines(gray, state.frame.intrinsics, c.line_scale, c.min_line_px)
+                return detect_lines(image, state.frame.intrinsics, c.line_scale, c.min_line_px)
         return fit_manhattan(
             up, R_rough, planes, detect, prior, lines=c.lines, line_gate_deg=c.line_gate_deg, assign_deg=c.assign_deg,
             plane_model_deg=c.plane_model_deg, line_px=c.line_px, line_model_deg=c.line_model_deg,

@@ -43,7 +43,7 @@ import numpy as np
 
 from navaid import Intrinsics
 
-__all__ = ["LineSet", "detect_lines", "ManhattanFit", "rough_axes", "fit_manhattan", "horizontal_basis", "consensus_yaw"]
+__all__ = ["LineSet", "detect_lines", "merge_collinear", "ManhattanFit", "rough_axes", "fit_manhattan", "horizontal_basis", "consensus_yaw"]
 
 _LSD = None
 
@@ -64,18 +64,23 @@ class LineSet:
     lengths: np.ndarray
 
 
-def detect_lines(gray: np.ndarray, intrinsics: Intrinsics, scale: float = 0.5, min_length_px: float = 20.0) -> LineSet:
-    """LSD segments of ``gray`` (H×W, float in [0, 1] or uint8) detected at ``scale`` of the
-    resolution, kept when at least ``min_length_px`` long (full-resolution pixels)."""
-    img = gray if gray.dtype == np.uint8 else np.clip(gray * 255.0, 0, 255).astype(np.uint8)
+def detect_lines(image: np.ndarray, intrinsics: Intrinsics, scale: float = 0.5, min_length_px: float = 20.0) -> LineSet:
+    """LSD segments of ``image`` detected at ``scale`` of the resolution, parts of one line joined
+    (:func:`merge_collinear`), kept when at least ``min_length_px`` long (full-resolution pixels).
+
+    ``image`` is gray (H×W, float in [0, 1] or uint8) or RGB (H×W×3 uint8). In colour, LSD runs on
+    each channel of CIE L*a*b*: the foot of a blue wall on a grey floor of the same luminance is
+    invisible in gray but a strong edge in b* (our addition; the paper's LSD runs on gray)."""
+    img = image if image.dtype == np.uint8 else np.clip(image * 255.0, 0, 255).astype(np.uint8)
     if scale != 1.0:
         img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
-    segs = _lsd().detect(img)[0]
-    if segs is None or len(segs) == 0:
+    channels = [img] if img.ndim == 2 else list(cv2.split(cv2.cvtColor(img, cv2.COLOR_RGB2LAB)))
+    found = [seg for seg in (_lsd().detect(np.ascontiguousarray(ch))[0] for ch in channels) if seg is not None and len(seg)]
+    if not found:
         return LineSet(np.zeros((0, 3)), np.zeros(0))
-    s = segs.reshape(-1, 4).astype(np.float64)
+    s = np.concatenate([seg.reshape(-1, 4) for seg in found]).astype(np.float64)
     s = (s + 0.5) / scale - 0.5
-    lengths = np.hypot(s[:, 2] - s[:, 0], s[:, 3] - s[:, 1])
+    s, lengths = merge_collinear(s)
     s, lengths = s[lengths >= min_length_px], lengths[lengths >= min_length_px]
     k = intrinsics
     r1 = np.stack([(s[:, 0] - k.cx) / k.fx, (s[:, 1] - k.cy) / k.fy, np.ones(len(s))], axis=1)
@@ -83,6 +88,79 @@ def detect_lines(gray: np.ndarray, intrinsics: Intrinsics, scale: float = 0.5, m
     n = _cross(r1, r2)
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     return LineSet(n, lengths)
+
+
+def merge_collinear(segments: np.ndarray, max_offset_px: float = 1.5, max_angle_deg: float = 2.0,
+                    max_gap_px: float = 20.0) -> tuple[np.ndarray, np.ndarray]:
+    """Join the image segments (n, 4: x1, y1, x2, y2 px) that lie on one image line; returns the
+    joined segments (m, 4) and their lengths (m,), each the length its parts cover (px; the same
+    edge found in several channels counts once).
+
+    LSD breaks a long edge on a textured surface (the foot of a wall on a mottled floor) into
+    short pieces, which then weigh no more than the texture's own short segments; joined, the
+    edge weighs as the long line it is. Two segments are parts of one line when their directions
+    differ by at most ``max_angle_deg``, each one's end points lie within ``max_offset_px`` of the
+    other's line, and the gap between them along it is at most ``max_gap_px``; parts chain
+    (connected components). A joined segment runs along the total-least-squares line of its
+    parts' end points (weighted by their lengths) between their extreme projections. Our
+    addition: the paper uses LSD's segments as they come."""
+    n = len(segments)
+    lengths = np.hypot(segments[:, 2] - segments[:, 0], segments[:, 3] - segments[:, 1])
+    if n < 2:
+        return segments, lengths
+    p0, p1 = segments[:, :2], segments[:, 2:]
+    d = (p1 - p0) / np.maximum(lengths, 1e-9)[:, None]
+    nrm = np.stack([-d[:, 1], d[:, 0]], axis=1)
+    i, j = np.triu_indices(n, 1)
+    parallel = np.abs(np.einsum("ij,ij->i", d[i], d[j])) >= np.cos(np.deg2rad(max_angle_deg))
+    i, j = i[parallel], j[parallel]
+
+    def near(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # b's end points on a's line
+        return ((np.abs(np.einsum("ij,ij->i", p0[b] - p0[a], nrm[a])) <= max_offset_px)
+                & (np.abs(np.einsum("ij,ij->i", p1[b] - p0[a], nrm[a])) <= max_offset_px))
+
+    ok = near(i, j) & near(j, i)
+    i, j = i[ok], j[ok]
+    # the gap along i's direction between the two segments' extents
+    ti = np.stack([np.zeros(len(i)), lengths[i]], axis=1)
+    tj = np.stack([np.einsum("ij,ij->i", p0[j] - p0[i], d[i]), np.einsum("ij,ij->i", p1[j] - p0[i], d[i])], axis=1)
+    gap = np.maximum(tj.min(axis=1) - ti.max(axis=1), ti.min(axis=1) - tj.max(axis=1))
+    i, j = i[gap <= max_gap_px], j[gap <= max_gap_px]
+    if len(i) == 0:
+        return segments, lengths
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    _, label = connected_components(coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)), directed=False)
+    out, out_len = [], []
+    for g in np.unique(label):
+        members = np.flatnonzero(label == g)
+        if len(members) == 1:
+            out.append(segments[members[0]])
+            out_len.append(lengths[members[0]])
+            continue
+        pts = np.concatenate([p0[members], p1[members]])
+        w = np.concatenate([lengths[members], lengths[members]])
+        centre = (w[:, None] * pts).sum(axis=0) / w.sum()
+        q = pts - centre
+        direction = np.linalg.eigh((w[:, None] * q).T @ q)[1][:, -1]
+        t = q @ direction
+        out.append(np.concatenate([centre + t.min() * direction, centre + t.max() * direction]))
+        out_len.append(_covered_length(np.sort(t.reshape(2, -1).T, axis=1)))
+    return np.asarray(out), np.asarray(out_len)
+
+
+def _covered_length(intervals: np.ndarray) -> float:
+    """Length of the union of the intervals (k, 2: start ≤ end) on a line."""
+    intervals = intervals[np.argsort(intervals[:, 0])]
+    total, start, end = 0.0, intervals[0, 0], intervals[0, 1]
+    for a, b in intervals[1:]:
+        if a > end:
+            total += end - start
+            start, end = a, b
+        else:
+            end = max(end, b)
+    return float(total + end - start)
 
 
 def horizontal_basis(up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
