@@ -40,6 +40,8 @@ from dataclasses import dataclass
 import cv2
 import numba
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from navaid import Intrinsics
 
@@ -111,9 +113,7 @@ def merge_collinear(segments: np.ndarray, max_offset_px: float = 1.5, max_angle_
     p0, p1 = segments[:, :2], segments[:, 2:]
     d = (p1 - p0) / np.maximum(lengths, 1e-9)[:, None]
     nrm = np.stack([-d[:, 1], d[:, 0]], axis=1)
-    i, j = np.triu_indices(n, 1)
-    parallel = np.abs(np.einsum("ij,ij->i", d[i], d[j])) >= np.cos(np.deg2rad(max_angle_deg))
-    i, j = i[parallel], j[parallel]
+    i, j = _parallel_pairs(np.mod(np.arctan2(d[:, 1], d[:, 0]), np.pi), np.deg2rad(max_angle_deg))
 
     def near(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # b's end points on a's line
         return ((np.abs(np.einsum("ij,ij->i", p0[b] - p0[a], nrm[a])) <= max_offset_px)
@@ -122,32 +122,42 @@ def merge_collinear(segments: np.ndarray, max_offset_px: float = 1.5, max_angle_
     ok = near(i, j) & near(j, i)
     i, j = i[ok], j[ok]
     # the gap along i's direction between the two segments' extents
-    ti = np.stack([np.zeros(len(i)), lengths[i]], axis=1)
     tj = np.stack([np.einsum("ij,ij->i", p0[j] - p0[i], d[i]), np.einsum("ij,ij->i", p1[j] - p0[i], d[i])], axis=1)
-    gap = np.maximum(tj.min(axis=1) - ti.max(axis=1), ti.min(axis=1) - tj.max(axis=1))
+    gap = np.maximum(tj.min(axis=1) - lengths[i], -tj.max(axis=1))
     i, j = i[gap <= max_gap_px], j[gap <= max_gap_px]
     if len(i) == 0:
         return segments, lengths
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     _, label = connected_components(coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)), directed=False)
-    out, out_len = [], []
-    for g in np.unique(label):
+    size = np.bincount(label)
+    single = size[label] == 1
+    out, out_len = [segments[single]], [lengths[single]]
+    for g in np.flatnonzero(size > 1):
         members = np.flatnonzero(label == g)
-        if len(members) == 1:
-            out.append(segments[members[0]])
-            out_len.append(lengths[members[0]])
-            continue
         pts = np.concatenate([p0[members], p1[members]])
         w = np.concatenate([lengths[members], lengths[members]])
         centre = (w[:, None] * pts).sum(axis=0) / w.sum()
         q = pts - centre
-        direction = np.linalg.eigh((w[:, None] * q).T @ q)[1][:, -1]
+        sxx, syy, sxy = (w * q[:, 0] ** 2).sum(), (w * q[:, 1] ** 2).sum(), (w * q[:, 0] * q[:, 1]).sum()
+        angle = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)  # the weighted points' principal direction
+        direction = np.array([np.cos(angle), np.sin(angle)])
         t = q @ direction
-        out.append(np.concatenate([centre + t.min() * direction, centre + t.max() * direction]))
-        out_len.append(_covered_length(np.sort(t.reshape(2, -1).T, axis=1)))
-    return np.asarray(out), np.asarray(out_len)
+        out.append(np.concatenate([centre + t.min() * direction, centre + t.max() * direction])[None])
+        out_len.append([_covered_length(np.sort(t.reshape(2, -1).T, axis=1))])
+    return np.concatenate(out), np.concatenate(out_len)
+
+
+def _parallel_pairs(theta: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """The index pairs (i, j), i ≠ j, once each, of the directions ``theta`` (rad, in [0, π))
+    within ``tol`` of each other (modulo π), from the sorted directions."""
+    order = np.argsort(theta)
+    ts = theta[order]
+    n = len(ts)
+    ext = np.concatenate([ts, ts + np.pi])  # the wrap: directions near π meet those near 0
+    stop = np.minimum(np.searchsorted(ext, ts + tol, side="right"), np.arange(n) + n)
+    count = stop - np.arange(n) - 1
+    a = np.repeat(np.arange(n), count)
+    b = (a + 1 + np.arange(len(a)) - np.repeat(np.cumsum(count) - count, count)) % n
+    return order[a], order[b]
 
 
 def _covered_length(intervals: np.ndarray) -> float:
