@@ -167,3 +167,30 @@ def test_a_flight_in_view_bounds_no_ground():
     flight = (np.array([*n, -float(n @ pts[0])]), pts)
     h, index, source = ground_height(up, [flight[0]], [4.8], [flight[1]], None, default_height_m=0.8)
     assert source == "assumed" and index is None and h == 0.8
+
+
+def test_a_box_face_rests_on_the_floor_a_screen_hangs_over_its_desk():
+    """A vertical face whose lower edge is within REST_GAP_M of the horizontal patch it is
+    side-above (HLF-5) rests on it: a box face on the floor keeps its free-edge
+    parallelepiped-shape; a monitor's screen, 12 cm above its desk on a stand, hangs
+    over it: no free-edge parallelepiped-shape, no step-shape."""
+    from navaid_plugins.gmm_recognizer.hlf import OVERHANG_M, REST_GAP_M
+
+    resting = hanging = 0
+    for cls in ("parallelepiped", "monitor"):
+        for i in range(12):
+            lf = labelled(cls, i, kind="type1", seed=0)
+            a = analyse(lf.frame)
+            for p, (t, purity), v in zip(a.patches, patch_truth(a, lf.class_labels, True), a.hlf.vectors):
+                if t != cls or purity < 0.9 or 5 not in v or v[5][4] >= OVERHANG_M:
+                    continue
+                partners = np.flatnonzero(a.hlf.Q[4, p.index])
+                below = min(partners, key=lambda j: p.min_height - a.patches[j].centroid[2])
+                gap = np.percentile(p.points[:, 2], 2) - a.patches[below].centroid[2]
+                if t == "monitor":
+                    assert gap >= REST_GAP_M and not a.hlf.Q[3, p.index, p.index] and 3 not in v
+                    hanging += 1
+                elif gap < REST_GAP_M and p.min_height < 0.15 and p.size.min() >= 0.15 and (p.free_top or 0 < p.free_sides and p.size[0] <= 1.15):
+                    assert 4 in v
+                    resting += 1
+    assert resting >= 2 and hanging >= 3

@@ -243,3 +243,33 @@ def test_table_tops_show_their_upper_face_and_box_stacks_their_outline():
             (group, free), = site.backdrop
             assert free == MIN_COVER and len(group) > spec.dims["count"]  # the boxes and the floor
             assert coverage(group, spec.world_from_camera) <= 1.0 - free
+
+
+def test_cover_counts_only_what_the_tof_measures():
+    """A cover group counts only its faces' parts within MEASURED_DEPTH_M of the camera and seen
+    within MEASURED_INCIDENCE_DEG of their normal (the same rule for Type I and Type II draws):
+    a wall 6 m ahead and a floor 10 cm below the camera add nothing; a wall 2 m ahead, seen
+    face-on, counts whole."""
+    from navaid_plugins.gmm_recognizer.scenes_camera import MEASURED_DEPTH_M, MEASURED_INCIDENCE_DEG, camera_pose
+    from navaid_plugins.sim.scene import Box
+
+    T = camera_pose(1.0, 0.0, 0.0, 0.0, 0.0)  # 1 m high, level, facing +x
+    near_wall = [Box((2.05, 0.0, 1.0), (0.1, 6.0, 4.0), 0.0, "plain")]
+    far_wall = [Box((6.05, 0.0, 1.0), (0.1, 20.0, 4.0), 0.0, "plain")]
+    whole = coverage(near_wall, T)
+    assert whole > 0.9 and abs(coverage(near_wall, T, measured=True) - whole) < 1e-6
+    assert coverage(far_wall, T) > 0.9 and coverage(far_wall, T, measured=True) == 0.0
+    # a floor 10 cm below a level camera: within 80° of its normal only within 0.57 m of the foot
+    low = camera_pose(0.1, math.radians(30.0), 0.0, 0.0, 0.0)
+    floor = [Box((3.0, 0.0, -0.05), (6.0, 6.0, 0.1), 0.0, "tiles")]
+    reach = 0.1 * math.tan(math.radians(MEASURED_INCIDENCE_DEG))
+    assert reach < MEASURED_DEPTH_M[0] + 0.1 and coverage(floor, low) > 0.3
+    assert coverage(floor, low, measured=True) < 0.02
+    for cls in ("hallway", "table", "stairway"):
+        from navaid_plugins.gmm_recognizer.scenes import _site
+
+        for spec in draw_specs(cls, 6, seed=2, kind="type2"):
+            site = _site(spec.cls, spec.dims, spec.layout, spec.scene_entropy)
+            for boxes, need, face in site.cover_groups():
+                seen = coverage(boxes, spec.world_from_camera, occluders=site.occluders, normal=face, measured=True)
+                assert need <= seen <= coverage(boxes, spec.world_from_camera, occluders=site.occluders, normal=face) + 1e-9

@@ -17,8 +17,8 @@ HLF-3, step-shape with distance d (stairway): A and C parallel, of the same orie
     each other (plane-distance below ``STEP_NEAR_M``: joined by the riser or tread B between
     them) and offset by one step: horizontal A, C differ in height by d (the riser); vertical
     A, C face the same way, are d apart (the tread) and a horizontal B (the tread) is adjacent to
-    both; A does not hang over a horizontal patch (HLF-5 with d2 below ``OVERHANG_M``: a
-    monitor's screen over its desk, whose front face below makes a step-shape with it). Our
+    both; A does not hang over a horizontal patch (see HLF-4: a monitor's screen over its desk,
+    whose front face below makes a step-shape with it). Our
     addition for a flight seen from afar or from above (at 176×144 a tread is a few
     pixels deep and the treads and risers blur into one slanted patch): a patch of at least
     ``FLIGHT_AREA_M2`` sloped by ``FLIGHT_SLOPE_RAD`` (:mod:`.up`) (stairs rise 23–39°; no ramp is that
@@ -31,8 +31,11 @@ HLF-4, parallelepiped-shape (box): A adjacent and perpendicular to B, meeting at
     below ``STANDING_M``), lower than ``DOOR_BAND_M``'s top, whose upper edge is free
     (:attr:`Patch.free_top`), or at most ``BOX_SIDE_M`` wide with a free left or right edge
     (:attr:`Patch.free_sides`: a box seen face-on from close by, its top above the image, or a
-    stack's front whose top is cut by the image), and not hanging over a horizontal patch (HLF-5
-    with d2 below ``OVERHANG_M``: a monitor's screen above its desk also has free edges); Q_4[i, i].
+    stack's front whose top is cut by the image), and not hanging over a horizontal patch B (HLF-5
+    with d2 below ``OVERHANG_M`` and A's lower edge — the 2nd percentile of its heights — at least
+    ``REST_GAP_M`` above B: a monitor's screen 12 cm above its desk also has free edges, while a
+    box face resting on the floor is side-above it too, 2–5 cm up by the range noise); Q_4[i, i].
+    "Hanging over" also keeps A from being a riser (HLF-3).
 HLF-5, side-above with distances d1, d2 (monitor): vertical A entirely above horizontal B;
     d1 = A's projection-distance to B (m; ``ABOVE_D1_M``: from 2 cm, as a screen's stand reaches
     within a few centimetres of its desk), d2 = the minimum horizontal distance between A's
@@ -91,6 +94,7 @@ CONVEX_M = 0.02
 FACE_M = 0.15
 BOX_SIDE_M = 1.15
 OVERHANG_M = 0.1
+REST_GAP_M = 0.08
 STANDING_M = 0.15
 ABOVE_D1_M = (0.02, 0.6)
 ABOVE_D2_M = 0.6
@@ -167,6 +171,7 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
     for i, a in enumerate(patches):
         bf = a.bf
         found: dict[int, tuple[float, ...]] = {}
+        overhangs = False
         if vertical[i]:
             # HLF-1: coplanar, not adjacent
             best = None
@@ -210,9 +215,11 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
                             best = (j, d1, d2)
             if best is not None:
                 found[5] = (best[1], best[2])
+                # its lower edge (the 2nd percentile of its heights: a monitor's stand, a few
+                # pixels, is not it) clear of B by REST_GAP_M: it hangs over B, it does not rest on it
+                overhangs = best[2] < OVERHANG_M and np.percentile(a.points[:, 2], 2) - patches[best[0]].centroid[2] >= REST_GAP_M
         # a vertical patch hanging over a horizontal one (a monitor's screen over its desk) is
         # neither a riser (a riser stands on the tread below it) nor a box face
-        overhangs = 5 in found and found[5][1] < OVERHANG_M
         # HLF-3: step-shape (not the ground the user stands on)
         best = None
         for j, b in enumerate(patches):
