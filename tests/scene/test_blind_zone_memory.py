@@ -45,10 +45,25 @@ def test_a_box_is_forgotten_where_the_floor_is_seen_or_when_seen_again():
     # the frame sees floor where the box was (it moved, or was an unseen floor's edge): forgotten
     assert memory.update(0.1, [], _floor(1.9, 4.5), origin, 10.0) == []
     assert len(memory) == 0
-    memory.update(0.2, [_box(2.0, 2.3, -0.15, 0.15)], _floor(1.9, 4.5), origin, 10.0)
-    # seen again a few cm off: the new box replaces it (one remembered box, not two)
-    assert memory.update(0.3, [_box(2.04, 2.33, -0.12, 0.17)], _floor(1.9, 4.5), origin, 10.0) == []
+    around = np.concatenate([_floor(1.9, 1.95), _floor(2.4, 4.5)])  # the floor around the box
+    memory.update(0.2, [_box(2.0, 2.3, -0.15, 0.15)], around, origin, 10.0)
+    # seen again a few cm off: one remembered box, not two: the new one grown to the old extent
+    grown = memory.update(0.3, [_box(2.04, 2.33, -0.12, 0.17)], around, origin, 10.0)
     assert len(memory) == 1
+    assert len(grown) == 1 and np.allclose(grown[0][0], [2.0, -0.15]) and np.allclose(grown[0][1], [2.33, 0.17])
+
+
+def test_a_box_whose_end_leaves_the_image_frame_by_frame_keeps_its_extent():
+    """Walking up to a box, its near face's left end leaves the image 4 cm a frame: each frame's
+    box matches the remembered one, and the remembered extent stays (cluttered seed 9's box
+    stack had shrunk 0.3 m that way, 1 % unsafe)."""
+    memory = BlindZoneMemory(horizon_s=3.0, tolerance_m=0.1)
+    floor = _floor(1.5, 1.9)
+    memory.update(0.0, [_box(2.0, 2.6, 1.0, 1.1)], floor, np.array([0.0, 0.0]), 10.0)
+    for k in range(1, 11):
+        bounding = memory.update(0.1 * k, [_box(2.0 + 0.04 * k, 2.6, 1.0, 1.1)], floor, np.array([0.05 * k, 0.0]), 10.0)
+        lo = min(b[0][0] for b in bounding)
+        assert lo == pytest.approx(2.0), (k, bounding)
 
 
 def test_a_riser_keeps_its_whole_width_when_its_ends_go_under_the_image():

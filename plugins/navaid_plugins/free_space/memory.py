@@ -13,7 +13,10 @@ remembered box is forgotten when
    and a margin (``reach_m``: farther boxes are in view, and are seen again before they can
    enter the blind zone; so the memory stays small);
 2. it and a box of this frame, each grown by ``tolerance_m`` on every side, cover ≥ 90 % of
-   each other: the same obstacle seen again (the new box replaces it);
+   each other: the same obstacle seen again (the new box replaces it, grown to the old one's
+   extent: a box whose end leaves the image a little each frame, as the user nears it, would
+   otherwise shrink by a few centimetres a frame and keep matching; cluttered seed 9's box
+   stack lost 0.3 m of its near face's width that way);
 3. or this frame has floor points (``free_fraction``, 50 %) in at least half of its ``tolerance_m``
    cells: the view sees floor there (an obstacle that moved, or the edge of floor that was
    only unseen, is forgotten).
@@ -99,8 +102,8 @@ class BlindZoneMemory:
                origin: np.ndarray, reach_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
         """Remember this frame's obstacle boxes ``seen`` ((lo, hi) corners, absolute frame, m),
         forget those the module docstring says, and return the (lo, hi) boxes remembered from
-        earlier frames that bound the polygon (not containing ``origin``, the user's floor point
-        (x, y)); ``floor_xy`` (n, 2) are this frame's floor points (absolute frame, m). Only
+        earlier frames, and this frame's boxes grown to a remembered extent, that bound the
+        polygon (not containing ``origin``, the user's floor point (x, y)); ``floor_xy`` (n, 2) are this frame's floor points (absolute frame, m). Only
         boxes within ``reach_m`` of ``origin`` are remembered (the blind zone and a margin: what
         is farther is in view, or will be seen again before it can enter the blind zone)."""
 
@@ -110,12 +113,21 @@ class BlindZoneMemory:
         fresh = [_Remembered(time_s, np.array(lo, float), np.array(hi, float)) for lo, hi in seen if near(lo, hi)]
         floor = _FloorCells(floor_xy, self.tolerance_m) if self._items else None
         tol = self.tolerance_m
-        kept = []
+        kept, grown = [], set()
         for old in self._items:
             if time_s - old.time_s > self.horizon_s or not near(old.lo, old.hi):
                 continue
-            if any(_same_box(old, new, tol) for new in fresh) or floor.fraction(old.lo, old.hi) >= self.free_fraction:
-                continue  # seen again, or seen to be floor now
-            kept.append(old)
+            if floor.fraction(old.lo, old.hi) >= self.free_fraction:
+                continue  # seen to be floor now
+            same = [k for k, new in enumerate(fresh) if _same_box(old, new, tol)]
+            if not same:
+                kept.append(old)
+            for k in same:  # seen again: the new box, grown to the old one's extent
+                box = fresh[k]
+                lo, hi = np.minimum(box.lo, old.lo), np.maximum(box.hi, old.hi)
+                if np.any(lo < box.lo) or np.any(hi > box.hi):
+                    box.lo, box.hi = lo, hi
+                    grown.add(k)
         self._items = fresh + kept
-        return [(item.lo, item.hi) for item in kept if not (np.all(origin > item.lo) and np.all(origin < item.hi))]
+        bounding = kept + [fresh[k] for k in sorted(grown)]
+        return [(item.lo, item.hi) for item in bounding if not (np.all(origin > item.lo) and np.all(origin < item.hi))]
