@@ -194,3 +194,20 @@ def test_a_box_face_rests_on_the_floor_a_screen_hangs_over_its_desk():
                     assert 4 in v
                     resting += 1
     assert resting >= 2 and hanging >= 3
+
+
+def test_a_table_top_over_an_assumed_ground_is_above_with_distance():
+    """A cane camera held level over a table sees neither the floor nor the foot of the wall
+    behind it: the ground's height is only assumed (the configured camera height), and the top
+    is above it with d = its height (HLF-6), as over a measured or bounded ground."""
+    from navaid_plugins.gmm_recognizer.hlf import extract_hlf
+    from navaid_plugins.gmm_recognizer.llf import compute_llf
+    from navaid_plugins.gmm_recognizer.patches import Patch
+
+    xs, ys = np.meshgrid(np.linspace(1.0, 1.8, 17), np.linspace(-0.5, 0.5, 21))
+    pts = np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, 0.72)], 1)
+    top = Patch(0, np.array([0.0, 0.0, 1.0]), -0.72, pts, pts[::4], pts.mean(axis=0), np.arange(len(pts)), 0.0, 0.8, 0.72,
+                np.array([1.0, 0.8]), True, 0)
+    for source in ("assumed", "feet", "patch"):
+        hlf = extract_hlf([top], compute_llf([top]), None, source)
+        assert 6 in hlf.vectors[0] and abs(hlf.vectors[0][6][3] - 0.72) < 1e-9

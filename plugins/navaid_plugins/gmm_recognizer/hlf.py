@@ -42,9 +42,11 @@ HLF-5, side-above with distances d1, d2 (monitor): vertical A entirely above hor
     points projected onto B and B's points (m).
 HLF-6, above-with-distance d (table): horizontal A above a parallel horizontal B (the largest
     one below, preferring those onto whose hull A projects: projection-overlap-rate > 0; usually
-    the ground); d = parallel-distance (the height). When no lower patch is seen but the ground's
-    height was measured (on ``floor`` or a ground patch) or bounded (below the feet of the walls,
-    :func:`.up.ground_height`), B is the ground plane and d = A's height above it. The door band
+    the ground); d = parallel-distance (the height). When no lower patch is seen, B is the ground
+    plane, its height measured (on ``floor`` or a ground patch), bounded (below the feet of the
+    walls, :func:`.up.ground_height`) or assumed (the configured camera height: a cane camera held
+    level over a table sees neither the floor nor the wall's foot behind the table), and d = A's
+    height above it. The door band
     of HLF-1 needs a measured ground (a bound may be a metre off: the lowest part of the wall in
     view is then searched).
 
@@ -273,7 +275,7 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
                         best = (key, j)
             if best is not None:
                 found[6] = (a.centroid[2] - patches[best[1]].centroid[2],)
-            elif ground_source != "assumed" and ground_index != i and TABLE_D_M[0] <= a.centroid[2] <= TABLE_D_M[1]:
+            elif ground_index != i and TABLE_D_M[0] <= a.centroid[2] <= TABLE_D_M[1]:
                 if ground_index is not None:
                     Q[5, i, ground_index] = True
                 found[6] = (a.centroid[2],)
