@@ -103,9 +103,10 @@ class BlindZoneMemory:
         """Remember this frame's obstacle boxes ``seen`` ((lo, hi) corners, absolute frame, m),
         forget those the module docstring says, and return the (lo, hi) boxes remembered from
         earlier frames, and this frame's boxes grown to a remembered extent, that bound the
-        polygon (not containing ``origin``, the user's floor point (x, y)); ``floor_xy`` (n, 2) are this frame's floor points (absolute frame, m). Only
-        boxes within ``reach_m`` of ``origin`` are remembered (the blind zone and a margin: what
-        is farther is in view, or will be seen again before it can enter the blind zone)."""
+        polygon (not containing ``origin``, the user's floor point (x, y)); ``floor_xy`` (n, 2)
+        are this frame's floor points (absolute frame, m). Only boxes within ``reach_m`` of
+        ``origin`` are remembered (the blind zone and a margin: what is farther is in view, or
+        will be seen again before it can enter the blind zone)."""
 
         def near(lo: np.ndarray, hi: np.ndarray) -> bool:
             return float(np.linalg.norm(np.clip(origin, lo, hi) - origin)) <= reach_m
