@@ -211,3 +211,48 @@ def test_a_table_top_over_an_assumed_ground_is_above_with_distance():
     for source in ("assumed", "feet", "patch"):
         hlf = extract_hlf([top], compute_llf([top]), None, source)
         assert 6 in hlf.vectors[0] and abs(hlf.vectors[0][6][3] - 0.72) < 1e-9
+
+
+def test_a_small_landing_at_the_top_of_stairs_down_is_the_ground():
+    """Camera frame, up = −y: a cane camera 0.8 m above the landing at the top of a stairway
+    going down sees only a 0.06 m² strip of it, then two treads 0.17 m apart below it and the
+    lower landing 1.7 m below it: the strip (under ``min_area_m2``) is the ground, not the lower
+    landing."""
+    from navaid_plugins.gmm_recognizer.up import LANDING_AREA_M2, ground_height
+
+    up = np.array([0.0, -1.0, 0.0])
+
+    def level(depth, z0, z1):
+        xs, zs = np.meshgrid(np.linspace(-0.5, 0.5, 11), np.linspace(z0, z1, 6))
+        return _plane_patch([0.0, -1.0, 0.0], depth, np.stack([xs.ravel(), np.full(xs.size, depth), zs.ravel()], 1))
+
+    landing, t1, t2, lower = level(0.8, 0.3, 0.36), level(0.97, 0.7, 0.95), level(1.14, 1.0, 1.25), level(2.5, 3.0, 4.0)
+    patches = [landing, t1, t2, lower]
+    areas = [0.06, 0.25, 0.25, 1.0]
+    assert LANDING_AREA_M2 <= areas[0] < 0.1
+    h, index, source = ground_height(up, [p[0] for p in patches], areas, [p[1] for p in patches], None)
+    assert index == 0 and source == "patch" and abs(h - 0.8) < 1e-6
+    # without the treads below it the strip is no landing: the lowest large patch is the ground
+    h, index, _ = ground_height(up, [landing[0], lower[0]], [0.06, 1.0], [landing[1], lower[1]], None)
+    assert index == 1 and abs(h - 2.5) < 1e-6
+
+
+def test_a_low_box_top_with_a_free_far_edge_is_no_tread():
+    """A horizontal patch a riser's height (0.2 m) above the ground: a step-shape with the ground
+    when its far edge meets something (the next riser of a stairway going up), none when its far
+    edge is free (a low box's top: the surface ends there in space)."""
+    from navaid_plugins.gmm_recognizer.hlf import extract_hlf
+    from navaid_plugins.gmm_recognizer.llf import compute_llf
+    from navaid_plugins.gmm_recognizer.patches import Patch
+
+    def horizontal(index, z, x0, x1, free_top):
+        xs, ys = np.meshgrid(np.linspace(x0, x1, 13), np.linspace(-0.4, 0.4, 9))
+        pts = np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, z)], 1)
+        edge = pts[(xs.ravel() == x0) | (xs.ravel() == x1) | (np.abs(ys.ravel()) == 0.4)]
+        return Patch(index, np.array([0.0, 0.0, 1.0]), -z, pts, edge, pts.mean(axis=0), np.arange(len(pts)), 0.0,
+                     (x1 - x0) * 0.8, z, np.array([0.8, x1 - x0]), free_top, 0)
+
+    for free_top, has_step in ((False, True), (True, False)):
+        ground, top = horizontal(0, 0.0, 0.5, 1.4, False), horizontal(1, 0.2, 1.5, 2.0, free_top)
+        hlf = extract_hlf([ground, top], compute_llf([ground, top]), 0, "patch")
+        assert (3 in hlf.vectors[1]) == has_step

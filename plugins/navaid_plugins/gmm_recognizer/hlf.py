@@ -22,7 +22,11 @@ HLF-3, step-shape with distance d (stairway): A and C parallel, of the same orie
     addition for a flight seen from afar or from above (at 176×144 a tread is a few
     pixels deep and the treads and risers blur into one slanted patch): a patch of at least
     ``FLIGHT_AREA_M2`` sloped by ``FLIGHT_SLOPE_RAD`` (:mod:`.up`) (stairs rise 23–39°; no ramp is that
-    steep) that spans two risers in height; d = its height span; Q_3[i, i].
+    steep) that spans two risers in height; d = its height span; Q_3[i, i]. A horizontal A above
+    the ground (``ABOVE_GROUND_M``) and above C whose far (upper image) edge is free
+    (:attr:`Patch.free_top`: the surface ends there in space) is no tread: a tread of a stairway
+    going up meets the next riser at its far edge (a low box's top, a riser's height above the
+    floor, does not; the treads of a stairway going down, below the ground, do end in depth edges).
 HLF-4, parallelepiped-shape (box): A adjacent and perpendicular to B, meeting at a convex edge
     (each lies behind the other's plane), both at least ``FACE_M`` across (a table top's 3 cm
     edge, or a doorway jamb's 10–12 cm reveal, is no box face). Vector [O, A, H]. Our addition
@@ -97,6 +101,7 @@ FACE_M = 0.15
 BOX_SIDE_M = 1.15
 OVERHANG_M = 0.1
 REST_GAP_M = 0.08
+ABOVE_GROUND_M = 0.04
 STANDING_M = 0.15
 ABOVE_D1_M = (0.02, 0.6)
 ABOVE_D2_M = 0.6
@@ -229,7 +234,9 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
                 continue
             if horizontal[i] and horizontal[j]:
                 d = abs(a.centroid[2] - b.centroid[2])
-                ok = STEP_RISE_M[0] <= d <= STEP_RISE_M[1]
+                # a tread above the ground and above C is a stairway's going up: its far edge joins
+                # the next riser; a far edge that is a depth edge ends the surface (a low box's top)
+                ok = STEP_RISE_M[0] <= d <= STEP_RISE_M[1] and not (a.free_top and a.centroid[2] > b.centroid[2] and a.centroid[2] > ABOVE_GROUND_M)
             elif vertical[i] and vertical[j]:
                 d = L[i, j]
                 rise = abs(a.centroid[2] - b.centroid[2])

@@ -11,11 +11,12 @@ The Basic Features need the Z axis (up) and heights above the ground. Sources, i
 The *level frame* L has its origin at the camera, z up, x the camera's optical axis projected on
 the horizontal, y = z × x (left): bearings are atan2(y, x) (positive to the left).
 Heights are above the ground plane: ``floor`` when provided, else one of the near-horizontal
-patches at least ``min_drop_m`` below the camera and ``min_area_m2`` large: the nearest of those
-(horizontally, from the camera's foot: where the user stands) when the horizontal levels below it
+patches at least ``min_drop_m`` below the camera: the nearest of those at least
+``LANDING_AREA_M2`` large (horizontally, from the camera's foot: where the user stands) when the horizontal levels below it
 (each patch's median point depth) begin with two steps down of at most ``STEP_M``, or a patch
 sloped like a flight descends from it (treads of a stairway going down: the user stands at its
 top; the farther treads often blur into one slanted patch at 176×144); else the lowest of those
+at least ``min_area_m2`` large and
 at least ``MIN_AREA_SHARE`` as large as the largest (a small patch far below is a multipath
 artefact of a glossy floor) that no large patch that is not horizontal reaches more than
 ``FOOT_BELOW_M`` below (the ground is the lowest surface: a table top seen by a head camera above
@@ -50,6 +51,10 @@ MIN_AREA_SHARE = 0.3
 #: applied when a patch sloped like a flight is in view: a stairwell's flight and walls go down
 #: below the floor the user stands on.
 FOOT_BELOW_M = 0.3
+#: the least area (m²) of the nearest horizontal patch taken for the landing the user stands on at
+#: the top of a stairway going down (a cane camera pitched down at the edge sees only a strip of
+#: it; the lower landing, taken for the ground instead, put the stairway above the ground).
+LANDING_AREA_M2 = 0.03
 
 
 @dataclass
@@ -173,7 +178,7 @@ def ground_height(
             continue
         h = pl[3] / c  # plane n·X + d = 0 ⇒ up·X = −d/c on it; the camera is h above it
         levels.append(float(np.median(depth)))  # where its points are (a small patch's plane, extrapolated to the camera, is not)
-        if h < min_drop_m or a < min_area_m2:
+        if h < min_drop_m or a < LANDING_AREA_M2:
             continue
         horizontal = sub + np.outer(depth, up)
         candidates.append((float(np.percentile(np.linalg.norm(horizontal, axis=1), 2)), float(h), i))
@@ -181,11 +186,11 @@ def ground_height(
         foot = 0.0  # a stairwell's flight and walls go down below the floor the user stands on
     best = None
     if candidates:
-        nearest = min(candidates)
-        if _steps_down(nearest[1], levels) or _flight_down(nearest[1], up, planes, areas, points):
-            best = nearest
-        else:
-            standing = [c for c in candidates if foot <= c[1] + FOOT_BELOW_M]
+        large = [c for c in candidates if areas[c[2]] >= min_area_m2]
+        tops = [c for c in (min(candidates), min(large, default=None)) if c is not None]
+        best = next((c for c in tops if _steps_down(c[1], levels) or _flight_down(c[1], up, planes, areas, points)), None)
+        if best is None:
+            standing = [c for c in large if foot <= c[1] + FOOT_BELOW_M]
             if standing:
                 largest = max(areas[c[2]] for c in standing)
                 best = max((c for c in standing if areas[c[2]] >= MIN_AREA_SHARE * largest), key=lambda c: c[1])
