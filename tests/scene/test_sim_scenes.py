@@ -241,31 +241,35 @@ def _manhattan_floor_with_true_motion(scene: str, seed: int, configs: list[dict]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scene,seed,ungated_deg", [("stairs-down", 0, 2.0), ("wall-ahead", 2, 0.3)])
+@pytest.mark.parametrize("scene,seed,ungated_deg", [("stairs-down", 0, 0.4), ("wall-ahead", 2, 0.3)])
 def test_the_carried_orientation_survives_misleading_frames(scene, seed, ungated_deg):
     """With a pose, the walks' last frames mislead the frame's own fit: at the top of stairs-down
-    0 the stairwell's treads and walls tilt it 3–4° for a few frames, walking up to wall-ahead 2's
-    wall the one plane in view leaves its roll 0.4° off. Taking every re-estimation at once (the
-    ungated scheme: drift_frames 1, a carried σ that grows at once) passes those errors to the
+    0 the stairwell's treads and walls tilt its planes-only fit 3–4° for a few frames (the
+    re-estimation with the colour image's lines is 0.56° off; with gray lines it was over 2°),
+    walking up to wall-ahead 2's wall the one plane in view leaves its roll 0.4° off. Taking every re-estimation at once (the
+    ungated scheme: drift_frames 1, a carried σ that grows at once, no σ gate) passes those errors to the
     floor and the Manhattan frame; the gated default keeps the carried orientation (every frame
     within 0.25°)."""
     (_, floor, manhattan), (_, floor_ungated, _) = _manhattan_floor_with_true_motion(
-        scene, seed, [{}, {"drift_frames": 1, "drift_rate_deg": 1.0}])
+        scene, seed, [{}, {"drift_frames": 1, "drift_rate_deg": 1.0, "departure_sigmas": 1e6}])
     assert max(floor) <= 0.25 and max(manhattan) <= 0.25, (max(floor), max(manhattan))
     assert max(floor_ungated) > ungated_deg, max(floor_ungated)
 
 
 @pytest.mark.slow
-def test_a_box_turned_off_the_axes_does_not_turn_the_carried_orientation():
+@pytest.mark.parametrize("seed,frames,ungated_deg", [(1, 150, 10.0), (2, 60, 4.0)])
+def test_a_box_turned_off_the_axes_does_not_turn_the_carried_orientation(seed, frames, ungated_deg):
     """Looking around cluttered 1, the two faces of a box turned 26° off the room's axes fill the
-    view for seconds: the frame's own fit is 26° off (with or without lines). With a pose that
-    keeps tracking, a departure beyond max_departure_deg is no drift and the carried orientation
-    stays (every frame within 2°); let in, it leaves the Manhattan frame 26° off."""
+    view for seconds: the frame's own fit is 26° off (with or without lines); in cluttered 2 a box
+    turned 5.4° does so for more than drift_frames frames. With a pose that keeps tracking, a
+    departure beyond max_departure_deg, or beyond departure_sigmas (3) standard deviations of the
+    carried and the frame's orientations (0.1–0.2° each), is no drift and the carried orientation
+    stays (every frame within 2°); let in, it leaves the Manhattan frame 26° (5.4°) off."""
     (gated, _, errors), (_, _, errors_ungated) = _manhattan_floor_with_true_motion(
-        "cluttered", 1, [{}, {"max_departure_deg": 180.0}], trajectory="look-around", frames=150)
+        "cluttered", seed, [{}, {"max_departure_deg": 180.0, "departure_sigmas": 1e6}], trajectory="look-around", frames=frames)
     assert max(errors) <= 2.0, np.round(errors, 1).tolist()
     assert gated.stats["departures_not_drift"] > 0
-    assert max(errors_ungated) > 10.0
+    assert max(errors_ungated) > ungated_deg
 
 
 def _errors_after_an_odometry_jump(lost_at_jump: bool) -> list[float]:

@@ -51,7 +51,7 @@ class ManhattanFloorConfig(PluginConfig):
     lines: Literal["auto", "always"] = Field("auto", description="auto: detect lines only when the planes leave a rotation direction with a standard deviation above line_gate_deg; always: every re-estimation (the paper's scheme)")
     line_gate_deg: float = Field(0.5, gt=0.0, le=10.0, description="rotation standard deviation from the planes alone above which lines are detected (deg, 0–10)")
     lines_every: int = Field(10, ge=1, description="with a pose, re-estimate the Manhattan directions every N frames, carrying them by the pose in between (frames, ≥ 1; without a pose: every frame)")
-    drift_deg: float = Field(2.0, gt=0.0, le=20.0, description="re-estimate when the frame's planes-only orientation (its z, or all of it when well determined) departs from the carried one by more than this for drift_frames frames (deg, 0–20)")
+    drift_deg: float = Field(2.0, gt=0.0, le=20.0, description="re-estimate when the frame's planes-only orientation (its z, or all of it when well determined) departs from the carried one by more than this for drift_frames frames, unless the departure is more than the two orientations' uncertainties explain (departure_sigmas) while the odometry tracks (deg, 0–20)")
     assign_deg: float = Field(3.0, gt=0.1, le=10.0, description="line-to-vanishing-point assignment threshold on |d_opt| (deg, 0.1–10)")
     plane_model_deg: float = Field(0.1, ge=0.0, le=10.0, description="model standard deviation of a plane's normal about its Manhattan axis, added to its fit's (deg, 0–10)")
     line_model_deg: float = Field(0.2, ge=0.0, le=10.0, description="model standard deviation of a line's d_opt, added to its LSD precision (deg, 0–10)")
@@ -62,6 +62,7 @@ class ManhattanFloorConfig(PluginConfig):
     floor_inlier_z2: float = Field(0.004, ge=0.0, le=0.05, description="inlier distance growth with depth² (m/m², 0–0.05)")
     drift_rate_deg: float = Field(0.005, ge=0.0, le=1.0, description="with a pose, the carried orientation's standard deviation grows by this per frame; a scheduled re-estimation updates it weighted by the two variances (deg per frame, 0–1)")
     max_departure_deg: float = Field(10.0, gt=0.0, le=180.0, description="with a pose that keeps tracking (a lost `tracking` makes the next frames re-estimate at once), a frame departing from the carried orientation by more than this is not drift and is ignored (deg, 0–180)")
+    departure_sigmas: float = Field(3.0, gt=0.0, description="with a pose that keeps tracking, a frame departing from the carried orientation by more than drift_deg and by more than this many standard deviations of the two orientations combined (the carried σ and the frame's fit σ) is not drift and is ignored (count, > 0)")
     drift_frames: int = Field(5, ge=1, description="with a pose, frames the frame's orientation must depart from the carried one (drift_deg) before it replaces it, on a schedule or not (frames, ≥ 1; 1 = at once)")
     floor_switch_frames: int = Field(5, ge=1, description="frames a floor that disagrees with the carried one must persist before it replaces it (frames, ≥ 1)")
     seed: int = Field(0, description="random seed of the normal clustering")
@@ -160,12 +161,16 @@ class ManhattanFloor(Scene):
             # a frame whose planes mislead (a stairwell's treads and walls at the top of a flight);
             # only a departure that persists for drift_frames frames replaces the carried one
             departure = self._departure_deg(fit, prior)
-            misleading = departure > c.max_departure_deg
+            # more than the two orientations' uncertainties explain (the carried one grows by the
+            # odometry's drift rate, so a tracking odometry cannot have drifted that far)
+            unexplained = departure > c.drift_deg and departure > c.departure_sigmas * float(np.hypot(self.sigma_carried_deg, fit.sigma_deg))
+            misleading = departure > c.max_departure_deg or unexplained
             self.departing = self.departing + 1 if c.drift_deg < departure and not misleading else 0
             self.sigma_carried_deg += c.drift_rate_deg
             if misleading:
                 # more than the odometry drifts while it tracks: the view misleads (the faces of
-                # a box turned off the room's axes filling the image); the carried orientation stays
+                # a box turned off the room's axes filling the image: 26° in cluttered 1's
+                # look-around walk, 5.4° in cluttered 2's); the carried orientation stays
                 self.stats["departures_not_drift"] += 1
                 if reestimate:
                     reestimate = False
