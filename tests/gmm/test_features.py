@@ -256,3 +256,27 @@ def test_a_low_box_top_with_a_free_far_edge_is_no_tread():
         ground, top = horizontal(0, 0.0, 0.5, 1.4, False), horizontal(1, 0.2, 1.5, 2.0, free_top)
         hlf = extract_hlf([ground, top], compute_llf([ground, top]), 0, "patch")
         assert (3 in hlf.vectors[1]) == has_step
+
+
+def test_a_box_face_resting_on_the_box_below_is_parallelepiped_shaped():
+    """A stack seen from close by: the upper box's face (0.5–0.9 m high, a free side) rests on the
+    lower box's top (at 0.5 m, in front of it), so it has the free-edge parallelepiped-shape as a
+    face standing on the floor would; floating 0.3 m above that top it has none."""
+    from navaid_plugins.gmm_recognizer.hlf import extract_hlf
+    from navaid_plugins.gmm_recognizer.llf import compute_llf
+    from navaid_plugins.gmm_recognizer.patches import Patch
+
+    def face(z0):
+        ys, zs = np.meshgrid(np.linspace(-0.3, 0.3, 13), np.linspace(z0, z0 + 0.4, 9))
+        pts = np.stack([np.full(ys.size, 2.0), ys.ravel(), zs.ravel()], 1)
+        return Patch(0, np.array([-1.0, 0.0, 0.0]), 2.0, pts, pts, pts.mean(axis=0), np.arange(len(pts)), np.pi / 2, 0.24,
+                     z0 + 0.4, np.array([0.6, 0.4]), False, 1)
+
+    xs, ys = np.meshgrid(np.linspace(1.6, 2.0, 9), np.linspace(-0.4, 0.4, 9))
+    pts = np.stack([xs.ravel(), ys.ravel(), np.full(xs.size, 0.5)], 1)
+    top = Patch(1, np.array([0.0, 0.0, 1.0]), -0.5, pts, pts, pts.mean(axis=0), np.arange(len(pts)), 0.0, 0.32, 0.5,
+                np.array([0.8, 0.4]), True, 2)
+    for z0, shaped in ((0.5, True), (0.8, False)):
+        patches = [face(z0), top]
+        hlf = extract_hlf(patches, compute_llf(patches), None, "patch")
+        assert (4 in hlf.vectors[0]) == shaped

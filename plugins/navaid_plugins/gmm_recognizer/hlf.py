@@ -32,7 +32,9 @@ HLF-4, parallelepiped-shape (box): A adjacent and perpendicular to B, meeting at
     edge, or a doorway jamb's 10–12 cm reveal, is no box face). Vector [O, A, H]. Our addition
     for a box seen from below its top (a cane's camera before a stack of boxes sees only their
     fronts): a vertical face at least ``FACE_M`` across, standing on the ground (lowest point
-    below ``STANDING_M``), lower than ``DOOR_BAND_M``'s top, whose upper edge is free
+    below ``STANDING_M``) or resting on a horizontal patch (its lower edge, the 2nd percentile of
+    its heights, within ``REST_GAP_M`` of it and within ``OVERHANG_M`` of it horizontally: the top
+    of the box below it in a stack), lower than ``DOOR_BAND_M``'s top, whose upper edge is free
     (:attr:`Patch.free_top`), or at most ``BOX_SIDE_M`` wide with a free left or right edge
     (:attr:`Patch.free_sides`: a box seen face-on from close by, its top above the image, or a
     stack's front whose top is cut by the image), and not hanging over a horizontal patch B (HLF-5
@@ -178,7 +180,7 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
     for i, a in enumerate(patches):
         bf = a.bf
         found: dict[int, tuple[float, ...]] = {}
-        overhangs = False
+        overhangs = rests = False
         if vertical[i]:
             # HLF-1: coplanar, not adjacent
             best = None
@@ -225,6 +227,12 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
                 # its lower edge (the 2nd percentile of its heights: a monitor's stand, a few
                 # pixels, is not it) clear of B by REST_GAP_M: it hangs over B, it does not rest on it
                 overhangs = best[2] < OVERHANG_M and np.percentile(a.points[:, 2], 2) - patches[best[0]].centroid[2] >= REST_GAP_M
+            # resting on a horizontal patch: its lower edge within REST_GAP_M of it, touching it (a
+            # box face on the top of the box below it in a stack)
+            bottom = np.percentile(a.points[:, 2], 2)
+            rests = any(j != i and horizontal[j] and llf.is_perpendicular[i, j] and abs(bottom - b.centroid[2]) < REST_GAP_M
+                        and float(np.min(np.linalg.norm(a.sample[:, None, :2] - b.sample[None, :, :2], axis=-1))) < OVERHANG_M
+                        for j, b in enumerate(patches))
         # a vertical patch hanging over a horizontal one (a monitor's screen over its desk) is
         # neither a riser (a riser stands on the tread below it) nor a box face
         # HLF-3: step-shape (not the ground the user stands on)
@@ -264,7 +272,7 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
                     if a.distance_to_plane(b.centroid) < -CONVEX_M and b.distance_to_plane(a.centroid) < -CONVEX_M:
                         Q[3, i, j] = True
             if (not Q[3, i].any() and vertical[i] and not overhangs and (a.free_top or (a.free_sides and a.size[0] <= BOX_SIDE_M))
-                    and a.size.min() >= FACE_M and a.min_height < STANDING_M and a.H < DOOR_BAND_M[1]):
+                    and a.size.min() >= FACE_M and (a.min_height < STANDING_M or rests) and a.H < DOOR_BAND_M[1]):
                 Q[3, i, i] = True
             if Q[3, i].any():
                 found[4] = ()
