@@ -217,6 +217,37 @@ def test_stairs_down_edge_is_not_free(seed, posed):
     assert np.median(iou) >= 0.90, iou
 
 
+@pytest.mark.slow
+def test_a_doorway_whose_far_side_is_out_of_range_stays_open():
+    """Looking around doorway 2 from 3.3–4 m, the far room behind the wall's doorways is beyond
+    the 4.5 m depth range: no depth there, where the wall, had it continued, would have been
+    measured. The wall's pieces end at the doorways (they were extended across them: IoU 0.82
+    in these frames); every frame's polygon IoU ≥ 0.85 and unsafe ≤ 1 %, without a pose."""
+    sensor = sim.SimSensor(sim.SimConfig(scene="doorway", seed=2, trajectory="look-around", frames=60))
+    sensor.open()
+    plugins = [ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=RANGE_M))]
+    iou, unsafe = [], []
+    try:
+        for i in range(28):
+            frame = sensor.read()
+            state = State(frame)
+            for p in plugins:
+                for k, v in (p.process(state) or {}).items():
+                    state.set(k, v)
+            if i < 13:
+                continue
+            truth = frame.truth
+            poly = polygon_camera_to_world(state.free_space.polygon_camera, truth["world_from_camera"])
+            true_xy = np.asarray(truth["free_space_sensed_abs"])
+            iou.append(polygon_iou(poly, true_xy, 2000))
+            unsafe.append(unsafe_area(poly, true_xy, 2000)[1])
+    finally:
+        sensor.close()
+    assert len(iou) == 15
+    assert min(iou) >= 0.85, np.round(iou, 3).tolist()
+    assert max(unsafe) <= 0.01, unsafe
+
+
 def _manhattan_floor_with_true_motion(scene: str, seed: int, configs: list[dict], trajectory: str = "straight",
                                       frames: int | None = None) -> list[tuple[ManhattanFloor, list[float], list[float]]]:
     """One manhattan-floor per config on the same walk (whole unless ``frames``), given the sim's

@@ -234,11 +234,14 @@ class _View:
         a, b, c, d = self.plane_abs
         return float(-(a * x + b * y + d) / c)
 
-    def sees_beyond(self, p_abs: np.ndarray, margin: float = 0.1, window: int = 6) -> bool:
+    def sees_beyond(self, p_abs: np.ndarray, margin: float = 0.1, window: int = 6, empty_fraction: float = 0.02) -> bool:
         """Whether the camera sees past ``p_abs``: it projects inside the image, nearer than the
         sensing limit, and the depth measured around its pixel (75th percentile of the valid
         depths within ± ``window`` px; structured-light shadows leave holes beside edges) is
-        beyond it by ``margin`` (m)."""
+        beyond it by ``margin`` (m), or there is no depth around its pixel at all (at most
+        ``empty_fraction`` of the window valid): a surface at ``p_abs`` would have been measured,
+        so the view passes it and meets nothing in range (through a doorway 4 m away the floor
+        beyond is out of range). Our addition; see the module docstring."""
         q = self.T_cam_abs[:3, :3] @ p_abs + self.T_cam_abs[:3, 3]
         if q[2] <= 0.05 or q[2] >= self.z_limit - 0.25:
             return False
@@ -247,6 +250,9 @@ class _View:
         h, w = self.depth.shape[:2]
         if not (0 <= u < w and 0 <= v < h):
             return False
+        patch = self.depth[max(v - window, 0):v + window + 1, max(u - window, 0):u + window + 1]
+        if np.count_nonzero(patch > 0) <= empty_fraction * patch.size:
+            return True
         return bool(percentile75_exceeds(self.depth, u, v, window, float(q[2] + margin)))
 
 
@@ -378,9 +384,10 @@ class FreeSpacePlugin(Scene):
 
         Test points 0.15 m and 0.35 m beyond the end, on the plane at 0.3 m and 0.8 m above the
         floor, are projected into the image: when the camera sees past one of them (the depth
-        measured around it lies beyond it, e.g. through a doorway), the plane really ends;
-        otherwise (outside the image, beyond the range, no depth, or something in front) the plane
-        is assumed to continue."""
+        measured around it lies beyond it, e.g. through a doorway, or there is no depth around it
+        although the plane would have been measured there: the doorway's far side is out of
+        range; :meth:`_View.sees_beyond`), the plane really ends; otherwise (outside the image,
+        beyond the range, or something in front) the plane is assumed to continue."""
         for end, sign, bound in ((along.min(), -1.0, lo), (along.max(), 1.0, hi)):
             ended = False
             for offset in (0.15, 0.35):
