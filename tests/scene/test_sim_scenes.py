@@ -177,11 +177,13 @@ def test_conformance(plugin, navaid_conformance):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed,posed", [(0, False), (1, False), (14, True)])
-def test_stairs_down_edge_is_not_free(seed, posed):
-    """Walking up to a stairway going down (the last 16 frames of the 60-frame straight walk, the
-    edge 3.5–4.2 m ahead, its steps beyond the 4.5 m depth range or hidden behind the edge): the
-    free-space polygon stops at the floor's edge (unsafe ≤ 1 % of it in every frame). Seed 14,
+@pytest.mark.parametrize("seed,posed,first", [(0, False, 44), (1, False, 44), (14, True, 44), (0, True, 30)])
+def test_stairs_down_edge_is_not_free(seed, posed, first):
+    """Walking up to a stairway going down (the 60-frame straight walk from frame ``first`` on:
+    from 44, the edge 3.5–4.2 m ahead, its steps beyond the 4.5 m depth range or hidden behind
+    the edge): the free-space polygon stops at the floor's edge (unsafe ≤ 1 % of it in every
+    frame). Seed 0 from frame 30: the room's wall pieces beside the stairwell are not ended at
+    its opening, whose far side has no depth, since no floor passes under it. Seed 14,
     with the true motion as the pose: in its last frame the floor's edge is 4.26 m deep and the
     floor beyond it would have been 4.41 m deep, within the 0.1 m margin below the sensing limit
     in which floor may be lost to noise; its pixel cells, though, are wholly empty, which noise
@@ -195,7 +197,7 @@ def test_stairs_down_edge_is_not_free(seed, posed):
         for i in range(60):
             frame = sensor.read()
             T0 = frame.truth["world_from_camera"] if T0 is None else T0
-            if i < 44 and not posed:
+            if i < first and not posed:
                 continue
             state = State(frame)
             if posed:
@@ -203,7 +205,7 @@ def test_stairs_down_edge_is_not_free(seed, posed):
             for p in plugins:
                 for k, v in (p.process(state) or {}).items():
                     state.set(k, v)
-            if i < 44:
+            if i < first:
                 continue
             truth = frame.truth
             poly = polygon_camera_to_world(state.free_space.polygon_camera, truth["world_from_camera"])
@@ -212,7 +214,7 @@ def test_stairs_down_edge_is_not_free(seed, posed):
             unsafe.append(unsafe_area(poly, true_xy, 2000)[1])
     finally:
         sensor.close()
-    assert len(unsafe) == 16
+    assert len(unsafe) == 60 - first
     assert max(unsafe) <= 0.01, unsafe
     assert np.median(iou) >= 0.90, iou
 

@@ -234,26 +234,52 @@ class _View:
         a, b, c, d = self.plane_abs
         return float(-(a * x + b * y + d) / c)
 
-    def sees_beyond(self, p_abs: np.ndarray, margin: float = 0.1, window: int = 6, empty_fraction: float = 0.02) -> bool:
-        """Whether the camera sees past ``p_abs``: it projects inside the image, nearer than the
-        sensing limit, and the depth measured around its pixel (75th percentile of the valid
-        depths within ± ``window`` px; structured-light shadows leave holes beside edges) is
-        beyond it by ``margin`` (m), or there is no depth around its pixel at all (at most
-        ``empty_fraction`` of the window valid): a surface at ``p_abs`` would have been measured,
-        so the view passes it and meets nothing in range (through a doorway 4 m away the floor
-        beyond is out of range). Our addition; see the module docstring."""
+    def _pixel(self, p_abs: np.ndarray, margin_m: float = 0.25) -> tuple[int, int, float] | None:
+        """(u, v, z) of ``p_abs`` in the image, when it projects inside it nearer than the
+        sensing limit less ``margin_m``, else None."""
         q = self.T_cam_abs[:3, :3] @ p_abs + self.T_cam_abs[:3, 3]
-        if q[2] <= 0.05 or q[2] >= self.z_limit - 0.25:
-            return False
+        if q[2] <= 0.05 or q[2] >= self.z_limit - margin_m:
+            return None
         u = int(round(self.k.fx * q[0] / q[2] + self.k.cx))
         v = int(round(self.k.fy * q[1] / q[2] + self.k.cy))
         h, w = self.depth.shape[:2]
-        if not (0 <= u < w and 0 <= v < h):
+        return (u, v, float(q[2])) if 0 <= u < w and 0 <= v < h else None
+
+    def _patch(self, u: int, v: int, window: int) -> np.ndarray:
+        return self.depth[max(v - window, 0):v + window + 1, max(u - window, 0):u + window + 1]
+
+    def camera_abs(self) -> np.ndarray:
+        """The camera centre (absolute frame, m)."""
+        return -(self.T_cam_abs[:3, :3].T @ self.T_cam_abs[:3, 3])
+
+    def sees_beyond(self, p_abs: np.ndarray, margin: float = 0.1, window: int = 6) -> bool:
+        """Whether the camera sees past ``p_abs``: it projects inside the image, nearer than the
+        sensing limit, and the depth measured around its pixel (75th percentile of the valid
+        depths within ± ``window`` px; structured-light shadows leave holes beside edges) is
+        beyond it by ``margin`` (m)."""
+        px = self._pixel(p_abs)
+        return px is not None and bool(percentile75_exceeds(self.depth, px[0], px[1], window, px[2] + margin))
+
+    def sees_nothing(self, p_abs: np.ndarray, window: int = 6, empty_fraction: float = 0.02) -> bool:
+        """Whether a surface at ``p_abs`` would have been measured (inside the image, nearer than
+        the sensing limit) and there is no depth around its pixel (at most ``empty_fraction`` of
+        the ± ``window`` px window valid): the view passes it and meets nothing in range."""
+        px = self._pixel(p_abs)
+        if px is None:
             return False
-        patch = self.depth[max(v - window, 0):v + window + 1, max(u - window, 0):u + window + 1]
-        if np.count_nonzero(patch > 0) <= empty_fraction * patch.size:
-            return True
-        return bool(percentile75_exceeds(self.depth, u, v, window, float(q[2] + margin)))
+        patch = self._patch(px[0], px[1], window)
+        return np.count_nonzero(patch > 0) <= empty_fraction * patch.size
+
+    def sees_floor(self, p_abs: np.ndarray, window: int = 3, tolerance_m: float = 0.15) -> bool:
+        """Whether the floor point ``p_abs`` is measured: nearer than the sensing limit less
+        0.05 m, a third of the ± ``window`` px window around its pixel valid (floor near the limit
+        loses pixels to noise), and their median depth within ``tolerance_m`` of the point's."""
+        px = self._pixel(p_abs, margin_m=0.05)
+        if px is None:
+            return False
+        patch = self._patch(px[0], px[1], window)
+        valid = patch[patch > 0]
+        return len(valid) >= patch.size / 3 and abs(float(np.median(valid)) - px[2]) <= tolerance_m
 
 
 class FreeSpacePlugin(Scene):
@@ -384,18 +410,24 @@ class FreeSpacePlugin(Scene):
 
         Test points 0.15 m and 0.35 m beyond the end, on the plane at 0.3 m and 0.8 m above the
         floor, are projected into the image: when the camera sees past one of them (the depth
-        measured around it lies beyond it, e.g. through a doorway, or there is no depth around it
-        although the plane would have been measured there: the doorway's far side is out of
-        range; :meth:`_View.sees_beyond`), the plane really ends; otherwise (outside the image,
-        beyond the range, or something in front) the plane is assumed to continue."""
+        measured around it lies beyond it, e.g. through a doorway), the plane really ends; so it
+        does when there is no depth around one although the plane would have been measured there
+        and the floor is seen passing under the gap (0.2 m past the plane's surface, beyond a
+        wall's thickness: a doorway 4 m away whose far room is out of range; not the edge of a
+        stairwell going down, whose floor ends at the plane: there the view meets a lower tread); otherwise (outside the image, beyond the range, or something in
+        front) the plane is assumed to continue."""
+        away = 1.0 if surface >= view.camera_abs()[wall_axis] else -1.0
         for end, sign, bound in ((along.min(), -1.0, lo), (along.max(), 1.0, hi)):
             ended = False
             for offset in (0.15, 0.35):
+                floor_past = np.zeros(3)
+                floor_past[axis], floor_past[wall_axis] = end + sign * offset, surface + away * 0.2
+                floor_past[2] = view.floor_z(floor_past[0], floor_past[1])
                 for height in (0.3, 0.8):
                     p = np.zeros(3)
                     p[axis], p[wall_axis] = end + sign * offset, surface
                     p[2] = view.floor_z(p[0], p[1]) + height
-                    ended = ended or view.sees_beyond(p)
+                    ended = ended or view.sees_beyond(p) or (view.sees_nothing(p) and view.sees_floor(floor_past))
             if not ended:
                 bound[axis] += sign * self.config.max_range_m
 
