@@ -176,25 +176,18 @@ def test_conformance(plugin, navaid_conformance):
     navaid_conformance(plugin, profile)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("seed,posed,first", [(0, False, 44), (1, False, 44), (14, True, 44), (0, True, 30)])
-def test_stairs_down_edge_is_not_free(seed, posed, first):
-    """Walking up to a stairway going down (the 60-frame straight walk from frame ``first`` on:
-    from 44, the edge 3.5–4.2 m ahead, its steps beyond the 4.5 m depth range or hidden behind
-    the edge): the free-space polygon stops at the floor's edge (unsafe ≤ 1 % of it in every
-    frame). Seed 0 from frame 30: the room's wall pieces beside the stairwell are not ended at
-    its opening, whose far side has no depth, since no floor passes under it. Seed 14,
-    with the true motion as the pose: in its last frame the floor's edge is 4.26 m deep and the
-    floor beyond it would have been 4.41 m deep, within the 0.1 m margin below the sensing limit
-    in which floor may be lost to noise; its pixel cells, though, are wholly empty, which noise
-    never does (4.6 % unsafe before)."""
-    sensor = sim.SimSensor(sim.SimConfig(scene="stairs-down", seed=seed, trajectory="straight", frames=60))
+def _sensed_scores(scene: str, seed: int, trajectory: str, frames: int, first: int, posed: bool) -> tuple[list[float], list[float]]:
+    """manhattan-floor + free-space (rays to the 4.5 m sensed range) on the first ``frames``
+    frames of a 60-frame walk, with the sim's true motion as the ``pose`` when ``posed`` (else
+    the frames before ``first`` are skipped): (IoU, unsafe fraction) against the sensed truth of
+    the frames from ``first`` on."""
+    sensor = sim.SimSensor(sim.SimConfig(scene=scene, seed=seed, trajectory=trajectory, frames=60))
     sensor.open()
     plugins = [ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=RANGE_M))]
     iou, unsafe = [], []
     T0 = None
     try:
-        for i in range(60):
+        for i in range(frames):
             frame = sensor.read()
             T0 = frame.truth["world_from_camera"] if T0 is None else T0
             if i < first and not posed:
@@ -214,6 +207,22 @@ def test_stairs_down_edge_is_not_free(seed, posed, first):
             unsafe.append(unsafe_area(poly, true_xy, 2000)[1])
     finally:
         sensor.close()
+    return iou, unsafe
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed,posed,first", [(0, False, 44), (1, False, 44), (14, True, 44), (0, True, 30)])
+def test_stairs_down_edge_is_not_free(seed, posed, first):
+    """Walking up to a stairway going down (the 60-frame straight walk from frame ``first`` on:
+    from 44, the edge 3.5–4.2 m ahead, its steps beyond the 4.5 m depth range or hidden behind
+    the edge): the free-space polygon stops at the floor's edge (unsafe ≤ 1 % of it in every
+    frame). Seed 0 from frame 30: the room's wall pieces beside the stairwell are not ended at
+    its opening, whose far side has no depth, since no floor passes under it. Seed 14,
+    with the true motion as the pose: in its last frame the floor's edge is 4.26 m deep and the
+    floor beyond it would have been 4.41 m deep, within the 0.1 m margin below the sensing limit
+    in which floor may be lost to noise; its pixel cells, though, are wholly empty, which noise
+    never does (4.6 % unsafe before)."""
+    iou, unsafe = _sensed_scores("stairs-down", seed, "straight", 60, first, posed)
     assert len(unsafe) == 60 - first
     assert max(unsafe) <= 0.01, unsafe
     assert np.median(iou) >= 0.90, iou
@@ -225,26 +234,7 @@ def test_a_doorway_whose_far_side_is_out_of_range_stays_open():
     the 4.5 m depth range: no depth there, where the wall, had it continued, would have been
     measured. The wall's pieces end at the doorways (they were extended across them: IoU 0.82
     in these frames); every frame's polygon IoU ≥ 0.85 and unsafe ≤ 1 %, without a pose."""
-    sensor = sim.SimSensor(sim.SimConfig(scene="doorway", seed=2, trajectory="look-around", frames=60))
-    sensor.open()
-    plugins = [ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=RANGE_M))]
-    iou, unsafe = [], []
-    try:
-        for i in range(28):
-            frame = sensor.read()
-            state = State(frame)
-            for p in plugins:
-                for k, v in (p.process(state) or {}).items():
-                    state.set(k, v)
-            if i < 13:
-                continue
-            truth = frame.truth
-            poly = polygon_camera_to_world(state.free_space.polygon_camera, truth["world_from_camera"])
-            true_xy = np.asarray(truth["free_space_sensed_abs"])
-            iou.append(polygon_iou(poly, true_xy, 2000))
-            unsafe.append(unsafe_area(poly, true_xy, 2000)[1])
-    finally:
-        sensor.close()
+    iou, unsafe = _sensed_scores("doorway", 2, "look-around", 28, 13, posed=False)
     assert len(iou) == 15
     assert min(iou) >= 0.85, np.round(iou, 3).tolist()
     assert max(unsafe) <= 0.01, unsafe
