@@ -414,8 +414,9 @@ class FreeSpacePlugin(Scene):
         does when there is no depth around one although the plane would have been measured there
         and the floor is seen passing under the gap (0.2 m past the plane's surface, beyond a
         wall's thickness: a doorway 4 m away whose far room is out of range; not the edge of a
-        stairwell going down, whose floor ends at the plane: there the view meets a lower tread); otherwise (outside the image, beyond the range, or something in
-        front) the plane is assumed to continue."""
+        stairwell going down, whose floor ends at the plane: there the view meets a lower
+        tread); otherwise (outside the image, beyond the range, or something in front) the
+        plane is assumed to continue."""
         away = 1.0 if surface >= view.camera_abs()[wall_axis] else -1.0
         for end, sign, bound in ((along.min(), -1.0, lo), (along.max(), 1.0, hi)):
             ended = False
