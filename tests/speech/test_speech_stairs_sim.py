@@ -25,7 +25,11 @@ def test_the_stairs_up_scene_gets_a_spoken_message_naming_the_stairway(tmp_path)
         "outputs": [{"plugin": "speech", "wav_dir": "wav"}],
         "run": {"mode": "offline"},
     }
-    result = run_profile(profile, out_dir=tmp_path, max_frames=90)
+    # on to 1.5 m from the first step, where the stairway is a safety message: the speech queue
+    # runs on the wall clock, so at 3 m the stairway competes with the walk's other navigation
+    # messages (a hallway, an obstacle) and is said or superseded depending on the machine's
+    # speed (a CI run of 07e6af7 did not say it within the first 90 frames)
+    result = run_profile(profile, out_dir=tmp_path, max_frames=150)
     assert result.exit_code == 0 and not result.report["errors"], result.report["errors"]
     assert result.report["plugins"]["gmm-recognizer"]["objects_per_class"].get("stairway", 0) > 0
     records = [json.loads(line) for line in (tmp_path / "speech.jsonl").read_text().splitlines()]
