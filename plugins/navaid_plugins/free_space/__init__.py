@@ -227,6 +227,7 @@ class _View:
         self.depth = depth
         self.k = state.frame.intrinsics
         self.T_cam_abs = np.linalg.inv(T_abs_cam)
+        self.camera_abs = T_abs_cam[:3, 3]  # the camera centre (absolute frame, m)
         self.plane_abs = self.T_cam_abs.T @ plane_cam
         self.z_limit = z_limit
 
@@ -247,10 +248,6 @@ class _View:
 
     def _patch(self, u: int, v: int, window: int) -> np.ndarray:
         return self.depth[max(v - window, 0):v + window + 1, max(u - window, 0):u + window + 1]
-
-    def camera_abs(self) -> np.ndarray:
-        """The camera centre (absolute frame, m)."""
-        return -(self.T_cam_abs[:3, :3].T @ self.T_cam_abs[:3, 3])
 
     def sees_beyond(self, p_abs: np.ndarray, margin: float = 0.1, window: int = 6) -> bool:
         """Whether the camera sees past ``p_abs``: it projects inside the image, nearer than the
@@ -417,19 +414,21 @@ class FreeSpacePlugin(Scene):
         stairwell going down, whose floor ends at the plane: there the view meets a lower
         tread); otherwise (outside the image, beyond the range, or something in front) the
         plane is assumed to continue."""
-        away = 1.0 if surface >= view.camera_abs()[wall_axis] else -1.0
+        away = 1.0 if surface >= view.camera_abs[wall_axis] else -1.0
+
+        def point(along_m: float, across_m: float, height_m: float) -> np.ndarray:
+            p = np.zeros(3)
+            p[axis], p[wall_axis] = along_m, across_m
+            p[2] = view.floor_z(p[0], p[1]) + height_m
+            return p
+
+        def sees_past(at: float) -> bool:  # at: a position along the plane beyond its end
+            tests = [point(at, surface, height) for height in (0.3, 0.8)]
+            return (any(view.sees_beyond(p) for p in tests)
+                    or (any(view.sees_nothing(p) for p in tests) and view.sees_floor(point(at, surface + away * 0.2, 0.0))))
+
         for end, sign, bound in ((along.min(), -1.0, lo), (along.max(), 1.0, hi)):
-            ended = False
-            for offset in (0.15, 0.35):
-                floor_past = np.zeros(3)
-                floor_past[axis], floor_past[wall_axis] = end + sign * offset, surface + away * 0.2
-                floor_past[2] = view.floor_z(floor_past[0], floor_past[1])
-                for height in (0.3, 0.8):
-                    p = np.zeros(3)
-                    p[axis], p[wall_axis] = end + sign * offset, surface
-                    p[2] = view.floor_z(p[0], p[1]) + height
-                    ended = ended or view.sees_beyond(p) or (view.sees_nothing(p) and view.sees_floor(floor_past))
-            if not ended:
+            if not any(sees_past(end + sign * offset) for offset in (0.15, 0.35)):
                 bound[axis] += sign * self.config.max_range_m
 
     @staticmethod
