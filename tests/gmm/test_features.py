@@ -174,7 +174,7 @@ def test_a_box_face_rests_on_the_floor_a_screen_hangs_over_its_desk():
     side-above (HLF-5) rests on it: a box face on the floor keeps its free-edge
     parallelepiped-shape; a monitor's screen, 12 cm above its desk on a stand, hangs
     over it: no free-edge parallelepiped-shape, no step-shape."""
-    from navaid_plugins.gmm_recognizer.hlf import OVERHANG_M, REST_GAP_M
+    from navaid_plugins.gmm_recognizer.hlf import BOX_SIDE_M, FACE_M, OVERHANG_M, REST_GAP_M, STANDING_M
 
     resting = hanging = 0
     for cls in ("parallelepiped", "monitor"):
@@ -190,7 +190,7 @@ def test_a_box_face_rests_on_the_floor_a_screen_hangs_over_its_desk():
                 if t == "monitor":
                     assert gap >= REST_GAP_M and not a.hlf.Q[3, p.index, p.index] and 3 not in v
                     hanging += 1
-                elif gap < REST_GAP_M and p.min_height < 0.15 and p.size.min() >= 0.15 and (p.free_top or 0 < p.free_sides and p.size[0] <= 1.15):
+                elif gap < REST_GAP_M and p.min_height < STANDING_M and p.size.min() >= FACE_M and (p.free_top or 0 < p.free_sides and p.size[0] <= BOX_SIDE_M):
                     assert 4 in v
                     resting += 1
     assert resting >= 2 and hanging >= 3

@@ -38,7 +38,8 @@ CLASSES = ("doorway", "hallway", "stairway", "parallelepiped", "monitor", "table
 CLASS_HLF = {"doorway": 1, "hallway": 2, "stairway": 3, "parallelepiped": 4, "monitor": 5, "table": 6, "ground": 0, "wall": 0}
 COMPLEX = CLASSES[:6]
 QUANTILES = 101
-#: the BF dimensions (A, H) capped for the elementary GMMs, and the training quantile of the caps.
+#: the BF dimensions capped for the elementary GMMs (A = 1, H = 2: ground its area, wall both), and
+#: the training quantile of the caps.
 CAPPED_DIMS = {"ground": (1,), "wall": (1, 2)}
 CAP_QUANTILE = 0.9
 

@@ -152,10 +152,28 @@ def _internal_gap(p: Patch, ground_measured: bool) -> tuple[float, np.ndarray] |
     return float(width), centre[:2]
 
 
+def _xy_distances(a: Patch, b: Patch) -> np.ndarray:
+    """Horizontal distances (m) between the two patches' sample points (|a|, |b|)."""
+    return np.linalg.norm(a.sample[:, None, :2] - b.sample[None, :, :2], axis=-1)
+
+
+def _xy_gap(a: Patch, b: Patch) -> float:
+    """The least horizontal distance (m) between the two patches' sample points."""
+    return float(np.min(_xy_distances(a, b)))
+
+
 def _closest_midpoint(a: Patch, b: Patch) -> np.ndarray:
-    d = np.linalg.norm(a.sample[:, None, :2] - b.sample[None, :, :2], axis=-1)
+    d = _xy_distances(a, b)
     i, j = np.unravel_index(np.argmin(d), d.shape)
     return 0.5 * (a.sample[i, :2] + b.sample[j, :2])
+
+
+def _rests_on_horizontal(i: int, a: Patch, bottom: float, patches: list[Patch], horizontal: list[bool], llf) -> bool:
+    """Whether the vertical patch ``a`` (index ``i``, lower edge at height ``bottom``, m) rests on a
+    horizontal patch: its lower edge within REST_GAP_M of it, touching it (a box face on the top
+    of the box below it in a stack)."""
+    return any(j != i and horizontal[j] and llf.is_perpendicular[i, j] and abs(bottom - b.centroid[2]) < REST_GAP_M
+               and _xy_gap(a, b) < OVERHANG_M for j, b in enumerate(patches))
 
 
 def _overlap_along(a: Patch, b: Patch) -> float:
@@ -180,7 +198,8 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
     for i, a in enumerate(patches):
         bf = a.bf
         found: dict[int, tuple[float, ...]] = {}
-        overhangs = rests = False
+        overhangs = False
+        bottom = None
         if vertical[i]:
             # HLF-1: coplanar, not adjacent
             best = None
@@ -217,24 +236,20 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
                     d1 = a.min_height - b.centroid[2]
                     if not (ABOVE_D1_M[0] <= d1 <= ABOVE_D1_M[1]):
                         continue
-                    d2 = float(np.min(np.linalg.norm(a.sample[:, None, :2] - b.sample[None, :, :2], axis=-1)))
+                    d2 = _xy_gap(a, b)
                     if d2 <= ABOVE_D2_M:
                         Q[4, i, j] = True
                         if best is None or d1 < best[1]:
                             best = (j, d1, d2)
+            # its lower edge: the 2nd percentile of its heights (a monitor's stand, a few pixels,
+            # is not it)
+            bottom = float(np.percentile(a.points[:, 2], 2))
             if best is not None:
                 found[5] = (best[1], best[2])
-                # its lower edge (the 2nd percentile of its heights: a monitor's stand, a few
-                # pixels, is not it) clear of B by REST_GAP_M: it hangs over B, it does not rest on it
-                overhangs = best[2] < OVERHANG_M and np.percentile(a.points[:, 2], 2) - patches[best[0]].centroid[2] >= REST_GAP_M
-            # resting on a horizontal patch: its lower edge within REST_GAP_M of it, touching it (a
-            # box face on the top of the box below it in a stack)
-            bottom = np.percentile(a.points[:, 2], 2)
-            rests = any(j != i and horizontal[j] and llf.is_perpendicular[i, j] and abs(bottom - b.centroid[2]) < REST_GAP_M
-                        and float(np.min(np.linalg.norm(a.sample[:, None, :2] - b.sample[None, :, :2], axis=-1))) < OVERHANG_M
-                        for j, b in enumerate(patches))
-        # a vertical patch hanging over a horizontal one (a monitor's screen over its desk) is
-        # neither a riser (a riser stands on the tread below it) nor a box face
+                # a vertical patch hanging over a horizontal one B (a monitor's screen over its
+                # desk: its lower edge clear of B by REST_GAP_M) is neither a riser (a riser stands
+                # on the tread below it) nor a box face
+                overhangs = best[2] < OVERHANG_M and bottom - patches[best[0]].centroid[2] >= REST_GAP_M
         # HLF-3: step-shape (not the ground the user stands on)
         best = None
         for j, b in enumerate(patches):
@@ -272,7 +287,8 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
                     if a.distance_to_plane(b.centroid) < -CONVEX_M and b.distance_to_plane(a.centroid) < -CONVEX_M:
                         Q[3, i, j] = True
             if (not Q[3, i].any() and vertical[i] and not overhangs and (a.free_top or (a.free_sides and a.size[0] <= BOX_SIDE_M))
-                    and a.size.min() >= FACE_M and (a.min_height < STANDING_M or rests) and a.H < DOOR_BAND_M[1]):
+                    and a.size.min() >= FACE_M and a.H < DOOR_BAND_M[1]
+                    and (a.min_height < STANDING_M or _rests_on_horizontal(i, a, bottom, patches, horizontal, llf))):
                 Q[3, i, i] = True
             if Q[3, i].any():
                 found[4] = ()

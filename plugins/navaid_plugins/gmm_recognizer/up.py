@@ -130,13 +130,12 @@ def _flight_like(plane: np.ndarray, up: np.ndarray, area: float) -> bool:
     return bool(FLIGHT_SLOPE_RAD[0] <= slope <= FLIGHT_SLOPE_RAD[1]) and area >= FLIGHT_AREA_M2
 
 
-def _flight_down(top: float, up: np.ndarray, planes: list[np.ndarray], areas: list[float], points: list[np.ndarray]) -> bool:
-    """Whether a patch sloped like a flight of stairs (:func:`_flight_like`) starts within
-    ``STEP_M`` below the level ``top`` (depth below the camera, m) and descends at least
-    ``FLIGHT_DROP_M`` below it (far treads blurred into a slope)."""
-    for pl, a, pts in zip(planes, areas, points):
-        if not _flight_like(pl, up, a):
-            continue
+def _flight_down(top: float, up: np.ndarray, flights: list[np.ndarray]) -> bool:
+    """Whether one of the ``flights`` (the points of the patches sloped like a flight of stairs,
+    :func:`_flight_like`) starts within ``STEP_M`` below the level ``top`` (depth below the
+    camera, m) and descends at least ``FLIGHT_DROP_M`` below it (far treads blurred into a
+    slope)."""
+    for pts in flights:
         depth = -(pts[:: max(1, len(pts) // 500)] @ up)
         if depth.min() <= top + STEP_M and depth.max() >= top + FLIGHT_DROP_M:
             return True
@@ -165,7 +164,7 @@ def ground_height(
     candidates = []  # (reach, depth below the camera, index)
     levels = []  # depths below the camera of every horizontal patch
     foot = 0.0  # deepest point (depth below the camera, m) of a large patch that is not horizontal
-    flight = False  # a patch sloped like a flight of stairs is in view
+    flights = []  # the points of the patches sloped like a flight of stairs
     for i, (pl, a, pts) in enumerate(zip(planes, areas, points)):
         n = np.asarray(pl[:3], float)
         c = float(n @ up)
@@ -174,7 +173,8 @@ def ground_height(
         if abs(c) < np.cos(HORIZONTAL_RAD):
             if a >= min_area_m2:
                 foot = max(foot, float(np.percentile(depth, 99)))
-            flight = flight or _flight_like(pl, up, a)  # a horizontal patch never is
+            if _flight_like(pl, up, a):  # a horizontal patch never is
+                flights.append(pts)
             continue
         h = pl[3] / c  # plane n·X + d = 0 ⇒ up·X = −d/c on it; the camera is h above it
         levels.append(float(np.median(depth)))  # where its points are (a small patch's plane, extrapolated to the camera, is not)
@@ -182,13 +182,13 @@ def ground_height(
             continue
         horizontal = sub + np.outer(depth, up)
         candidates.append((float(np.percentile(np.linalg.norm(horizontal, axis=1), 2)), float(h), i))
-    if flight:
+    if flights:
         foot = 0.0  # a stairwell's flight and walls go down below the floor the user stands on
     best = None
     if candidates:
         large = [c for c in candidates if areas[c[2]] >= min_area_m2]
-        tops = [c for c in (min(candidates), min(large, default=None)) if c is not None]
-        best = next((c for c in tops if _steps_down(c[1], levels) or _flight_down(c[1], up, planes, areas, points)), None)
+        tops = list(dict.fromkeys(c for c in (min(candidates), min(large, default=None)) if c is not None))
+        best = next((c for c in tops if _steps_down(c[1], levels) or _flight_down(c[1], up, flights)), None)
         if best is None:
             standing = [c for c in large if foot <= c[1] + FOOT_BELOW_M]
             if standing:
