@@ -18,8 +18,10 @@ Each pair has two ``free-space`` instances:
 
 * the default one (rays to 10 m, as the paper and the sim's truth contract), scored against the
   contract's ``free_space_abs`` → ``iou_median``, ``unsafe_p99``;
-* one whose rays stop at the sensor's depth range (``max_range_m`` = 4.5 m), scored against the
-  sim's ``free_space_sensed_abs`` (the visibility region cut at the sensor's 4.5 m range) →
+* one whose polygon stops where the floor lies deeper than the sensor's depth range
+  (``sensed_depth_m`` = 4.5 m along the optical axis: a line across the view, ~4.2 m ahead of a
+  1.65 m camera pitched 15° down), scored against the sim's ``free_space_sensed_abs`` (the
+  visibility region cut at the same floor line) →
   ``iou_median_sensed``, ``unsafe_p99_sensed`` (what a 4.5 m depth camera can know; the figures
   the bars are checked on), ``unsafe_frames_over_1pct_sensed``.
 
@@ -90,7 +92,7 @@ class _Pair:
     def __init__(self):
         self.mf = ManhattanFloor()
         self.fs = FreeSpacePlugin()
-        self.fs_sensed = FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=SENSED_RANGE_M))
+        self.fs_sensed = FreeSpacePlugin(FreeSpacePlugin.Config(sensed_depth_m=SENSED_RANGE_M))
         for plugin in (self.mf, self.fs, self.fs_sensed):
             plugin.open()
         self.scores = {key: [] for key in ("iou", "unsafe", "iou_s", "unsafe_s", "floor_err", "manh_err")}

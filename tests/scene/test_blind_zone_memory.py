@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import shapely
+import shapely.geometry as sg
 
 from navaid import State
 from navaid.metrics.polygon import polygon_camera_to_world
@@ -12,12 +14,14 @@ from navaid.metrics.polygon import polygon_camera_to_world
 sim = pytest.importorskip("navaid_plugins.sim", reason="the sim sensor")
 
 from navaid_plugins.free_space import FreeSpacePlugin  # noqa: E402
+from navaid_plugins.free_space.boxes import box_corners, floor_box  # noqa: E402
 from navaid_plugins.free_space.memory import BlindZoneMemory  # noqa: E402
 from navaid_plugins.manhattan_floor import ManhattanFloor  # noqa: E402
 from navaid_plugins.truth_metrics import iou_and_unsafe_fraction  # noqa: E402
 
-def _box(x0: float, x1: float, y0: float, y1: float):
-    return (np.array([x0, y0]), np.array([x1, y1]))
+def _box(x0: float, x1: float, y0: float, y1: float) -> np.ndarray:
+    """The axis-aligned floor box [x0, x1] × [y0, y1]: (4, 2) corners, the first lo, the third hi."""
+    return box_corners(np.array([x0, y0]), np.array([x1, y1]))
 
 
 def _floor(x0: float, x1: float, y0: float = -1.5, y1: float = 1.5) -> np.ndarray:
@@ -33,7 +37,7 @@ def test_a_box_under_the_image_is_remembered_until_the_horizon():
     assert memory.update(0.0, [_box(2.0, 2.3, -0.15, 0.15)], _floor(1.9, 4.5), origin, 10.0) == []
     # 1 m on, the box is under the image (the floor now seen from 2.9 m): it still bounds the polygon
     hidden = memory.update(1.0, [], _floor(2.9, 5.5), np.array([1.0, 0.0]), 10.0)
-    assert len(hidden) == 1 and np.allclose(hidden[0][0], [2.0, -0.15]) and np.allclose(hidden[0][1], [2.3, 0.15])
+    assert len(hidden) == 1 and np.allclose(hidden[0][0], [2.0, -0.15]) and np.allclose(hidden[0][2], [2.3, 0.15])
     assert len(memory.update(3.0, [], _floor(3.0, 5.5), np.array([1.1, 0.0]), 10.0)) == 1
     assert memory.update(3.1, [], _floor(3.0, 5.5), np.array([1.1, 0.0]), 10.0) == []  # seen 3.1 s ago
 
@@ -50,7 +54,7 @@ def test_a_box_is_forgotten_where_the_floor_is_seen_or_when_seen_again():
     # seen again a few cm off: one remembered box, not two: the new one grown to the old extent
     grown = memory.update(0.3, [_box(2.04, 2.33, -0.12, 0.17)], around, origin, 10.0)
     assert len(memory) == 1
-    assert len(grown) == 1 and np.allclose(grown[0][0], [2.0, -0.15]) and np.allclose(grown[0][1], [2.33, 0.17])
+    assert len(grown) == 1 and np.allclose(grown[0][0], [2.0, -0.15]) and np.allclose(grown[0][2], [2.33, 0.17])
 
 
 def test_a_box_whose_end_leaves_the_image_frame_by_frame_keeps_its_extent():
@@ -71,8 +75,38 @@ def test_a_riser_keeps_its_whole_width_when_its_ends_go_under_the_image():
     memory.update(0.0, [_box(2.0, 2.15, -0.85, 0.85)], _floor(1.9, 2.0), np.array([0.0, 0.0]), 10.0)
     # nearer, only the middle 1.1 m is in the image (the ends under its bottom corners)
     hidden = memory.update(0.5, [_box(2.0, 2.15, -0.55, 0.55)], _floor(1.6, 2.0, -0.5, 0.5), np.array([0.5, 0.0]), 10.0)
-    assert len(hidden) == 1 and np.allclose(hidden[0][0], [2.0, -0.85]) and np.allclose(hidden[0][1], [2.15, 0.85])
+    assert len(hidden) == 1 and np.allclose(hidden[0][0], [2.0, -0.85]) and np.allclose(hidden[0][2], [2.15, 0.85])
 
+
+
+def _turned_box(centre, size, angle_deg: float) -> np.ndarray:
+    """The floor box (minimum-area rectangle, no margin) of a box ``size`` (m) turned ``angle_deg``
+    about ``centre``: what free-space makes of a turned box's points."""
+    a = np.deg2rad(angle_deg)
+    u, v = np.array([np.cos(a), np.sin(a)]), np.array([-np.sin(a), np.cos(a)])
+    s, t = np.meshgrid(np.linspace(-0.5, 0.5, 9) * size[0], np.linspace(-0.5, 0.5, 9) * size[1])
+    xy = np.asarray(centre) + s.reshape(-1, 1) * u + t.reshape(-1, 1) * v
+    return floor_box(xy, xy.min(axis=0), xy.max(axis=0), 0.0)
+
+
+def test_a_turned_box_is_remembered_as_turned_and_grown_along_its_own_edges():
+    """A box turned 30°: its axis-aligned bounds hold floor the frame sees in front of it, which
+    must not make it forgotten; seen again shifted along its own edge, it is grown along that
+    edge (not to an axis-aligned union)."""
+    memory = BlindZoneMemory(horizon_s=3.0, tolerance_m=0.1)
+    box = _turned_box((2.5, 0.0), (0.8, 0.4), 30.0)
+    assert not np.allclose(box.min(axis=0), box[0])  # a turned rectangle, not axis-aligned
+    origin = np.array([0.0, 0.0])
+    floor = _floor(1.0, 4.0)
+    floor = floor[~shapely.contains_xy(sg.Polygon(box).buffer(0.05), floor[:, 0], floor[:, 1])]
+    memory.update(0.0, [box], floor, origin, 10.0)
+    # the camera now sees the floor all around the box but not under it: it is still remembered
+    assert len(memory.update(0.1, [], floor, origin, 10.0)) == 1
+    shifted = box + 0.05 * (box[1] - box[0]) / np.linalg.norm(box[1] - box[0])
+    grown = memory.update(0.2, [shifted], floor, origin, 10.0)
+    assert len(memory) == 1 and len(grown) == 1
+    union = sg.Polygon(box).union(sg.Polygon(shifted))
+    assert sg.Polygon(grown[0]).area == pytest.approx(union.convex_hull.area, rel=1e-4)  # a turned rectangle
 
 def test_only_boxes_within_reach_of_the_blind_zone_are_remembered():
     memory = BlindZoneMemory(horizon_s=3.0)
@@ -99,7 +133,7 @@ def _unsafe_fractions(memory_s: float, frames: int = 50) -> list[float]:
     image's bottom edge from frame 37 on) with the sim's true motion as the odometry pose."""
     sensor = sim.SimSensor(sim.SimConfig(scene="cluttered", seed=5, trajectory="straight", frames=frames, depth_max=4.5))
     sensor.open()
-    mf, fs = ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=4.5, memory_s=memory_s))
+    mf, fs = ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(sensed_depth_m=4.5, memory_s=memory_s))
     mf.open()
     fs.open()
     unsafe, T0 = [], None

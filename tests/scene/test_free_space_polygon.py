@@ -7,7 +7,8 @@ import pytest
 import shapely.geometry as sg
 
 from navaid.metrics.polygon import polygon_area, polygon_iou
-from navaid_plugins.free_space.polygon import box_corners, cast_rays, free_space_polygon
+from navaid_plugins.free_space.boxes import box_corners, floor_box
+from navaid_plugins.free_space.polygon import cast_rays, free_space_polygon
 
 HALF_FOV = np.deg2rad(29.0)
 
@@ -55,6 +56,43 @@ def test_matches_a_dense_ray_sweep(spec, heading):
     for b in boxes:
         assert shape.intersection(sg.Polygon(b)).area < 1e-6
 
+
+
+def test_a_limit_segment_bounds_the_polygon_with_exact_crossings():
+    """``limit`` (the floor line at the depth range) ends the rays like a box edge; where a box
+    crosses it, the crossing is a vertex (step (a)), so the polygon is the sector cut by the
+    half-plane, minus the box, exactly."""
+    boxes = _boxes([((3.8, 0.4), (4.6, 0.9))])
+    limit = np.array([[4.2, -20.0], [4.2, 20.0]])
+    poly = free_space_polygon(np.zeros(2), 0.0, HALF_FOV, boxes, max_range=10.0, limit=limit)
+    sector = sg.Polygon(_dense_visibility(np.zeros(2), 0.0, [], 10.0))
+    half_plane = sg.box(-1.0, -20.0, 4.2, 20.0)
+    # the box and the region it hides from the origin (the hull of it and its copy scaled ×3)
+    hidden = sg.MultiPoint(np.vstack([boxes[0], 3.0 * boxes[0]])).convex_hull
+    expected = sector.intersection(half_plane).difference(hidden)
+    shape = sg.Polygon(poly)
+    assert shape.is_valid
+    assert shape.symmetric_difference(expected).area < 2e-3 * expected.area
+    assert np.max(poly[:, 0]) <= 4.2 + 1e-9
+    assert np.min(np.linalg.norm(poly - [4.2, 0.4], axis=1)) < 1e-4  # the box's edge meets the line
+
+
+def test_a_turned_cluster_gets_its_turned_rectangle_an_aligned_one_its_aligned_box():
+    rng = np.random.default_rng(0)
+    local = rng.uniform([-0.4, -0.25], [0.4, 0.25], size=(300, 2))  # a 0.8 × 0.5 m box's points
+    for angle_deg, expected_area in ((30.0, 0.86 * 0.56), (0.0, None)):
+        a = np.deg2rad(angle_deg)
+        xy = np.array([2.0, 1.0]) + local @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
+        lo, hi = xy.min(axis=0) - 0.03, xy.max(axis=0) + 0.03
+        box = floor_box(xy, lo, hi, 0.03)
+        shape = sg.Polygon(box)
+        assert shape.is_valid and shape.exterior.is_ccw
+        assert shape.buffer(1e-6).contains(sg.MultiPoint(xy))  # every point inside
+        if expected_area is None:
+            np.testing.assert_array_equal(box, box_corners(lo, hi))
+        else:
+            assert shape.area == pytest.approx(expected_area, rel=0.02)  # not the 1.5× larger aligned box
+            assert shape.area < 0.7 * float(np.prod(hi - lo))
 
 def test_vertices_run_clockwise_from_the_left_fov_edge():
     boxes = _boxes([((3, -0.5), (4, 0.5)), ((6, 1), (6.5, 2))])

@@ -1,9 +1,9 @@
 """manhattan-floor + free-space on the ``sim`` sensor's built-in scenes, against its ground truth.
 
-The free space is scored as the benchmark's "sensed" variant: the rays stop at the sensor's
-4.5 m depth range and the truth polygon is clipped to the same disc about the camera's floor
-point (the contract's truth reaches 10 m, beyond what a 4.5 m depth camera can know; see
-benchmarks/free_space.py, which reports both). Each scene: the first 12 frames of its straight
+The free space is scored as the benchmark's "sensed" variant: the polygon stops where the floor
+is deeper than the sensor's 4.5 m depth range (``sensed_depth_m``) and so does the truth (the
+sim's ``free_space_sensed_abs``; the contract's truth reaches 10 m, beyond what a 4.5 m depth
+camera can know; see benchmarks/free_space.py, which reports both). Each scene: the first 12 frames of its straight
 walk, manhattan-floor without a pose (every frame estimated from the frame itself).
 """
 
@@ -36,7 +36,7 @@ SCENES = ["corridor", "office", "doorway", "wall-ahead", "stairs-up", "stairs-do
 def _score(scene: str, seed: int, frames: int = 12) -> dict[str, list[float]]:
     sensor = sim.SimSensor(sim.SimConfig(scene=scene, seed=seed, trajectory="straight", frames=frames))
     sensor.open()
-    plugins = [ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=RANGE_M))]
+    plugins = [ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(sensed_depth_m=RANGE_M))]
     out: dict[str, list[float]] = {"iou": [], "unsafe": [], "floor": [], "manhattan": []}
     try:
         while (frame := sensor.read()) is not None:
@@ -47,9 +47,7 @@ def _score(scene: str, seed: int, frames: int = 12) -> dict[str, list[float]]:
             truth = frame.truth
             T = truth["world_from_camera"]
             assert state.floor is not None and state.free_space is not None
-            disc = sg.Point(*T[:2, 3]).buffer(RANGE_M, 256)
-            true_free = sg.Polygon(truth["free_space_abs"]).intersection(disc)
-            true_xy = np.asarray(true_free.exterior.coords)[:-1]
+            true_xy = np.asarray(truth["free_space_sensed_abs"])
             poly = polygon_camera_to_world(state.free_space.polygon_camera, T)
             out["iou"].append(polygon_iou(poly, true_xy, 2000))
             out["unsafe"].append(unsafe_area(poly, true_xy, 2000)[1])
@@ -177,13 +175,13 @@ def test_conformance(plugin, navaid_conformance):
 
 
 def _sensed_scores(scene: str, seed: int, trajectory: str, frames: int, first: int, posed: bool) -> tuple[list[float], list[float]]:
-    """manhattan-floor + free-space (rays to the 4.5 m sensed range) on the first ``frames``
+    """manhattan-floor + free-space (the polygon cut at the 4.5 m depth range) on the first ``frames``
     frames of a 60-frame walk, with the sim's true motion as the ``pose`` when ``posed`` (else
     the frames before ``first`` are skipped): (IoU, unsafe fraction) against the sensed truth of
     the frames from ``first`` on."""
     sensor = sim.SimSensor(sim.SimConfig(scene=scene, seed=seed, trajectory=trajectory, frames=60))
     sensor.open()
-    plugins = [ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(max_range_m=RANGE_M))]
+    plugins = [ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(sensed_depth_m=RANGE_M))]
     iou, unsafe = [], []
     T0 = None
     try:
@@ -239,6 +237,39 @@ def test_a_doorway_whose_far_side_is_out_of_range_stays_open():
     assert min(iou) >= 0.85, np.round(iou, 3).tolist()
     assert max(unsafe) <= 0.01, unsafe
 
+
+
+@pytest.mark.slow
+def test_turned_obstacles_get_turned_footprints():
+    """Cluttered seed 2, looking around (frame 40 of 60), one frame without a pose: a box turned
+    31° and a chair turned 5° (Euclidean clusters) get minimum-area rectangles. Each footprint
+    holds ≥ 95 % of the true one and fits it (IoU; the axis-aligned boxes gave 0.38 and 0.64)."""
+    sensor = sim.SimSensor(sim.SimConfig(scene="cluttered", seed=2, trajectory="look-around", frames=60))
+    sensor.open()
+    try:
+        for _ in range(41):
+            frame = sensor.read()
+    finally:
+        sensor.close()
+    state = State(frame)
+    for plugin in (ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(sensed_depth_m=RANGE_M))):
+        plugin.open()
+        for k, v in plugin.process(state).items():
+            state.set(k, v)
+    world_from_abs = frame.truth["world_from_camera"] @ np.linalg.inv(state.world_from_camera)
+    predicted = [sg.Polygon(np.asarray(o.footprint_abs)[:, :2] @ world_from_abs[:2, :2].T + world_from_abs[:2, 3])
+                 for o in state.obstacles]
+    fits = {}
+    for o in frame.truth["obstacles"]:
+        truth = sg.Polygon(o["footprint_abs"])
+        edge = o["footprint_abs"][1] - o["footprint_abs"][0]
+        turned = np.degrees(np.arctan2(edge[1], edge[0])) % 90.0
+        turned = min(turned, 90.0 - turned)
+        for p in predicted:
+            if turned > 3.0 and p.intersection(truth).area > 0.5 * truth.area:
+                assert p.intersection(truth).area >= 0.95 * truth.area
+                fits[(o["label"], round(turned))] = p.intersection(truth).area / p.union(truth).area
+    assert fits[("parallelepiped", 31)] >= 0.6 and fits[("chair", 5)] >= 0.7, fits
 
 def _manhattan_floor_with_true_motion(scene: str, seed: int, configs: list[dict], trajectory: str = "straight",
                                       frames: int | None = None) -> list[tuple[ManhattanFloor, list[float], list[float]]]:

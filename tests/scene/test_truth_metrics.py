@@ -41,7 +41,7 @@ def test_sim_run_reports_metrics(navaid_run, tmp_path):
     profile = {
         "name": "truth-metrics-test",
         "sensor": {"plugin": "sim", "scene": "office", "frames": 4},
-        "scene": [{"plugin": "manhattan-floor"}, {"plugin": "free-space", "max_range_m": 4.5}],
+        "scene": [{"plugin": "manhattan-floor"}, {"plugin": "free-space", "sensed_depth_m": 4.5}],
         "outputs": [{"plugin": "truth-metrics"}],
     }
     result = navaid_run(profile, out_dir=tmp_path / "run")

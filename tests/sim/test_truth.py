@@ -14,7 +14,7 @@ from shapely.geometry import LineString, Point, Polygon
 from navaid_plugins.sim import make_scene
 from navaid_plugins.sim.scene import CLASS_NAMES
 from navaid_plugins.sim.trajectory import PathWalk
-from navaid_plugins.sim.truth import MAX_RANGE_M, SceneTruth, ViewTruth
+from navaid_plugins.sim.truth import MAX_RANGE_M, SceneTruth, ViewTruth, depth_limit_line
 
 from .conftest import SCENES
 from .test_render import backproject
@@ -188,13 +188,37 @@ def test_view_truth_is_a_plain_dict_to_readers():
 
 
 def test_sensed_free_space_equals_its_own_visibility_polygon(straight_frames):
-    """The two polygons of a view share their rays; each equals the polygon computed alone."""
+    """Each polygon of a view equals the one computed alone; the sensed one is cut at the floor
+    line at the depth range."""
     sensor, frames = straight_frames["office"]
     truth = SceneTruth(sensor.scene)
     for f in frames:
         t = f.truth
         right, left = t["fov_half_angles"]
-        alone = truth.visibility_polygon(t["camera_floor_xy"], t["camera_yaw"], right, left, t["sensed_range_m"])
+        limit = depth_limit_line(t["world_from_camera"], t["sensed_depth_m"])
+        alone = truth.visibility_polygon(t["camera_floor_xy"], t["camera_yaw"], right, left, limit=limit)
         assert np.array_equal(alone, t["free_space_sensed_abs"])
         full = truth.visibility_polygon(t["camera_floor_xy"], t["camera_yaw"], right, left)
         assert np.array_equal(full, t["free_space_abs"])
+
+
+def test_sensed_free_space_ends_at_the_depth_range(straight_frames):
+    """The sensed polygon holds floor points at most ``sensed_depth_m`` deep along the optical
+    axis (a structured-light camera's range), reaches that depth where the view is open, and
+    lies within the 10 m polygon; at the view's edges it reaches farther than the range's
+    horizontal distance straight ahead (a line across the view, not a circle)."""
+    sensor, frames = straight_frames["office"]
+    depth_max = sensor.config.depth_max
+    deepest, beyond = [], []
+    for f in frames:
+        t = f.truth
+        T = t["world_from_camera"]
+        xy = np.asarray(t["free_space_sensed_abs"])
+        depth = (np.column_stack([xy, np.zeros(len(xy))]) - T[:3, 3]) @ T[:3, 2]
+        assert depth.max() <= depth_max + 1e-6
+        deepest.append(depth.max())
+        assert Polygon(t["free_space_abs"]).buffer(1e-6).contains(Polygon(xy))
+        ahead = np.hypot(*(xy - t["camera_floor_xy"]).T)
+        beyond.append(ahead.max() - (depth_max + T[2, 2] * T[2, 3]) / np.hypot(*T[:2, 2]))
+    assert np.median(deepest) == pytest.approx(depth_max, abs=1e-6)
+    assert np.median(beyond) > 0.2

@@ -17,7 +17,11 @@ straddles the floor and a shoe averages them into the floor; obstacles are group
 Manhattan planes and Euclidean clusters (:mod:`.obstacles`); the axis-aligned bounding boxes of their floor projections
 (of the group's points, not of its voxel centroids, grown by ``box_margin_m``; across a plane the
 box spans its points' 2nd–98th percentiles, at least the plane's surface ± ``box_margin_m``, so
-outlying noise does not thicken walls) bound the free-space polygon built by steps (a)–(d) (:mod:`.polygon`).
+outlying noise does not thicken walls; a cluster the axis-aligned box fits badly, e.g. a box
+turned on the floor, gets its minimum-area rectangle instead, :mod:`.boxes`) bound the free-space
+polygon built by steps (a)–(d) (:mod:`.polygon`); with ``sensed_depth_m`` the polygon also ends
+at the floor line at that depth (the depth camera's range; the floor beyond it is not measured,
+so a drop there cannot be seen).
 
 Choices where the paper is silent: the origin of the polygon is the camera's floor projection; the
 field of view is the wedge between the directions of the image's left and right edges
@@ -53,7 +57,8 @@ from navaid import FreeSpace, Intrinsics, Obstacle, PluginConfig, Scene, State, 
 from .kernels import drop_edge_mask, grid_rays, group_extents, group_means, load_kernels, percentile75_exceeds, valid_mask_u8
 from .memory import BlindZoneMemory
 from .obstacles import classify_heights, group_obstacles, voxel_downsample
-from .polygon import box_corners, free_space_polygon
+from .boxes import box_corners, contains, distance, floor_box
+from .polygon import free_space_polygon
 
 __all__ = ["FreeSpacePlugin"]
 
@@ -70,6 +75,7 @@ class FreeSpaceConfig(PluginConfig):
     head_margin_m: float = Field(0.3, ge=0.0, le=2.0, description="points higher than the camera (head) + this are out of reach, not obstacles (m, 0–2; the paper's 0.5 m would make a 2.05 m door lintel close the doorway for a 1.65 m camera)")
     box_margin_m: float = Field(0.03, ge=0.0, le=0.5, description="grow every obstacle box by this on each side (m, 0–0.5)")
     max_range_m: float = Field(10.0, gt=0.5, le=50.0, description="rays that meet no box end at this range (m, 0.5–50)")
+    sensed_depth_m: float | None = Field(None, gt=0.5, le=20.0, description="the depth sensor's range along its optical axis (m, 0.5–20): the polygon also ends where the floor lies deeper than this (a structured-light camera's floor stops at a line across the view, not at a circle); none: rays end at max_range_m only, as the paper")
     arc_step_deg: float = Field(2.0, gt=0.1, le=15.0, description="vertex spacing along the maximum-range arc (deg, 0.1–15)")
     min_cluster_voxels: int = Field(3, ge=1, description="smallest Euclidean cluster kept as an obstacle (voxels, ≥ 1)")
     wall_length_m: float = Field(1.0, gt=0.0, description="a vertical plane at least this long (m, > 0) reaching wall_height_m is a wall: it bounds the polygon but is not listed as an obstacle")
@@ -211,6 +217,22 @@ def _blind_zone_m(k: Intrinsics, plane_cam: np.ndarray, foot_cam: np.ndarray, ma
     return float(min(np.linalg.norm(hit - foot_cam), max_range_m))
 
 
+def _depth_limit_segment(plane_cam: np.ndarray, T_abs_cam: np.ndarray, depth_m: float) -> np.ndarray | None:
+    """(2, 2) absolute-frame (x, y) ends of the floor line at ``depth_m`` (m) along the optical
+    axis: where the floor plane ``plane_cam`` (n·X + d = 0, camera frame) meets the plane z =
+    ``depth_m``; ±3 ``depth_m`` either side of the point nearest the camera, so it spans the view.
+    None when the floor is parallel to the image plane (no such line)."""
+    n, d = plane_cam[:3], float(plane_cam[3])
+    u = np.cross(n, [0.0, 0.0, 1.0])  # the line's direction
+    if np.linalg.norm(u) < 1e-6:
+        return None
+    u /= np.linalg.norm(u)
+    # the line's point nearest the camera: n·p = −d, z = depth_m, u·p = 0
+    p0 = np.linalg.solve(np.array([n, [0.0, 0.0, 1.0], u]), [-d, depth_m, 0.0])
+    ends_cam = np.array([p0 - 3.0 * depth_m * u, p0 + 3.0 * depth_m * u])
+    return (ends_cam @ T_abs_cam[:3, :3].T + T_abs_cam[:3, 3])[:, :2]
+
+
 def camera_heading(R_abs_cam: np.ndarray) -> float:
     """Horizontal viewing direction (rad, absolute frame) of the camera: its optical axis projected
     on the floor, or its image-up direction (−y) when it looks straight down."""
@@ -347,27 +369,34 @@ class FreeSpacePlugin(Scene):
             # the floor points only matter to boxes remembered from earlier frames
             floor_xy = pts[on_floor, :] @ R[:2].T + t[:2] if len(self._memory) else np.zeros((0, 2))
             remembered = self._memory.update(state.timestamp, seen, floor_xy, origin, reach)
-            boxes = boxes + [box_corners(lo, hi) for lo, hi in remembered]
+            boxes = boxes + remembered
         else:
             self._memory.clear()
         # the image's left and right edges (pixel borders) seen from the optical axis
         left, right = np.arctan((k.cx + 0.5) / k.fx), np.arctan((k.width - 0.5 - k.cx) / k.fx)
         heading = camera_heading(R) + (left - right) / 2.0
-        poly = free_space_polygon(origin, heading, (left + right) / 2.0, boxes, c.max_range_m, np.deg2rad(c.arc_step_deg))
+        limit = None if c.sensed_depth_m is None else _depth_limit_segment(plane, T, c.sensed_depth_m)
+        poly = free_space_polygon(origin, heading, (left + right) / 2.0, boxes, c.max_range_m, np.deg2rad(c.arc_step_deg), limit)
         poly_cam = self._on_floor_camera(poly, plane, T)
         obstacles.sort(key=lambda o: o.distance)
         return {"free_space": FreeSpace(polygon_abs=poly, polygon_camera=poly_cam), "obstacles": obstacles}
 
     def _boxes(self, plane_axis, group_of_voxel, voxel_of, pts_abs, obs_abs, obs_cam, obs_h, origin, view):
         """The floor boxes (4, 2 corners, absolute frame) that bound the polygon, the obstacles
-        (walls left out) of the groups of :func:`.obstacles.group_obstacles` and their (lo, hi)
-        corners for the blind-zone memory; see the module docstring. The per-group extremes,
+        (walls left out) of the groups of :func:`.obstacles.group_obstacles` and their floor boxes
+        for the blind-zone memory; see the module docstring. The per-group extremes,
         heights and centroids are compiled reductions (:mod:`.kernels`)."""
         c = self.config
         n = len(plane_axis)
         # the boxes come from the points themselves, not the voxel centroids: group of each point
         group_of_point = group_of_voxel[voxel_of]
         xy_min, xy_max = group_extents(np.ascontiguousarray(pts_abs[:, :2]), group_of_point, n)
+        order = np.argsort(group_of_point, kind="stable")  # the points of each group, by sorting once
+        ends = np.searchsorted(group_of_point[order], np.arange(n + 1))
+
+        def xy_of(gi: int) -> np.ndarray:
+            return pts_abs[order[ends[gi]:ends[gi + 1]], :2]
+
         lo, hi = xy_min - c.box_margin_m, xy_max + c.box_margin_m
         h_min, h_max = group_extents(obs_h[:, None], group_of_voxel, n)
         top = np.where(h_max[:, 0] > 0, h_max[:, 0], h_min[:, 0])
@@ -377,7 +406,7 @@ class FreeSpacePlugin(Scene):
         for gi in np.flatnonzero(plane_axis >= 0):
             # a plane's box across it: its surface (median) ± the margin, not the noise's spread
             a = int(plane_axis[gi])
-            xy = pts_abs[group_of_point == gi, :2]
+            xy = xy_of(gi)
             p2, p98, surface = _percentiles(xy[:, a], [2.0, 98.0], median=True)
             lo[gi, a] = min(surface - c.box_margin_m, p2)
             hi[gi, a] = max(surface + c.box_margin_m, p98)
@@ -385,19 +414,20 @@ class FreeSpacePlugin(Scene):
             if c.extend_walls and length >= c.wall_length_m:
                 self._extend_cut_ends(lo[gi], hi[gi], 1 - a, a, surface, xy[:, 1 - a], view)
             is_wall[gi] = length >= c.wall_length_m and top[gi] >= c.wall_height_m
-        corners = [box_corners(lo[gi], hi[gi]) for gi in range(n)]
+        # a cluster's box may be turned (.boxes.floor_box); a plane's is the Manhattan frame's
+        corners = [box_corners(lo[gi], hi[gi]) if plane_axis[gi] >= 0 else floor_box(xy_of(gi), lo[gi], hi[gi], c.box_margin_m)
+                   for gi in range(n)]
         # a box that contains the origin (the user's feet or body) does not bound the polygon
-        contains_origin = np.all(origin > lo, axis=1) & np.all(origin < hi, axis=1)
+        contains_origin = np.array([contains(box, origin) for box in corners], bool)
         boxes = [corners[gi] for gi in np.flatnonzero(~contains_origin)]
-        distance = np.linalg.norm(np.clip(origin, lo, hi) - origin, axis=1)
         rel = centroid_abs[:, :2] - origin
         bearing = np.arctan2(rel[:, 1], rel[:, 0])
         obstacles = [
             Obstacle(centroid_camera=centroid_cam[gi], footprint_abs=corners[gi], height=float(top[gi]),
-                     distance=float(distance[gi]), bearing=float(bearing[gi]))
+                     distance=distance(corners[gi], origin), bearing=float(bearing[gi]))
             for gi in np.flatnonzero(~is_wall)
         ]
-        seen = [(lo[gi], hi[gi]) for gi in np.flatnonzero(~is_wall)]
+        seen = [corners[gi] for gi in np.flatnonzero(~is_wall)]
         return boxes, obstacles, seen
 
     def _extend_cut_ends(self, lo, hi, axis: int, wall_axis: int, surface: float, along: np.ndarray,

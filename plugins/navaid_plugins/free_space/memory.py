@@ -14,9 +14,12 @@ remembered box is forgotten when
    enter the blind zone; so the memory stays small);
 2. it and a box of this frame, each grown by ``tolerance_m`` on every side, cover ≥ 90 % of
    each other: the same obstacle seen again (the new box replaces it, grown to the old one's
-   extent: a box whose end leaves the image a little each frame, as the user nears it, would
-   otherwise shrink by a few centimetres a frame and keep matching; cluttered seed 9's box
-   stack lost 0.3 m of its near face's width that way);
+   extent along the new box's edges: a box whose end leaves the image a little each frame, as
+   the user nears it, would otherwise shrink by a few centimetres a frame and keep matching;
+   cluttered seed 9's box stack lost 0.3 m of its near face's width that way; only when the
+   two boxes' edges are parallel within 2°: the rectangle of a turned box, seen partly, turns
+   by a few degrees from frame to frame, and covering a turned rectangle along the new one's
+   edges would grow it each frame, without bound);
 3. or this frame has floor points (``free_fraction``, 50 %) in at least half of its ``tolerance_m``
    cells: the view sees floor there (an obstacle that moved, or the edge of floor that was
    only unseen, is forgotten).
@@ -36,26 +39,36 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from .boxes import bounds, contains, covering, distance, grown, inside, parallel
 
 __all__ = ["BlindZoneMemory"]
+
+_PARALLEL_RAD = np.deg2rad(2.0)  # a box seen again is grown to the old extent when their edges agree this well
 
 
 @dataclass
 class _Remembered:
     time_s: float  # when seen
-    lo: np.ndarray  # (2,) absolute-frame box corner, m
-    hi: np.ndarray
+    box: np.ndarray  # (4, 2) floor rectangle, absolute frame, m (see .boxes)
+
+    def __post_init__(self):
+        self.lo, self.hi = bounds(self.box)
 
 
-def _intersection_area(lo_a: np.ndarray, hi_a: np.ndarray, lo_b: np.ndarray, hi_b: np.ndarray) -> float:
-    side = np.minimum(hi_a, hi_b) - np.maximum(lo_a, lo_b)
-    return float(np.prod(side)) if np.all(side > 0) else 0.0
+def _covers(a: _Remembered, b: _Remembered, tol: float) -> bool:
+    """Whether ``b`` grown by ``tol`` on every side covers ≥ 90 % of ``a``'s area."""
+    if np.any(a.lo > b.hi + tol) or np.any(b.lo - tol > a.hi):
+        return False
+    poly = Polygon(a.box)
+    return shapely.intersection(poly, Polygon(grown(b.box, tol))).area >= 0.9 * poly.area
 
 
 def _same_box(a: _Remembered, b: _Remembered, tol: float) -> bool:
     """Whether each box, grown by ``tol`` on every side, covers ≥ 90 % of the other."""
-    return (_intersection_area(a.lo, a.hi, b.lo - tol, b.hi + tol) >= 0.9 * float(np.prod(a.hi - a.lo))
-            and _intersection_area(b.lo, b.hi, a.lo - tol, a.hi + tol) >= 0.9 * float(np.prod(b.hi - b.lo)))
+    return _covers(a, b, tol) and _covers(b, a, tol)
 
 
 class _FloorCells:
@@ -72,15 +85,19 @@ class _FloorCells:
         self.seen = np.zeros(ij.max(axis=0) + 1, bool)
         self.seen[ij[:, 0], ij[:, 1]] = True
 
-    def fraction(self, lo: np.ndarray, hi: np.ndarray) -> float:
-        """The share of the cells of the box [lo, hi] that have floor points."""
-        a = np.floor(lo / self.cell_m).astype(np.int64) - self.origin
-        b = np.floor(hi / self.cell_m).astype(np.int64) - self.origin + 1
-        total = int(np.prod(b - a))
-        a, b = np.clip(a, 0, self.seen.shape), np.clip(b, 0, self.seen.shape)
-        if total <= 0 or np.any(b <= a):
+    def fraction(self, item: _Remembered) -> float:
+        """The share of the cells the rectangle meets (their centres within half a cell of it:
+        for an axis-aligned box, every cell that overlaps it) that have floor points."""
+        a = np.floor(item.lo / self.cell_m).astype(np.int64)
+        b = np.floor(item.hi / self.cell_m).astype(np.int64) + 1
+        i, j = np.meshgrid(np.arange(a[0], b[0]), np.arange(a[1], b[1]), indexing="ij")
+        centres = (np.stack([i.ravel(), j.ravel()], axis=1) + 0.5) * self.cell_m
+        meets = inside(grown(item.box, self.cell_m / 2), centres)
+        if not meets.any():
             return 0.0
-        return float(self.seen[a[0]:b[0], a[1]:b[1]].sum()) / total
+        ij = np.stack([i.ravel(), j.ravel()], axis=1)[meets] - self.origin
+        in_grid = np.all((ij >= 0) & (ij < self.seen.shape), axis=1)
+        return float(self.seen[ij[in_grid, 0], ij[in_grid, 1]].sum()) / int(meets.sum())
 
 
 class BlindZoneMemory:
@@ -98,37 +115,34 @@ class BlindZoneMemory:
     def __len__(self) -> int:
         return len(self._items)
 
-    def update(self, time_s: float, seen: list[tuple[np.ndarray, np.ndarray]], floor_xy: np.ndarray,
-               origin: np.ndarray, reach_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Remember this frame's obstacle boxes ``seen`` ((lo, hi) corners, absolute frame, m),
-        forget those the module docstring says, and return the (lo, hi) boxes remembered from
-        earlier frames, and this frame's boxes grown to a remembered extent, that bound the
-        polygon (not containing ``origin``, the user's floor point (x, y)); ``floor_xy`` (n, 2)
-        are this frame's floor points (absolute frame, m). Only boxes within ``reach_m`` of
-        ``origin`` are remembered (the blind zone and a margin: what is farther is in view, or
-        will be seen again before it can enter the blind zone)."""
-
-        def near(lo: np.ndarray, hi: np.ndarray) -> bool:
-            return float(np.linalg.norm(np.clip(origin, lo, hi) - origin)) <= reach_m
-
-        fresh = [_Remembered(time_s, np.array(lo, float), np.array(hi, float)) for lo, hi in seen if near(lo, hi)]
+    def update(self, time_s: float, seen: list[np.ndarray], floor_xy: np.ndarray, origin: np.ndarray,
+               reach_m: float) -> list[np.ndarray]:
+        """Remember this frame's obstacle boxes ``seen`` ((4, 2) floor rectangles, absolute frame,
+        m), forget those the module docstring says, and return the boxes remembered from earlier
+        frames, and this frame's boxes grown to a remembered extent, that bound the polygon (not
+        containing ``origin``, the user's floor point (x, y)); ``floor_xy`` (n, 2) are this frame's
+        floor points (absolute frame, m). Only boxes within ``reach_m`` of ``origin`` are
+        remembered (the blind zone and a margin: what is farther is in view, or will be seen
+        again before it can enter the blind zone)."""
+        fresh = [_Remembered(time_s, np.array(box, float)) for box in seen if distance(box, origin) <= reach_m]
         floor = _FloorCells(floor_xy, self.tolerance_m) if self._items else None
         tol = self.tolerance_m
-        kept, grown = [], set()
+        kept, grown_to = [], set()
         for old in self._items:
-            if time_s - old.time_s > self.horizon_s or not near(old.lo, old.hi):
+            if time_s - old.time_s > self.horizon_s or distance(old.box, origin) > reach_m:
                 continue
-            if floor.fraction(old.lo, old.hi) >= self.free_fraction:
+            if floor.fraction(old) >= self.free_fraction:
                 continue  # seen to be floor now
             same = [k for k, new in enumerate(fresh) if _same_box(old, new, tol)]
             if not same:
                 kept.append(old)
             for k in same:  # seen again: the new box, grown to the old one's extent
-                box = fresh[k]
-                lo, hi = np.minimum(box.lo, old.lo), np.maximum(box.hi, old.hi)
-                if np.any(lo < box.lo) or np.any(hi > box.hi):
-                    box.lo, box.hi = lo, hi
-                    grown.add(k)
+                if not parallel(fresh[k].box, old.box, _PARALLEL_RAD):
+                    continue  # along the new box's edges a turned old box would inflate it, frame by frame
+                cover = covering(fresh[k].box, old.box)
+                if not np.allclose(cover, fresh[k].box, rtol=0.0, atol=1e-9):
+                    fresh[k] = _Remembered(time_s, cover)
+                    grown_to.add(k)
         self._items = fresh + kept
-        bounding = kept + [fresh[k] for k in sorted(grown)]
-        return [(item.lo, item.hi) for item in bounding if not (np.all(origin > item.lo) and np.all(origin < item.hi))]
+        bounding = kept + [fresh[k] for k in sorted(grown_to)]
+        return [item.box for item in bounding if not contains(item.box, origin)]

@@ -30,14 +30,9 @@ import numpy as np
 
 from .kernels import ray_distances, segment_crossings, simplify_ring
 
-__all__ = ["box_corners", "cast_rays", "free_space_polygon"]
+__all__ = ["cast_rays", "free_space_polygon"]
 
 _EPS_ANGLE = 1e-6
-
-
-def box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(4, 2) corners, counter-clockwise, of the axis-aligned box [lo, hi] (x, y)."""
-    return np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
 
 
 def _edges(boxes: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -67,15 +62,21 @@ def free_space_polygon(
     boxes: list[np.ndarray],
     max_range: float = 10.0,
     arc_step: float = np.deg2rad(2.0),
+    limit: np.ndarray | None = None,
 ) -> np.ndarray:
     """Free-space polygon (N, 2), absolute frame, boundary order: the origin first, then the
     vertices clockwise by angle from the left FoV edge (heading + half_fov) to the right one.
 
     ``boxes``: (4, 2) corner arrays of the obstacles' floor-projected bounding boxes (boxes that
     contain the origin are the caller's to remove); ``heading`` (rad) the camera's horizontal
-    viewing direction; ``half_fov`` (rad) half its horizontal field of view."""
+    viewing direction; ``half_fov`` (rad) half its horizontal field of view. ``limit`` (2, 2), when
+    given, is one more segment that bounds the polygon like a box edge (the far edge of the floor a
+    depth sensor measures: ``free-space``'s ``sensed_depth_m``); its crossings with the box edges
+    are step (a) vertices too."""
     origin = np.asarray(origin, dtype=np.float64)
     starts, ends = _edges(boxes)
+    if limit is not None:
+        starts, ends = np.vstack([starts, limit[:1]]), np.vstack([ends, limit[1:]])
     corners = np.concatenate(boxes) if boxes else np.zeros((0, 2))
     crossings = segment_crossings(starts, ends)  # step (a): intersections between boxes
     vertices = np.concatenate([corners, crossings])  # step (a) candidates

@@ -355,7 +355,7 @@ class SimSensor(Sensor):
             self._bank.offset(rng), c.color_noise if (c.noise and not tof) else 0.0, self._bands, self.clock,
         )
         self._recast.append(r.recast_fraction)
-        truth = self._truth.view(T, intr, sensed_range_m=TOF_RANGE_M if tof else c.depth_max)
+        truth = self._truth.view(T, intr, sensed_range_m=TOF_RANGE_M) if tof else self._truth.view(T, intr, sensed_depth_m=c.depth_max)
         truth.update(
             labels=r.labels,
             label_names=self.scene.label_names(),

@@ -34,7 +34,7 @@ from navaid import Intrinsics
 
 from .scene import Scene
 
-__all__ = ["SceneTruth", "ViewTruth", "MAX_RANGE_M"]
+__all__ = ["SceneTruth", "ViewTruth", "MAX_RANGE_M", "depth_limit_line"]
 
 MAX_RANGE_M = 10.0
 _ARC_STEP = math.radians(0.25)
@@ -68,6 +68,38 @@ def _ray_distances(origin, directions, segments):
                 best = s
         out[k] = best
     return out
+
+
+def _crossings(segment: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """(k, 2) points where ``segment`` (2, 2) crosses the ``segments`` (S, 2, 2)."""
+    a, e = segment[0], segment[1] - segment[0]
+    b, f = segments[:, 0], segments[:, 1] - segments[:, 0]
+    den = e[0] * f[:, 1] - e[1] * f[:, 0]
+    w = b - a
+    ok = np.abs(den) > 1e-12
+    den = np.where(ok, den, 1.0)
+    s = (w[:, 0] * f[:, 1] - w[:, 1] * f[:, 0]) / den  # along segment
+    u = (w[:, 0] * e[1] - w[:, 1] * e[0]) / den  # along each of segments
+    hit = ok & (s >= 0) & (s <= 1) & (u >= 0) & (u <= 1)
+    return a + s[hit, None] * e
+
+
+def depth_limit_line(world_from_camera: np.ndarray, depth_m: float) -> np.ndarray | None:
+    """(2, 2) world (x, y) ends of the floor (z = 0) line at ``depth_m`` (m) along the optical
+    axis of the camera at ``world_from_camera``: the floor points p with f·(p − C) = ``depth_m``
+    (f the optical axis, C the camera centre), ±3 ``depth_m`` either side of the line's point
+    on the camera's vertical plane of view, so it spans the view; None for a camera looking
+    straight down or up."""
+    f, c = world_from_camera[:3, 2], world_from_camera[:3, 3]
+    fxy = f[:2]
+    norm = float(np.hypot(*fxy))
+    if norm < 1e-6:
+        return None
+    # f_xy·(q − c_xy) = depth + f_z·c_z for floor points q: the line's point along f_xy, then ± its direction
+    along = (depth_m + f[2] * c[2]) / norm
+    mid = c[:2] + along * fxy / norm
+    u = np.array([-fxy[1], fxy[0]]) / norm
+    return np.array([mid - 3.0 * depth_m * u, mid + 3.0 * depth_m * u])
 
 
 class ViewTruth(dict):
@@ -225,11 +257,20 @@ class SceneTruth:
         (0 inside one)."""
         return float(self._solid.distance(Point(float(xy[0]), float(xy[1]))))
 
-    def visibility_polygon(self, origin, yaw: float, right: float, left: float, max_range_m: float = MAX_RANGE_M) -> np.ndarray:
+    def visibility_polygon(self, origin, yaw: float, right: float, left: float, max_range_m: float = MAX_RANGE_M,
+                           limit: np.ndarray | None = None) -> np.ndarray:
         """(N, 2) free-space polygon from ``origin`` (x, y) for the wedge [yaw − right,
         yaw + left] (rad) out to ``max_range_m``, counter-clockwise; (0, 2) when the origin is
-        inside a blocker."""
-        return self.visibility_polygons(origin, yaw, right, left, (max_range_m,))[0]
+        inside a blocker. ``limit`` (2, 2), when given, is one more blocking segment (the far
+        edge of the floor a depth sensor measures), exact at its crossings with the blockers."""
+        if limit is None:
+            return self.visibility_polygons(origin, yaw, right, left, (max_range_m,))[0]
+        o = np.asarray(origin, np.float64)
+        limit = np.asarray(limit, np.float64).reshape(1, 2, 2)
+        blockers = np.concatenate([self.blockers, limit])
+        angles = self._ray_angles(o, yaw, right, left, max_range_m, blockers, _crossings(limit[0], self.blockers))
+        r = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        return self._polygon(o, r, _ray_distances(o, r, blockers), max_range_m)
 
     def visibility_polygons(self, origin, yaw: float, right: float, left: float, ranges_m) -> list[np.ndarray]:
         """:meth:`visibility_polygon` for each range of ``ranges_m`` (m), casting the rays once:
@@ -237,7 +278,7 @@ class SceneTruth:
         o = np.asarray(origin, np.float64)
         ranges = [float(r) for r in ranges_m]
         top = max(ranges)
-        angles = self._ray_angles(o, yaw, right, left, top)
+        angles = self._ray_angles(o, yaw, right, left, top, self.blockers)
         r = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (K, 2)
         dist = _ray_distances(o, r, self.blockers)
         out = []
@@ -245,15 +286,17 @@ class SceneTruth:
             if max_range_m == top:
                 out.append(self._polygon(o, r, dist, max_range_m))
                 continue
-            k = np.searchsorted(angles, self._ray_angles(o, yaw, right, left, max_range_m))
+            k = np.searchsorted(angles, self._ray_angles(o, yaw, right, left, max_range_m, self.blockers))
             out.append(self._polygon(o, r[k], dist[k], max_range_m))
         return out
 
-    def _ray_angles(self, o: np.ndarray, yaw: float, right: float, left: float, max_range_m: float) -> np.ndarray:
+    @staticmethod
+    def _ray_angles(o: np.ndarray, yaw: float, right: float, left: float, max_range_m: float, seg: np.ndarray,
+                    extra: np.ndarray = np.zeros((0, 2))) -> np.ndarray:
         """Sorted absolute ray angles (rad) of the polygon out to ``max_range_m``: the arc every
-        0.25° and ±1e-6 rad about every blocker end point in the wedge within the range + 1 m."""
-        seg = self.blockers
-        ends = np.concatenate([seg[:, 0], seg[:, 1]]) - o
+        0.25° and ±1e-6 rad about every end point of the segments ``seg`` (S, 2, 2) and every
+        ``extra`` point (E, 2) in the wedge within the range + 1 m."""
+        ends = np.concatenate([seg[:, 0], seg[:, 1], extra]) - o
         ang = np.arctan2(ends[:, 1], ends[:, 0]) - yaw
         ang = (ang + np.pi) % (2 * np.pi) - np.pi
         near = np.hypot(ends[:, 0], ends[:, 1]) < max_range_m + 1.0
@@ -278,11 +321,15 @@ class SceneTruth:
         poly = orient(poly.simplify(1e-6), 1.0)
         return np.asarray(poly.exterior.coords, np.float64)[:-1]
 
-    def view(self, world_from_camera: np.ndarray, intr: Intrinsics, sensed_range_m: float | None = None) -> ViewTruth:
+    def view(self, world_from_camera: np.ndarray, intr: Intrinsics, sensed_range_m: float | None = None,
+             sensed_depth_m: float | None = None) -> ViewTruth:
         """The per-view truth fields for the camera at ``world_from_camera`` (T_world_camera).
 
-        With ``sensed_range_m`` (the depth sensor's range), ``free_space_sensed_abs`` is the same
-        visibility region cut at that range: the free space a depth-based method can observe.
+        ``free_space_sensed_abs`` is the free space a depth-based method can observe: with
+        ``sensed_depth_m`` (a structured-light camera's range along its optical axis) the
+        visibility region where the floor is at most that deep (up to the floor line at that depth
+        across the view, :func:`depth_limit_line`); with ``sensed_range_m`` (a ToF camera's
+        range), the visibility region cut at that distance from the camera's floor point.
         The free-space polygons are computed on first access (see :class:`ViewTruth`)."""
         world_from_camera = np.array(world_from_camera, np.float64)  # a copy: the polygons come later
         rot, t = world_from_camera[:3, :3], world_from_camera[:3, 3]
@@ -301,6 +348,16 @@ class SceneTruth:
             "fov_half_angles": (right, left),
             "clearance": self.clearance(origin),
         }
+        wedge = (origin, yaw, right, left)
+        if sensed_depth_m is not None:
+            values["sensed_depth_m"] = sensed_depth_m
+            limit = depth_limit_line(world_from_camera, sensed_depth_m)
+
+            def polygons() -> dict[str, np.ndarray]:
+                return {"free_space_abs": self.visibility_polygon(*wedge),
+                        "free_space_sensed_abs": self.visibility_polygon(*wedge, limit=limit)}
+
+            return ViewTruth(values, ("free_space_abs", "free_space_sensed_abs"), polygons)
         deferred = ("free_space_abs",)
         ranges = (MAX_RANGE_M,)
         if sensed_range_m is not None:
@@ -309,6 +366,6 @@ class SceneTruth:
             ranges += (sensed_range_m,)
 
         def polygons() -> dict[str, np.ndarray]:
-            return dict(zip(deferred, self.visibility_polygons(origin, yaw, right, left, ranges)))
+            return dict(zip(deferred, self.visibility_polygons(*wedge, ranges)))
 
         return ViewTruth(values, deferred, polygons)

@@ -1,0 +1,106 @@
+"""Floor boxes: rectangles on the floor, (4, 2) corners counter-clockwise, absolute frame (x, y m).
+
+An obstacle's floor box is the axis-aligned bounding box of its floor projection (the paper's
+"bounding boxes", in the Manhattan frame), or, for a Euclidean cluster that the axis-aligned box
+fits badly (a box or a table turned on the floor), its minimum-area rectangle (OpenCV's
+``minAreaRect``, rotating calipers over the convex hull): a box turned 30° has an axis-aligned
+box up to 1.8 times its own area, whose corners stick out into free floor in front of it. Our
+choice where the paper is silent: the turned rectangle is taken when it covers less than
+``ORIENTED_AREA_RATIO`` of the axis-aligned box's area (both grown by the margin: a 0.5 m box
+turned more than ~1°; the clusters of axis-aligned boxes in the sim's scenes give 0.99–1.0), so
+an axis-aligned cluster keeps the paper's box, not a rectangle tilted by its noise. Both
+contain every point of the cluster.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+__all__ = ["ORIENTED_AREA_RATIO", "box_corners", "floor_box", "grown", "inside", "contains", "distance", "parallel", "covering", "bounds"]
+
+ORIENTED_AREA_RATIO = 0.97
+
+
+def box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(4, 2) corners, counter-clockwise, of the axis-aligned box [lo, hi] (x, y)."""
+    return np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+
+
+def _axes(box: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rectangle's first corner (2,), unit edge directions (2, 2: rows along its first and
+    last edges) and edge lengths (2,)."""
+    edges = np.array([box[1] - box[0], box[3] - box[0]])
+    lengths = np.linalg.norm(edges, axis=1)
+    return box[0], edges / np.maximum(lengths, 1e-12)[:, None], lengths
+
+
+def _from_axes(origin: np.ndarray, axes: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Corners of the rectangle [lo, hi] in the frame (``origin``, ``axes``)."""
+    local = box_corners(lo, hi)
+    return origin + local @ axes
+
+
+def floor_box(xy: np.ndarray, lo: np.ndarray, hi: np.ndarray, margin: float) -> np.ndarray:
+    """The floor box of a cluster's points ``xy`` (n, 2) whose axis-aligned extent grown by
+    ``margin`` (m) is [``lo``, ``hi``]: that box, or the minimum-area rectangle grown by
+    ``margin`` where it is smaller than ``ORIENTED_AREA_RATIO`` of it (module docstring)."""
+    aligned = box_corners(lo, hi)
+    if len(xy) < 3:
+        return aligned
+    rect = cv2.minAreaRect(np.ascontiguousarray(xy, np.float32))  # ((cx, cy), (w, h), angle)
+    w, h = rect[1]
+    if (w + 2 * margin) * (h + 2 * margin) >= ORIENTED_AREA_RATIO * float(np.prod(hi - lo)):
+        return aligned
+    return grown(_counter_clockwise(cv2.boxPoints(rect).astype(np.float64)), margin)
+
+
+def _counter_clockwise(box: np.ndarray) -> np.ndarray:
+    """``box`` with its corners in counter-clockwise order."""
+    d1, d2 = box[1] - box[0], box[2] - box[1]
+    return box if d1[0] * d2[1] - d1[1] * d2[0] > 0 else box[::-1].copy()
+
+
+def grown(box: np.ndarray, margin: float) -> np.ndarray:
+    """The rectangle ``box`` grown by ``margin`` (m) on every side."""
+    origin, axes, lengths = _axes(box)
+    return _from_axes(origin, axes, np.full(2, -margin), lengths + margin)
+
+
+def inside(box: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(n,) whether each of the ``points`` (n, 2) is strictly inside the rectangle ``box``."""
+    origin, axes, lengths = _axes(box)
+    s = (np.asarray(points, np.float64).reshape(-1, 2) - origin) @ axes.T
+    return np.all((s > 0) & (s < lengths), axis=1)
+
+
+def contains(box: np.ndarray, p: np.ndarray) -> bool:
+    """Whether the point ``p`` (2,) is strictly inside the rectangle ``box``."""
+    return bool(inside(box, p)[0])
+
+
+def distance(box: np.ndarray, p: np.ndarray) -> float:
+    """Distance (m) from the point ``p`` (2,) to the rectangle ``box`` (0 inside)."""
+    origin, axes, lengths = _axes(box)
+    s = axes @ (np.asarray(p, np.float64) - origin)
+    return float(np.linalg.norm(s - np.clip(s, 0.0, lengths)))
+
+
+def parallel(box: np.ndarray, other: np.ndarray, tol_rad: float) -> bool:
+    """Whether the two rectangles' edges are parallel within ``tol_rad`` (rad; modulo 90°)."""
+    a = [np.arctan2(*(b[1] - b[0])[::-1]) for b in (box, other)]
+    diff = (a[0] - a[1]) % (np.pi / 2)
+    return bool(min(diff, np.pi / 2 - diff) <= tol_rad)
+
+
+def covering(box: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """The rectangle with ``box``'s edge directions that covers both ``box`` and ``other``
+    (for axis-aligned boxes: their axis-aligned union)."""
+    origin, axes, _ = _axes(box)
+    s = (np.vstack([box, other]) - origin) @ axes.T
+    return _from_axes(origin, axes, s.min(axis=0), s.max(axis=0))
+
+
+def bounds(box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The axis-aligned bounds (lo, hi) of ``box``."""
+    return box.min(axis=0), box.max(axis=0)
