@@ -14,8 +14,10 @@ footprints, minus those footprints. It is exact up to 1e-6 rad at the blockers' 
 10 m arc is sampled every 0.25°.
 
 The polygons are the expensive part of a view's truth (about 1 ms each), so :meth:`SceneTruth.view`
-returns a :class:`ViewTruth`: a dict that computes them on first access (both together: the
-sensed polygon's rays are a subset of the 10 m one's), so frames nobody scores cost nothing.
+returns a :class:`ViewTruth`: a dict that computes them on first access (both together), so
+frames nobody scores cost nothing. The sensed polygon (what the depth sensor can observe) ends at
+the floor line at the structured-light camera's depth range (:func:`depth_limit_line`) or at the
+ToF camera's range.
 """
 
 from __future__ import annotations
