@@ -418,13 +418,15 @@ class FreeSpacePlugin(Scene):
         corners = [box_corners(lo[gi], hi[gi]) if plane_axis[gi] >= 0 else floor_box(xy_of(gi), lo[gi], hi[gi], c.box_margin_m)
                    for gi in range(n)]
         # a box that contains the origin (the user's feet or body) does not bound the polygon
-        contains_origin = np.array([contains(box, origin) for box in corners], bool)
+        stacked = np.stack(corners) if corners else np.zeros((0, 4, 2))
+        contains_origin = contains(stacked, origin)
         boxes = [corners[gi] for gi in np.flatnonzero(~contains_origin)]
+        gap = distance(stacked, origin)
         rel = centroid_abs[:, :2] - origin
         bearing = np.arctan2(rel[:, 1], rel[:, 0])
         obstacles = [
             Obstacle(centroid_camera=centroid_cam[gi], footprint_abs=corners[gi], height=float(top[gi]),
-                     distance=distance(corners[gi], origin), bearing=float(bearing[gi]))
+                     distance=float(gap[gi]), bearing=float(bearing[gi]))
             for gi in np.flatnonzero(~is_wall)
         ]
         seen = [corners[gi] for gi in np.flatnonzero(~is_wall)]

@@ -17,7 +17,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["ORIENTED_AREA_RATIO", "box_corners", "floor_box", "grown", "inside", "contains", "distance", "parallel", "covering", "bounds"]
+__all__ = ["ORIENTED_AREA_RATIO", "box_corners", "floor_box", "grown", "contains", "distance", "parallel", "covering", "bounds"]
 
 ORIENTED_AREA_RATIO = 0.97
 
@@ -67,23 +67,27 @@ def grown(box: np.ndarray, margin: float) -> np.ndarray:
     return _from_axes(origin, axes, np.full(2, -margin), lengths + margin)
 
 
-def inside(box: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """(n,) whether each of the ``points`` (n, 2) is strictly inside the rectangle ``box``."""
-    origin, axes, lengths = _axes(box)
-    s = (np.asarray(points, np.float64).reshape(-1, 2) - origin) @ axes.T
-    return np.all((s > 0) & (s < lengths), axis=1)
+def _in_frames(boxes: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The point ``p`` (2,) in the frame of each of the rectangles ``boxes`` (..., 4, 2), or the
+    points ``p`` (n, 2) in the frame of one rectangle (4, 2): coordinates along the first and
+    last edges from the first corner (..., 2), and the edges' lengths (..., 2)."""
+    edges = np.stack([boxes[..., 1, :] - boxes[..., 0, :], boxes[..., 3, :] - boxes[..., 0, :]], axis=-2)
+    lengths = np.sqrt(np.sum(edges * edges, axis=-1))
+    rel = np.asarray(p, np.float64) - boxes[..., 0, :]
+    return np.einsum("...ij,...j->...i", edges, rel) / np.maximum(lengths, 1e-12), lengths
 
 
-def contains(box: np.ndarray, p: np.ndarray) -> bool:
-    """Whether the point ``p`` (2,) is strictly inside the rectangle ``box``."""
-    return bool(inside(box, p)[0])
+def contains(boxes: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Whether the point ``p`` (2,) is strictly inside each of the rectangles ``boxes``
+    (..., 4, 2), or each of the points ``p`` (n, 2) inside the rectangle ``boxes`` (4, 2)."""
+    s, lengths = _in_frames(boxes, p)
+    return np.all((s > 0) & (s < lengths), axis=-1)
 
 
-def distance(box: np.ndarray, p: np.ndarray) -> float:
-    """Distance (m) from the point ``p`` (2,) to the rectangle ``box`` (0 inside)."""
-    origin, axes, lengths = _axes(box)
-    s = axes @ (np.asarray(p, np.float64) - origin)
-    return float(np.linalg.norm(s - np.clip(s, 0.0, lengths)))
+def distance(boxes: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Distance (m) from the point ``p`` (2,) to each of the rectangles ``boxes`` (..., 4, 2; 0 inside)."""
+    s, lengths = _in_frames(boxes, p)
+    return np.linalg.norm(s - np.clip(s, 0.0, lengths), axis=-1)
 
 
 def parallel(box: np.ndarray, other: np.ndarray, tol_rad: float) -> bool:

@@ -42,7 +42,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-from .boxes import bounds, contains, covering, distance, grown, inside, parallel
+from .boxes import bounds, contains, covering, distance, grown, parallel
 
 __all__ = ["BlindZoneMemory"]
 
@@ -92,7 +92,7 @@ class _FloorCells:
         b = np.floor(item.hi / self.cell_m).astype(np.int64) + 1
         i, j = np.meshgrid(np.arange(a[0], b[0]), np.arange(a[1], b[1]), indexing="ij")
         centres = (np.stack([i.ravel(), j.ravel()], axis=1) + 0.5) * self.cell_m
-        meets = inside(grown(item.box, self.cell_m / 2), centres)
+        meets = contains(grown(item.box, self.cell_m / 2), centres)
         if not meets.any():
             return 0.0
         ij = np.stack([i.ravel(), j.ravel()], axis=1)[meets] - self.origin
@@ -124,12 +124,14 @@ class BlindZoneMemory:
         floor points (absolute frame, m). Only boxes within ``reach_m`` of ``origin`` are
         remembered (the blind zone and a margin: what is farther is in view, or will be seen
         again before it can enter the blind zone)."""
-        fresh = [_Remembered(time_s, np.array(box, float)) for box in seen if distance(box, origin) <= reach_m]
+        near = distance(np.asarray(seen, float).reshape(-1, 4, 2), origin) <= reach_m
+        fresh = [_Remembered(time_s, np.array(box, float)) for box, ok in zip(seen, near) if ok]
         floor = _FloorCells(floor_xy, self.tolerance_m) if self._items else None
         tol = self.tolerance_m
         kept, grown_to = [], set()
-        for old in self._items:
-            if time_s - old.time_s > self.horizon_s or distance(old.box, origin) > reach_m:
+        near = distance(np.array([item.box for item in self._items]).reshape(-1, 4, 2), origin) <= reach_m
+        for old, ok in zip(self._items, near):
+            if time_s - old.time_s > self.horizon_s or not ok:
                 continue
             if floor.fraction(old) >= self.free_fraction:
                 continue  # seen to be floor now
