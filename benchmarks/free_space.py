@@ -46,7 +46,8 @@ the frames, stricter than a median), and the ms/frame median ≤ 15 (wall and CP
 without a pose); ``--json`` adds them under ``bars`` (the pair without a pose under
 ``single_frame.bars``).
 
-Usage: ``.venv/bin/python benchmarks/free_space.py [--seed N] [--frames N] [--pose odometry|truth] [--json]``.
+Usage: ``.venv/bin/python benchmarks/free_space.py [--seed N] [--frames N] [--trajectory T] [--scenes ...]
+[--pose odometry|truth] [--free-space KEY=VALUE ...] [--json]``.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -89,10 +91,10 @@ class _Pair:
     """One ``manhattan-floor`` and two ``free-space`` instances (rays to 10 m; rays cut at the
     sensed range) on the frames of one scene, with their scores and timings."""
 
-    def __init__(self):
+    def __init__(self, free_space: dict | None = None):
         self.mf = ManhattanFloor()
-        self.fs = FreeSpacePlugin()
-        self.fs_sensed = FreeSpacePlugin(FreeSpacePlugin.Config(sensed_depth_m=SENSED_RANGE_M))
+        self.fs = FreeSpacePlugin(FreeSpacePlugin.Config(**(free_space or {})))
+        self.fs_sensed = FreeSpacePlugin(FreeSpacePlugin.Config(**{**(free_space or {}), "sensed_depth_m": SENSED_RANGE_M}))
         for plugin in (self.mf, self.fs, self.fs_sensed):
             plugin.open()
         self.scores = {key: [] for key in ("iou", "unsafe", "iou_s", "unsafe_s", "floor_err", "manh_err")}
@@ -163,13 +165,14 @@ def _odometry():
     return odometry
 
 
-def run_scene(scene: str, seed: int, frames: int, trajectory: str, pose_source: str) -> dict:
+def run_scene(scene: str, seed: int, frames: int, trajectory: str, pose_source: str, free_space: dict | None = None) -> dict:
     """Both pairs on one scene's walk: ``single`` without a pose (the paper's per-frame figures)
     and ``posed`` with the ``pose`` of ``pose_source`` (``odometry``: dense-odometry run on the
-    frames, as the helmet profile; ``truth``: the sim's true motion, for diagnosis)."""
+    frames, as the helmet profile; ``truth``: the sim's true motion, for diagnosis);
+    ``free_space``: config fields for every free-space instance."""
     sensor = SimSensor(SimSensor.Config(scene=scene, seed=seed, trajectory=trajectory, frames=frames, depth_max=SENSED_RANGE_M))
     sensor.open()
-    single, posed = _Pair(), _Pair()
+    single, posed = _Pair(free_space), _Pair(free_space)
     odometry = _odometry() if pose_source == "odometry" else None
     T0 = None
     try:
@@ -233,17 +236,26 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", nargs="*", default=list(BUILTIN_SCENES), help="scenes to run")
     ap.add_argument("--pose", default="odometry", choices=["odometry", "truth"],
                     help="the pose of the posed pair: dense-odometry on the frames (the helmet profile) or the sim's true motion")
+    ap.add_argument("--free-space", action="append", default=[], metavar="KEY=VALUE",
+                    help="set a free-space config field (YAML value) for every instance, e.g. box_margin_m=0.02; repeatable")
     ap.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     args = ap.parse_args(argv)
+    free_space = {}
+    for item in args.free_space:
+        key, sep, value = item.partition("=")
+        if not sep or key not in FreeSpacePlugin.Config.model_fields:
+            ap.error(f"--free-space {item!r}: expected KEY=VALUE with KEY one of {', '.join(FreeSpacePlugin.Config.model_fields)}")
+        free_space[key] = yaml.safe_load(value)
 
     scenes, timing = {}, {"ms": [], "ms_pose": [], "cpu_ms": [], "cpu_ms_pose": [], "mf_cpu_ms": [], "mf_cpu_ms_pose": []}
-    print(f"seed {args.seed}, {args.frames or 'all'} frames per scene, trajectory {args.trajectory}, pose from {args.pose}")
+    print(f"seed {args.seed}, {args.frames or 'all'} frames per scene, trajectory {args.trajectory}, pose from {args.pose}"
+          + (f", free-space {free_space}" if free_space else ""))
     header = (f"{'scene':12s} {'n':>4s} {'IoU':>6s} {'unsafe99':>8s} {'IoU4.5':>7s} {'uns4.5':>7s} {'n>1%':>5s} {'floor°':>7s} "
               f"{'fl99°':>6s} {'manh°':>6s} {'mh99°':>6s}")
     timing_header = f"{'scene':12s} {'ms':>6s} {'cpu':>5s} {'ms(pose)':>8s} {'cpu(pose)':>9s} {'mf cpu':>6s} {'mf(pose)':>8s}"
     rows_posed, rows_single, rows_timing = [], [], []
     for name in args.scenes:
-        r = run_scene(name, args.seed, args.frames or None, args.trajectory, args.pose)
+        r = run_scene(name, args.seed, args.frames or None, args.trajectory, args.pose, free_space)
         for key in timing:
             timing[key] += r[key]
         medians = {key: _median(r.pop(key)) for key in list(timing)}
