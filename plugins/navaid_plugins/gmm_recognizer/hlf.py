@@ -12,7 +12,8 @@ HLF-1, co-planar with distance d (doorway): A and B vertical and coplanar, not a
     (d = the gap) and the patch is its own partner (Q_1[i, i]).
 HLF-2, parallel and face-to-face with distance d (hallway): A and B vertical, parallel, not
     coplanar, their normals (towards the viewer) opposite, overlapping along the corridor,
-    d = parallel-distance (the hallway's width).
+    d = parallel-distance (the hallway's width) to the largest such B (the corridor's other side
+    wall; a small parallel fragment nearer to A, e.g. a strip of mixed pixels, is not it).
 HLF-3, step-shape with distance d (stairway): A and C parallel, of the same orientation, near
     each other (plane-distance below ``STEP_NEAR_M``: joined by the riser or tread B between
     them) and offset by one step: horizontal A, C differ in height by d (the riser); vertical
@@ -32,9 +33,11 @@ HLF-4, parallelepiped-shape (box): A adjacent and perpendicular to B, meeting at
     edge, or a doorway jamb's 10–12 cm reveal, is no box face). Vector [O, A, H]. Our addition
     for a box seen from below its top (a cane's camera before a stack of boxes sees only their
     fronts): a vertical face at least ``FACE_M`` across, standing on the ground (lowest point
-    below ``STANDING_M``) or resting on a horizontal patch (its lower edge, the 2nd percentile of
+    below ``STANDING_M``), resting on a horizontal patch (its lower edge, the 2nd percentile of
     its heights, within ``REST_GAP_M`` of it and within ``OVERHANG_M`` of it horizontally: the top
-    of the box below it in a stack), lower than ``DOOR_BAND_M``'s top, whose upper edge is free
+    of the box below it in a stack) or with its foot below the view (:attr:`Patch.bottom_cut`:
+    its lower edge is the image's bottom border, so whether it stands on something is not seen;
+    a box close to a cane camera pitched a few degrees down, or below a head camera), lower than ``DOOR_BAND_M``'s top, whose upper edge is free
     (:attr:`Patch.free_top`), or at most ``BOX_SIDE_M`` wide with a free left or right edge
     (:attr:`Patch.free_sides`: a box seen face-on from close by, its top above the image, or a
     stack's front whose top is cut by the image), and not hanging over a horizontal patch B (HLF-5
@@ -225,7 +228,7 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
                         and a.normal @ b.normal < -0.8 and HALL_WIDTH_M[0] <= L[i, j] <= HALL_WIDTH_M[1]
                         and _overlap_along(a, b) > 0.2):
                     Q[1, i, j] = True
-                    if best is None or L[i, j] < L[i, best]:
+                    if best is None or b.A > patches[best].A:
                         best = j
             if best is not None:
                 found[2] = (L[i, best],)
@@ -288,7 +291,7 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
                         Q[3, i, j] = True
             if (not Q[3, i].any() and vertical[i] and not overhangs and (a.free_top or (a.free_sides and a.size[0] <= BOX_SIDE_M))
                     and a.size.min() >= FACE_M and a.H < DOOR_BAND_M[1]
-                    and (a.min_height < STANDING_M or _rests_on_horizontal(i, a, bottom, patches, horizontal, llf))):
+                    and (a.min_height < STANDING_M or a.bottom_cut or _rests_on_horizontal(i, a, bottom, patches, horizontal, llf))):
                 Q[3, i, i] = True
             if Q[3, i].any():
                 found[4] = ()

@@ -55,7 +55,9 @@ class Patch:
     ``FREE_TOP_JUMP_M`` — farther, or phase-wrapped — in most of its columns that the image's top
     border does not cut, see :func:`_free_top`), i.e. the surface ends there in space;
     ``free_sides`` (0–2): how many of its left and right image edges are depth edges (see
-    :func:`_free_side`).
+    :func:`_free_side`); ``bottom_cut``: its lower image edge is the image's bottom border (within
+    ``FREE_GAP_PX`` of it in at least half of its columns, see :func:`_bottom_cut`), i.e. the
+    surface goes on below the view and where it ends (on the ground or not) is not seen.
     """
 
     index: int
@@ -71,6 +73,7 @@ class Patch:
     size: np.ndarray
     free_top: bool
     free_sides: int
+    bottom_cut: bool = False
 
     @property
     def bf(self) -> np.ndarray:
@@ -92,10 +95,12 @@ def _edges(label, n, points, valid, jump, share, gap, reach):
     """For a label image (−1 = none, 0…n−1 = patch) and the grid's points (h, w, 3) and
     ``valid`` mask: the boundary mask (4-neighbourhood) and, per patch, whether its top edge and
     its left and right edges are free (see :class:`Patch`: :func:`_free_top` and
-    :func:`_free_side` say how)."""
+    :func:`_free_side` say how) and whether its lower edge is cut by the image's bottom border
+    (:func:`_bottom_cut`)."""
     h, w = label.shape
     boundary = np.zeros((h, w), np.bool_)
     top = np.full((n, w), h, np.int64)
+    bottom = np.full((n, w), -1, np.int64)
     left = np.full((n, h), w, np.int64)
     right = np.full((n, h), -1, np.int64)
     for v in range(h):
@@ -105,6 +110,7 @@ def _edges(label, n, points, valid, jump, share, gap, reach):
                 continue
             if v < top[k, u]:
                 top[k, u] = v
+            bottom[k, u] = v
             if u < left[k, v]:
                 left[k, v] = u
             right[k, v] = u
@@ -113,11 +119,13 @@ def _edges(label, n, points, valid, jump, share, gap, reach):
                 boundary[v, u] = True
     free_top = np.zeros(n, np.bool_)
     free_side = np.zeros((n, 2), np.bool_)
+    bottom_cut = np.zeros(n, np.bool_)
     for k in range(n):
+        bottom_cut[k] = _bottom_cut(bottom[k], h, gap)
         free_top[k] = _free_top(points, valid, top[k], h, jump, share, gap)
         free_side[k, 0] = _free_side(points, valid, left[k], -1, w, jump, share, gap, reach)
         free_side[k, 1] = _free_side(points, valid, right[k], 1, w, jump, share, gap, reach)
-    return boundary, free_top, free_side
+    return boundary, free_top, free_side, bottom_cut
 
 
 def _sample(points_grid: np.ndarray, pixels: np.ndarray, boundary: np.ndarray) -> np.ndarray:
@@ -154,6 +162,22 @@ def _free_top(points, valid, top, h, jump, share, gap):
     if inside == 0 or inside < 0.3 * columns:
         return False
     return free >= share * inside
+
+
+@numba.njit(cache=True, nogil=True)
+def _bottom_cut(bottom, h, gap):
+    """Whether a patch's lower edge is the image's bottom border: ``bottom`` its lowest row per
+    grid column (−1 where absent) is within ``gap`` rows of the last row in at least half of its
+    columns (the grid normals, hence the patches, stop a pixel or two short of the border)."""
+    columns = 0
+    cut = 0
+    for u in range(bottom.size):
+        if bottom[u] < 0:
+            continue
+        columns += 1
+        if bottom[u] >= h - 1 - gap:
+            cut += 1
+    return columns > 0 and 2 * cut >= columns
 
 
 @numba.njit(cache=True, nogil=True)
@@ -194,7 +218,7 @@ def make_patches(cloud: OrganisedCloud, segments: list[PlaneSegment], areas: lis
     label = np.full(cloud.shape, -1, np.int32)
     for i, seg in enumerate(segments):
         label.reshape(-1)[seg.pixels] = i
-    boundary, free_top, free_side = _edges(label, len(segments), cloud.points, cloud.valid, FREE_TOP_JUMP_M, FREE_TOP_SHARE,
+    boundary, free_top, free_side, bottom_cut = _edges(label, len(segments), cloud.points, cloud.valid, FREE_TOP_JUMP_M, FREE_TOP_SHARE,
                                            FREE_GAP_PX, FREE_REACH_PX)
     boundary = boundary.reshape(-1)
     out = []
@@ -209,5 +233,5 @@ def make_patches(cloud: OrganisedCloud, segments: list[PlaneSegment], areas: lis
         sample = _sample(grid, seg.pixels, boundary)
         lo, hi = np.percentile(sample @ plane_basis(n).T, [2, 98], axis=0)  # the extent is the boundary's
         out.append(Patch(i, n, offset, pts, sample, c, seg.pixels, O, areas[i], float(pts[:, 2].max()), hi - lo,
-                         bool(free_top[i]), int(free_side[i].sum())))
+                         bool(free_top[i]), int(free_side[i].sum()), bool(bottom_cut[i])))
     return out

@@ -20,7 +20,9 @@ at least ``min_area_m2`` large and
 at least ``MIN_AREA_SHARE`` as large as the largest (a small patch far below is a multipath
 artefact of a glossy floor) that no large patch that is not horizontal reaches more than
 ``FOOT_BELOW_M`` below (the ground is the lowest surface: a table top seen by a head camera above
-a hidden floor is not the ground when the wall behind it goes on down). Without such a patch the
+a hidden floor is not the ground when the wall behind it goes on down); else the largest smaller
+one (at least ``LANDING_AREA_M2``) as deep as those patches go (``FOOT_NOISE_M``): the floor at
+their foot, a strip of it beside a table a head camera looks down on. Without such a patch the
 camera is at least as high as the deepest point of those non-horizontal patches (usually the
 foot of a wall) when that exceeds ``default_height_m`` (a *bounded* ground), else it is assumed
 ``default_height_m`` above the ground (a choice: the paper measures Z in its registered map). With
@@ -51,6 +53,9 @@ MIN_AREA_SHARE = 0.3
 #: applied when a patch sloped like a flight is in view: a stairwell's flight and walls go down
 #: below the floor the user stands on.
 FOOT_BELOW_M = 0.3
+#: a horizontal patch smaller than ``min_area_m2`` is the ground when no larger one is and it lies
+#: at least as deep as the large non-horizontal patches go, less this range noise (m).
+FOOT_NOISE_M = 0.05
 #: the least area (m²) of the nearest horizontal patch taken for the landing the user stands on at
 #: the top of a stairway going down (a cane camera pitched down at the edge sees only a strip of
 #: it; the lower landing, taken for the ground instead, put the stairway above the ground).
@@ -106,6 +111,20 @@ def level_frame(up_camera: np.ndarray, camera_height: float, source: str) -> Lev
     x = fwd / np.linalg.norm(fwd)
     y = np.cross(z, x)
     return LevelFrame(np.stack([x, y, z]), float(camera_height), source)
+
+
+#: the deepest point of a patch is its ``FOOT_RANK``-th deepest (a few stray pixels set aside).
+FOOT_RANK = 5
+
+
+def _deepest(points: np.ndarray, up: np.ndarray) -> float:
+    """Depth below the camera (m) of a patch's ``FOOT_RANK``-th deepest point (camera frame
+    ``points``). Not a percentile: where a table hides the foot of the wall behind it, the wall
+    reaches the floor only in a narrow strip beside the table, and its 99th percentile of depth
+    was 0.1–0.2 m short of the floor (head cameras over tables)."""
+    depth = -(points @ up)
+    k = min(FOOT_RANK, depth.size)
+    return float(np.partition(depth, depth.size - k)[depth.size - k])
 
 
 def _steps_down(top: float, levels: list[float]) -> bool:
@@ -172,12 +191,15 @@ def ground_height(
         depth = -(sub @ up)
         if abs(c) < np.cos(HORIZONTAL_RAD):
             if a >= min_area_m2:
-                foot = max(foot, float(np.percentile(depth, 99)))
+                foot = max(foot, _deepest(pts, up))
             if _flight_like(pl, up, a):  # a horizontal patch never is
                 flights.append(pts)
             continue
-        h = pl[3] / c  # plane n·X + d = 0 ⇒ up·X = −d/c on it; the camera is h above it
-        levels.append(float(np.median(depth)))  # where its points are (a small patch's plane, extrapolated to the camera, is not)
+        # the camera's height above it where its points are: its plane extrapolated to the
+        # camera's foot is not (a far floor seen at a grazing angle fits a plane tilted 2–3° by
+        # the range noise, 0.1–0.2 m off below the camera; the floor is level, up is known)
+        h = float(np.median(depth))
+        levels.append(h)
         if h < min_drop_m or a < LANDING_AREA_M2:
             continue
         horizontal = sub + np.outer(depth, up)
@@ -194,6 +216,11 @@ def ground_height(
             if standing:
                 largest = max(areas[c[2]] for c in standing)
                 best = max((c for c in standing if areas[c[2]] >= MIN_AREA_SHARE * largest), key=lambda c: c[1])
+            elif foot > 0.0:
+                # no large patch is the ground: a smaller one as deep as the walls go is the floor
+                # at their foot (a head camera over a table sees only a strip of floor beside it)
+                at_foot = [c for c in candidates if c[1] >= foot - FOOT_NOISE_M]
+                best = max(at_foot, key=lambda c: areas[c[2]], default=None)
     if floor is not None:
         return float(floor.plane_camera[3]), None if best is None else best[2], "floor"
     if best is None:
