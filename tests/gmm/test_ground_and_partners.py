@@ -117,3 +117,26 @@ def test_hallway_partner_is_the_other_side_wall_not_a_nearer_fragment():
     hlf = extract_hlf(patches, compute_llf(patches), None, "assumed")
     assert hlf.Q[1, 0, 1] and hlf.Q[1, 0, 2]  # both are face-to-face with it
     assert abs(hlf.vectors[0][2][3] - 1.8) < 1e-6
+
+
+def _wall_piece(index: int, y0: float, y1: float) -> Patch:
+    """A piece of a wall 3 m ahead (level frame, x forward) from ``y0`` to ``y1`` along it, standing
+    on the floor, 1.5 m of it in view, one free side (the opening beside it)."""
+    ys, zs = np.meshgrid(np.linspace(y0, y1, 9), np.linspace(0.02, 1.5, 11))
+    pts = np.stack([np.full(ys.size, 3.0), ys.ravel(), zs.ravel()], 1)
+    return Patch(index, np.array([-1.0, 0.0, 0.0]), 3.0, pts, pts, pts.mean(axis=0), np.arange(len(pts)), np.pi / 2,
+                 1.5 * (y1 - y0), 1.5, np.array([y1 - y0, 1.48]), False, 1)
+
+
+def test_a_wall_piece_beside_a_doorway_is_no_box_face():
+    """A 0.3 m piece of wall beside a 0.9 m opening, coplanar with the wall on the opening's other
+    side: co-planar with distance d (HLF-1, a doorway), and its free side is the opening's jamb,
+    so it has no free-edge parallelepiped-shape; alone (no coplanar partner) it has."""
+    jamb, other = _wall_piece(0, 0.45, 0.75), _wall_piece(1, -1.95, -0.45)
+    patches = [jamb, other]
+    hlf = extract_hlf(patches, compute_llf(patches), None, "patch")
+    assert 1 in hlf.vectors[0] and abs(hlf.vectors[0][1][3] - 0.9) < 0.05
+    assert 4 not in hlf.vectors[0]
+    alone = [jamb]
+    hlf = extract_hlf(alone, compute_llf(alone), None, "patch")
+    assert 4 in hlf.vectors[0]

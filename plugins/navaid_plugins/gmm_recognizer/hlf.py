@@ -43,7 +43,9 @@ HLF-4, parallelepiped-shape (box): A adjacent and perpendicular to B, meeting at
     stack's front whose top is cut by the image), and not hanging over a horizontal patch B (HLF-5
     with d2 below ``OVERHANG_M`` and A's lower edge — the 2nd percentile of its heights — at least
     ``REST_GAP_M`` above B: a monitor's screen 12 cm above its desk also has free edges, while a
-    box face resting on the floor is side-above it too, 2–5 cm up by the range noise); Q_4[i, i].
+    box face resting on the floor is side-above it too, 2–5 cm up by the range noise), nor
+    co-planar with distance d (HLF-1: a piece of a wall beside a doorway, whose free side is the
+    opening's jamb, not a box's edge); Q_4[i, i].
     "Hanging over" also keeps A from being a riser (HLF-3).
 HLF-5, side-above with distances d1, d2 (monitor): vertical A entirely above horizontal B;
     d1 = A's projection-distance to B (m; ``ABOVE_D1_M``: from 2 cm, as a screen's stand reaches
@@ -289,7 +291,7 @@ def extract_hlf(patches: list[Patch], llf: LLF, ground_index: int | None, ground
                         and a.size.min() >= FACE_M and b.size.min() >= FACE_M):
                     if a.distance_to_plane(b.centroid) < -CONVEX_M and b.distance_to_plane(a.centroid) < -CONVEX_M:
                         Q[3, i, j] = True
-            if (not Q[3, i].any() and vertical[i] and not overhangs and (a.free_top or (a.free_sides and a.size[0] <= BOX_SIDE_M))
+            if (not Q[3, i].any() and vertical[i] and not overhangs and 1 not in found and (a.free_top or (a.free_sides and a.size[0] <= BOX_SIDE_M))
                     and a.size.min() >= FACE_M and a.H < DOOR_BAND_M[1]
                     and (a.min_height < STANDING_M or a.bottom_cut or _rests_on_horizontal(i, a, bottom, patches, horizontal, llf))):
                 Q[3, i, i] = True
