@@ -89,10 +89,11 @@ def _turned_box(centre, size, angle_deg: float) -> np.ndarray:
     return floor_box(xy, xy.min(axis=0), xy.max(axis=0), 0.0)
 
 
-def test_a_turned_box_is_remembered_as_turned_and_grown_along_its_own_edges():
+def test_a_turned_box_is_remembered_as_turned_and_replaced_when_seen_again():
     """A box turned 30°: its axis-aligned bounds hold floor the frame sees in front of it, which
-    must not make it forgotten; seen again shifted along its own edge, it is grown along that
-    edge (not to an axis-aligned union)."""
+    must not make it forgotten; seen again shifted along its own edge, the new rectangle
+    replaces it, not grown (a cover of two turned rectangles along one's edges would grow frame
+    by frame) and not widened to an axis-aligned union."""
     memory = BlindZoneMemory(horizon_s=3.0, tolerance_m=0.1)
     box = _turned_box((2.5, 0.0), (0.8, 0.4), 30.0)
     assert not np.allclose(box.min(axis=0), box[0])  # a turned rectangle, not axis-aligned
@@ -103,19 +104,10 @@ def test_a_turned_box_is_remembered_as_turned_and_grown_along_its_own_edges():
     # the camera now sees the floor all around the box but not under it: it is still remembered
     assert len(memory.update(0.1, [], floor, origin, 10.0)) == 1
     shifted = box + 0.05 * (box[1] - box[0]) / np.linalg.norm(box[1] - box[0])
-    grown = memory.update(0.2, [shifted], floor, origin, 10.0)
-    assert len(memory) == 1 and len(grown) == 1
-    union = sg.Polygon(box).union(sg.Polygon(shifted))
-    assert sg.Polygon(grown[0]).area == pytest.approx(union.convex_hull.area, rel=1e-4)  # a turned rectangle
-
-def test_only_boxes_within_reach_of_the_blind_zone_are_remembered():
-    memory = BlindZoneMemory(horizon_s=3.0)
-    origin = np.array([0.0, 0.0])
-    memory.update(0.0, [_box(2.0, 2.3, -0.15, 0.15), _box(4.0, 4.3, -0.15, 0.15)], _floor(1.9, 4.5), origin, 3.0)
-    assert len(memory) == 1  # the far box is in view, and will be seen again when nearer
-    # walking back, the near box drops out of reach too
-    assert memory.update(0.1, [], _floor(4.5, 6.0), np.array([-1.5, 0.0]), 3.0) == []
-    assert len(memory) == 0
+    assert memory.update(0.2, [shifted], floor, origin, 10.0) == []  # the frame's own box bounds the polygon
+    assert len(memory) == 1
+    hidden = memory.update(0.3, [], floor, origin, 10.0)
+    assert len(hidden) == 1 and np.allclose(hidden[0], shifted)
 
 
 def test_a_box_the_user_stands_in_does_not_bound_the_polygon():

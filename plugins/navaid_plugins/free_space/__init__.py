@@ -73,7 +73,7 @@ class FreeSpaceConfig(PluginConfig):
     floor_tol_m: float = Field(0.05, gt=0.0, le=0.3, description="a point within this height of the floor is floor (m at zero depth, 0–0.3)")
     floor_tol_z2: float = Field(0.003, ge=0.0, le=0.05, description="growth of the floor tolerance with depth² (m/m², 0–0.05)")
     head_margin_m: float = Field(0.3, ge=0.0, le=2.0, description="points higher than the camera (head) + this are out of reach, not obstacles (m, 0–2; the paper's 0.5 m would make a 2.05 m door lintel close the doorway for a 1.65 m camera)")
-    box_margin_m: float = Field(0.03, ge=0.0, le=0.5, description="grow every obstacle box by this on each side (m, 0–0.5)")
+    box_margin_m: float = Field(0.01, ge=0.0, le=0.5, description="grow every obstacle box by this on each side (m, 0–0.5; the box of a group's points already reaches past the surface by their noise; 0.03 m closed the 0.2–0.3 m gaps between boxes seen from 2–4 m, the guidance keeps its own clearance)")
     max_range_m: float = Field(10.0, gt=0.5, le=50.0, description="rays that meet no box end at this range (m, 0.5–50)")
     sensed_depth_m: float | None = Field(None, gt=0.5, le=20.0, description="the depth sensor's range along its optical axis (m, 0.5–20): the polygon also ends where the floor lies deeper than this (a structured-light camera's floor stops at a line across the view, not at a circle); none: rays end at max_range_m only, as the paper")
     arc_step_deg: float = Field(2.0, gt=0.1, le=15.0, description="vertex spacing along the maximum-range arc (deg, 0.1–15)")

@@ -8,18 +8,25 @@ box up to 1.8 times its own area, whose corners stick out into free floor in fro
 choice where the paper is silent: the turned rectangle is taken when it covers less than
 ``ORIENTED_AREA_RATIO`` of the axis-aligned box's area (both grown by the margin: a 0.5 m box
 turned more than ~1°; the clusters of axis-aligned boxes in the sim's scenes give 0.99–1.0), so
-an axis-aligned cluster keeps the paper's box, not a rectangle tilted by its noise. Both
-contain every point of the cluster.
+an axis-aligned cluster keeps the paper's box, not a rectangle tilted by its noise; and only
+when at most ``OUTSIDE_FRACTION`` of the rectangle lies outside the axis-aligned box: the
+minimum-area rectangle of an L-shaped cluster (a drop's edge joined to the foot of a wall) is a
+diagonal one, smaller, but reaching out of the axis-aligned box into free floor (stairs-down
+seed 21: 1 × 2 m at 37°, 31–42 % outside; turned boxes in the sim's clutter: ≤ 5 %).
+Both contain every point of the cluster.
 """
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
+from shapely.geometry import Polygon
+from shapely.geometry import box as shapely_box
 
-__all__ = ["ORIENTED_AREA_RATIO", "box_corners", "floor_box", "grown", "contains", "distance", "parallel", "covering", "bounds"]
+__all__ = ["ORIENTED_AREA_RATIO", "OUTSIDE_FRACTION", "box_corners", "floor_box", "grown", "contains", "distance", "axis_aligned", "bounds"]
 
 ORIENTED_AREA_RATIO = 0.97
+OUTSIDE_FRACTION = 0.10
 
 
 def box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -48,17 +55,22 @@ def floor_box(xy: np.ndarray, lo: np.ndarray, hi: np.ndarray, margin: float) -> 
     aligned = box_corners(lo, hi)
     if len(xy) < 3:
         return aligned
-    rect = cv2.minAreaRect(np.ascontiguousarray(xy, np.float32))  # ((cx, cy), (w, h), angle)
-    w, h = rect[1]
+    (cx, cy), (w, h), angle = cv2.minAreaRect(np.ascontiguousarray(xy, np.float32))
     if (w + 2 * margin) * (h + 2 * margin) >= ORIENTED_AREA_RATIO * float(np.prod(hi - lo)):
         return aligned
-    return grown(_counter_clockwise(cv2.boxPoints(rect).astype(np.float64)), margin)
-
-
-def _counter_clockwise(box: np.ndarray) -> np.ndarray:
-    """``box`` with its corners in counter-clockwise order."""
-    d1, d2 = box[1] - box[0], box[2] - box[1]
-    return box if d1[0] * d2[1] - d1[1] * d2[0] > 0 else box[::-1].copy()
+    # the rectangle from its centre, sides and angle (collinear points give a side of 0: kept
+    # as 1 mm, so the box has two edge directions)
+    a = np.deg2rad(angle)
+    axes = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
+    half = np.maximum([w, h], 1e-3) / 2.0 + margin
+    turned = _from_axes(np.array([cx, cy]) - half @ axes, axes, np.zeros(2), 2.0 * half)
+    # a turned box's rectangle lies within its axis-aligned box but for slivers (≤ 5 % of its
+    # area in the sim's clutter); an L of two aligned pieces (a drop's edge and a wall's foot)
+    # has a smaller diagonal rectangle, 30–40 % of it out in the free floor
+    rect = Polygon(turned)
+    if rect.difference(shapely_box(*lo, *hi)).area > OUTSIDE_FRACTION * rect.area:
+        return aligned
+    return turned
 
 
 def grown(box: np.ndarray, margin: float) -> np.ndarray:
@@ -90,19 +102,9 @@ def distance(boxes: np.ndarray, p: np.ndarray) -> np.ndarray:
     return np.linalg.norm(s - np.clip(s, 0.0, lengths), axis=-1)
 
 
-def parallel(box: np.ndarray, other: np.ndarray, tol_rad: float) -> bool:
-    """Whether the two rectangles' edges are parallel within ``tol_rad`` (rad; modulo 90°)."""
-    a = [np.arctan2(*(b[1] - b[0])[::-1]) for b in (box, other)]
-    diff = (a[0] - a[1]) % (np.pi / 2)
-    return bool(min(diff, np.pi / 2 - diff) <= tol_rad)
-
-
-def covering(box: np.ndarray, other: np.ndarray) -> np.ndarray:
-    """The rectangle with ``box``'s edge directions that covers both ``box`` and ``other``
-    (for axis-aligned boxes: their axis-aligned union)."""
-    origin, axes, _ = _axes(box)
-    s = (np.vstack([box, other]) - origin) @ axes.T
-    return _from_axes(origin, axes, s.min(axis=0), s.max(axis=0))
+def axis_aligned(box: np.ndarray) -> bool:
+    """Whether the rectangle ``box`` is an axis-aligned box (of :func:`box_corners`)."""
+    return bool(box[0, 1] == box[1, 1] and box[1, 0] == box[2, 0])
 
 
 def bounds(box: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -13,13 +13,13 @@ remembered box is forgotten when
    and a margin (``reach_m``: farther boxes are in view, and are seen again before they can
    enter the blind zone; so the memory stays small);
 2. it and a box of this frame, each grown by ``tolerance_m`` on every side, cover ≥ 90 % of
-   each other: the same obstacle seen again (the new box replaces it, grown to the old one's
-   extent along the new box's edges: a box whose end leaves the image a little each frame, as
-   the user nears it, would otherwise shrink by a few centimetres a frame and keep matching;
-   cluttered seed 9's box stack lost 0.3 m of its near face's width that way; only when the
-   two boxes' edges are parallel within 2°: the rectangle of a turned box, seen partly, turns
-   by a few degrees from frame to frame, and covering a turned rectangle along the new one's
-   edges would grow it each frame, without bound);
+   each other: the same obstacle seen again (the new box replaces it; when both are
+   axis-aligned, grown to the old one's extent: a box whose end leaves the image a little each
+   frame, as the user nears it, would otherwise shrink by a few centimetres a frame and keep
+   matching; cluttered seed 9's box stack lost 0.3 m of its near face's width that way. Not a
+   turned rectangle: seen partly, it turns by a few degrees from frame to frame, and a cover
+   along the new one's edges would grow each frame, without bound: stairs-down 21's drop edge
+   became a 1 × 2 m rectangle at 37° that way);
 3. or this frame has floor points (``free_fraction``, 50 %) in at least half of its ``tolerance_m``
    cells: the view sees floor there (an obstacle that moved, or the edge of floor that was
    only unseen, is forgotten).
@@ -42,11 +42,10 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-from .boxes import bounds, contains, covering, distance, grown, parallel
+from .boxes import axis_aligned, bounds, box_corners, contains, distance, grown
 
 __all__ = ["BlindZoneMemory"]
 
-_PARALLEL_RAD = np.deg2rad(2.0)  # a box seen again is grown to the old extent when their edges agree this well
 
 
 @dataclass
@@ -138,13 +137,12 @@ class BlindZoneMemory:
             same = [k for k, new in enumerate(fresh) if _same_box(old, new, tol)]
             if not same:
                 kept.append(old)
-            for k in same:  # seen again: the new box, grown to the old one's extent
-                if not parallel(fresh[k].box, old.box, _PARALLEL_RAD):
-                    continue  # along the new box's edges a turned old box would inflate it, frame by frame
-                cover = covering(fresh[k].box, old.box)
-                if not np.allclose(cover, fresh[k].box, rtol=0.0, atol=1e-9):
-                    fresh[k] = _Remembered(time_s, cover)
-                    grown_to.add(k)
+            for k in same:  # seen again: the new box, grown to the old one's extent (axis-aligned boxes)
+                if axis_aligned(fresh[k].box) and axis_aligned(old.box):
+                    lo, hi = np.minimum(fresh[k].lo, old.lo), np.maximum(fresh[k].hi, old.hi)
+                    if np.any(lo < fresh[k].lo) or np.any(hi > fresh[k].hi):
+                        fresh[k] = _Remembered(time_s, box_corners(lo, hi))
+                        grown_to.add(k)
         self._items = fresh + kept
         bounding = kept + [fresh[k] for k in sorted(grown_to)]
         return [item.box for item in bounding if not contains(item.box, origin)]
