@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 import shapely.geometry as sg
 
 from navaid.metrics.polygon import polygon_area, polygon_iou
-from navaid_plugins.free_space.boxes import box_corners, floor_box
+from navaid_plugins.free_space.boxes import ORIENTED_AREA_RATIO, box_corners, floor_box
 from navaid_plugins.free_space.polygon import cast_rays, free_space_polygon
 
 HALF_FOV = np.deg2rad(29.0)
@@ -93,6 +94,20 @@ def test_a_turned_cluster_gets_its_turned_rectangle_an_aligned_one_its_aligned_b
         else:
             assert shape.area == pytest.approx(expected_area, rel=0.02)  # not the 1.5× larger aligned box
             assert shape.area < 0.7 * float(np.prod(hi - lo))
+
+
+def test_an_l_shaped_cluster_keeps_its_aligned_box():
+    """A drop's edge (along y) joined to the foot of a side wall (along x), as on stairs-down
+    seed 21: the minimum-area rectangle is a smaller diagonal one reaching out into the free
+    floor; the axis-aligned box is kept."""
+    rng = np.random.default_rng(1)
+    edge = np.column_stack([4.5 + rng.normal(0, 0.03, 150), rng.uniform(-0.7, 0.72, 150)])
+    foot = np.column_stack([rng.uniform(4.5, 5.65, 200), 0.87 + rng.normal(0, 0.005, 200)])
+    xy = np.vstack([edge, foot])
+    lo, hi = xy.min(axis=0) - 0.01, xy.max(axis=0) + 0.01
+    _, (w, h), angle = cv2.minAreaRect(xy.astype(np.float32))
+    assert (w + 0.02) * (h + 0.02) < ORIENTED_AREA_RATIO * np.prod(hi - lo) and 20 < abs(angle) < 70  # smaller, diagonal
+    np.testing.assert_array_equal(floor_box(xy, lo, hi, 0.01), box_corners(lo, hi))
 
 def test_vertices_run_clockwise_from_the_left_fov_edge():
     boxes = _boxes([((3, -0.5), (4, 0.5)), ((6, 1), (6.5, 2))])
