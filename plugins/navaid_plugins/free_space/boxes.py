@@ -51,7 +51,8 @@ def _from_axes(origin: np.ndarray, axes: np.ndarray, lo: np.ndarray, hi: np.ndar
 def floor_box(xy: np.ndarray, lo: np.ndarray, hi: np.ndarray, margin: float) -> np.ndarray:
     """The floor box of a cluster's points ``xy`` (n, 2) whose axis-aligned extent grown by
     ``margin`` (m) is [``lo``, ``hi``]: that box, or the minimum-area rectangle grown by
-    ``margin`` where it is smaller than ``ORIENTED_AREA_RATIO`` of it (module docstring)."""
+    ``margin`` where it is smaller than ``ORIENTED_AREA_RATIO`` of it and lies within it but for
+    ``OUTSIDE_FRACTION`` of its area (module docstring)."""
     aligned = box_corners(lo, hi)
     if len(xy) < 3:
         return aligned
