@@ -71,3 +71,13 @@ def test_wall_gmm_caps_area_and_height():
     assert float(g.log_density(big)[0]) == float(g.log_density(np.array([np.pi / 2, *g.caps[1:]]))[0])
     assert clf.classify(big, {}).cls == "wall"
     assert np.isinf(clf.gmms["ground"].caps[2])  # a ground's height is not capped
+
+
+def test_table_gmm_caps_area_only():
+    """The table GMM evaluates the HLF-6 vector's A capped at its training's 90th percentile (a
+    top larger than most training tops is no less a table top); O, H and d are not capped."""
+    g = load_model().gmms["table"]
+    assert np.isfinite(g.caps[1]) and np.isinf(g.caps[[0, 2, 3]]).all()
+    top = np.array([0.0, 3 * g.caps[1], 0.72, 0.72])
+    assert float(g.log_density(top)[0]) == float(g.log_density(np.array([0.0, g.caps[1], 0.72, 0.72]))[0])
+    assert float(g.log_density(top)[0]) > g.log_p_min

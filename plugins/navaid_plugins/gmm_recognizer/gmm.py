@@ -14,13 +14,15 @@ ground truth is the majority label of its pixels, so a few training vectors are 
 merely overlap an O_k object, and the very smallest density would let a complex GMM accept almost
 any vector with its HLF (our choice). A patch is an O_k-plane when p_k(x|λ) > p_min^k. A complex classification overrides an elementary one; among
 several complex (or elementary) classes the one whose log p_k(x) − log p_min^k is largest wins
-(the paper does not say; our choice). The wall GMM reads A and H, the ground GMM A, capped at
-the 90th percentile of their training vectors (``caps``, applied when the density is evaluated,
-for p_min too; the GMM is fitted on the vectors as they are; our choice): a plane larger or
-taller than most training walls (a whole wall seen from the head, 6–8 m² and 2.5 m high) is no
-less a wall, but the density's thin tail would reject it; a ground's height is not capped (a
-table top is not the ground) and the complex GMMs keep their features uncapped (a box face's
-size is what tells it from a wall). Densities are evaluated with numpy (scikit-learn
+(the paper does not say; our choice). The wall GMM reads A and H, the ground GMM A and the
+table GMM A, capped at the 90th percentile of their training vectors (``caps``, applied when the
+density is evaluated, for p_min too; the GMM is fitted on the vectors as they are; our choice): a
+plane larger or taller than most training walls (a whole wall seen from the head, 6–8 m² and
+2.5 m high) is no less a wall, nor is a top larger than most training tops (the issue's tops
+reach 1.8 × 1.8 m, but 90 % of the training tops show less than 1.21 m², so a 2.2 m² top lay
+in the table GMM's thin A tail) less a table top; a ground's height is not capped (a table top is not
+the ground), nor are the table's height and distance d, and the other complex GMMs keep their
+features uncapped (a box face's size is what tells it from a wall). Densities are evaluated with numpy (scikit-learn
 is only needed for training).
 """
 
@@ -38,9 +40,9 @@ CLASSES = ("doorway", "hallway", "stairway", "parallelepiped", "monitor", "table
 CLASS_HLF = {"doorway": 1, "hallway": 2, "stairway": 3, "parallelepiped": 4, "monitor": 5, "table": 6, "ground": 0, "wall": 0}
 COMPLEX = CLASSES[:6]
 QUANTILES = 101
-#: the BF dimensions capped for the elementary GMMs (A = 1, H = 2: ground its area, wall both), and
+#: the feature dimensions capped (A = 1, H = 2: ground its area, wall both, table its HLF-6 A), and
 #: the training quantile of the caps.
-CAPPED_DIMS = {"ground": (1,), "wall": (1, 2)}
+CAPPED_DIMS = {"ground": (1,), "wall": (1, 2), "table": (1,)}
 CAP_QUANTILE = 0.9
 
 
