@@ -14,8 +14,8 @@ truth-metrics.collisions: 0
 truth-metrics.floor_err_deg_max: 0.0304531332253487
 truth-metrics.floor_err_deg_median: 0.014581053085598665
 truth-metrics.frames_scored: 40
-truth-metrics.iou_median: 0.9733897057587366
-truth-metrics.iou_min: 0.9703256833239146
+truth-metrics.iou_median: 0.9904118877660988
+truth-metrics.iou_min: 0.9883486770390163
 truth-metrics.manhattan_err_deg_max: 0.031127996715678685
 truth-metrics.manhattan_err_deg_median: 0.01600516124534973
-truth-metrics.unsafe_p99: 0.0001814504290329877
+truth-metrics.unsafe_p99: 0.00038721149317818226
