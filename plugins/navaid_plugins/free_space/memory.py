@@ -18,8 +18,8 @@ remembered box is forgotten when
    frame, as the user nears it, would otherwise shrink by a few centimetres a frame and keep
    matching; cluttered seed 9's box stack lost 0.3 m of its near face's width that way. Not a
    turned rectangle: seen partly, it turns by a few degrees from frame to frame, and a cover
-   along the new one's edges would grow each frame, without bound: stairs-down 21's drop edge
-   became a 1 × 2 m rectangle at 37° that way);
+   along the new one's edges would grow each frame, without bound: a 0.52 m box on cluttered
+   seed 2 grew to 0.77 × 0.79 m that way);
 3. or this frame has floor points (``free_fraction``, 50 %) in at least half of its ``tolerance_m``
    cells: the view sees floor there (an obstacle that moved, or the edge of floor that was
    only unseen, is forgotten).
