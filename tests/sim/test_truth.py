@@ -9,9 +9,11 @@ import math
 import numpy as np
 import pytest
 import shapely
+import yaml
 from shapely.geometry import LineString, Point, Polygon
 
-from navaid_plugins.sim import make_scene
+from navaid_plugins.sim import SimConfig, SimSensor, builtin, make_scene
+from navaid_plugins.sim.scene_yaml import dump_scene
 from navaid_plugins.sim.scene import CLASS_NAMES
 from navaid_plugins.sim.trajectory import PathWalk
 from navaid_plugins.sim.truth import MAX_RANGE_M, SceneTruth, ViewTruth, depth_limit_line
@@ -222,3 +224,46 @@ def test_sensed_free_space_ends_at_the_depth_range(straight_frames):
         beyond.append(ahead.max() - (depth_max + T[2, 2] * T[2, 3]) / np.hypot(*T[:2, 2]))
     assert np.median(deepest) == pytest.approx(depth_max, abs=1e-6)
     assert np.median(beyond) > 0.2
+
+def _builder_scene(name: str, seed: int):
+    """The builder's scene for ``seed`` before :func:`build` clears the start's blind zone."""
+    key = sum(ord(c) * 31**i for i, c in enumerate(name)) & 0xFFFFFFFF
+    rng = np.random.default_rng([seed, key])
+    return builtin.BUILTIN_SCENES[name](rng, builtin._Style(rng, False), 1.0)
+
+
+def _pixels_of_items(scene, tmp_path) -> dict[int, int]:
+    """{item index: its pixels in the first frame} of ``scene`` seen by the default head camera
+    (the scene written as a YAML file and walked by the sim sensor, noise off)."""
+    path = tmp_path / f"{scene.name}.yaml"
+    path.write_text(yaml.safe_dump(dump_scene(scene), sort_keys=False))
+    labels = SimSensor(SimConfig(scene=str(path), trajectory="straight", noise=False)).frame_at(0).truth["labels"]
+    counts = np.bincount(np.asarray(labels).ravel(), minlength=256)
+    return {k: int(counts[i]) for k, (i, _) in scene.item_label_ids().items() if i}
+
+
+@pytest.mark.parametrize("name, seed", [("corridor", 13), ("corridor", 22), ("cluttered", 80), ("office", 102)])
+def test_the_start_blind_zone_is_cleared_of_obstacles_no_frame_shows(name, seed, tmp_path):
+    """A builder's obstacle standing below the start view's bottom row is in no pixel of the
+    first frame and is left out of the built scene; every obstacle left in the start's view
+    wedge within the blind zone's reach shows in the first frame (the geometric rule agrees with
+    the renderer)."""
+    raw, built = _builder_scene(name, seed), make_scene(name, seed)
+    hidden = [k for k, item in enumerate(raw.items) if builtin.hidden_at_start(item, raw.start)]
+    assert len(hidden) == 1 and len(built.items) == len(raw.items) - 1
+    assert raw.items[hidden[0]] not in built.items
+    pixels = _pixels_of_items(raw, tmp_path)
+    assert pixels.get(hidden[0], 0) == 0, f"{raw.items[hidden[0]].name} shows in {pixels[hidden[0]]} pixels"
+    sx, sy, _ = built.start
+    near = Polygon([(sx, sy), (sx + 2.2, sy - 2.2 * math.tan(builtin.HALF_FOV_RAD)), (sx + 2.2, sy + 2.2 * math.tan(builtin.HALF_FOV_RAD))])
+    pixels = _pixels_of_items(built, tmp_path)
+    for k, item in enumerate(built.items):
+        if item.role == "obstacle" and item.label and near.intersection(Polygon(item.footprint())).area > 0.01:
+            assert pixels[k] > 0, f"{item.name} in the start's blind zone shows in no pixel"
+
+
+def test_most_scenes_keep_every_item():
+    """Clearing the start's blind zone leaves the builders' scenes of seeds 0–9 as drawn."""
+    for seed in range(10):
+        for name in SCENES:
+            assert make_scene(name, seed).items == _builder_scene(name, seed).items, (name, seed)

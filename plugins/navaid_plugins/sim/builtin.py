@@ -6,6 +6,19 @@ a ceiling, a start pose facing +x, the paths ``straight``, ``turn`` (a 90° left
 turn) and ``loop`` (closed, counter-clockwise, starting mid-edge heading +x), and named destinations for the floorplan. Paths keep at least 0.45 m from walls and obstacles
 except through doorways (half the door's width, ≥ 0.35 m).
 
+The start's blind zone is clear: no obstacle stands in the view of the default head camera at
+the start (1.65 m up, pitched 15° down, 640×480 at 525 px: the sim sensor's defaults) entirely
+below the image's bottom row. The camera first sees the floor ~2.0 m ahead; a box nearer than
+that and lower than the bottom row (a 0.4 m box 1.4 m ahead) is in no pixel of the first frame,
+and while the walker goes on ahead it only sinks further below the view. No camera-based method
+can know it, yet it sits in the free-space polygon's blind zone (from the user's floor point to
+the first floor seen, which the polygon takes as free) with its 2D shadow. Such an obstacle,
+drawn by a builder, is left out (:func:`clear_start_blind_zone`; the view wedge widened by 4° for
+the head's yaw sway); the random draws are the same, so the other items stay as they were.
+Seeds 0–199 lose one box in 15 of their 1400 scenes; rendered, none of the 15 is in a pixel of
+the first 3 s of its straight or turn walk (one comes into view on a loop, three on a
+look-around). Scene files (YAML) are taken as written.
+
 * ``corridor``: a rectangular ring of hallways (1.2–2.5 m wide) around a central block, a side
   room through a doorway; the loop is 20–36 m long.
 * ``office``: a room with desks (some with monitors), chairs, cabinets, a window and a doorway
@@ -19,15 +32,17 @@ except through doorways (half the door's width, ≥ 0.35 m).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Callable
 
 import numpy as np
+from shapely.geometry import Polygon
 
 from . import builders as b
 from .scene import Item, Path2D, Scene
 
-__all__ = ["BUILTIN_SCENES", "build"]
+__all__ = ["BUILTIN_SCENES", "build", "clear_start_blind_zone", "hidden_at_start"]
 
 THICKNESS = 0.12
 RICH_WALLS = ("poster", "brick", "plaster", "poster-green", "plaster-blue")
@@ -408,6 +423,42 @@ def cluttered(rng: np.random.Generator, style: _Style, clutter: float) -> Scene:
     )
 
 
+# the default head camera of the sim sensor (SimConfig's camera_height, pitch_deg; RGBD_INTRINSICS)
+HEAD_HEIGHT_M = 1.65
+BOTTOM_ROW_DEPRESSION_RAD = math.radians(15.0) + math.atan(240.0 / 525.0)  # the image's bottom row below horizontal
+HALF_FOV_RAD = math.atan(320.0 / 525.0)  # half the horizontal field of view
+SWAY_RAD = math.radians(4.0)  # margin of the view wedge for the head's yaw sway
+
+
+def hidden_at_start(item: Item, start) -> bool:
+    """Whether the obstacle ``item`` stands in the default head camera's horizontal view wedge
+    at ``start`` (x, y, yaw; widened by 4°) and, where it does, entirely below the image's bottom
+    row: a point u metres ahead (along the start's heading) at height z is in
+    view when z ≥ h − u·tan β (h = 1.65 m, β = the bottom row's depression, 39.6°), at any lateral
+    offset, since the bottom row's plane of sight contains the lateral direction. Items sunk into
+    the floor (a stairwell) show as missing floor and are never hidden."""
+    if item.role != "obstacle" or item.z_min < -1e-6:
+        return False
+    sx, sy, yaw = (float(v) for v in start)
+    reach = HEAD_HEIGHT_M / math.tan(BOTTOM_ROW_DEPRESSION_RAD) + 0.5  # beyond it every height is in view
+    half = HALF_FOV_RAD + SWAY_RAD
+    fwd, left = np.array([math.cos(yaw), math.sin(yaw)]), np.array([-math.sin(yaw), math.cos(yaw)])
+    far = reach / math.cos(half)
+    wedge = Polygon([(sx, sy), (sx, sy) + far * (math.cos(half) * fwd - math.sin(half) * left),
+                     (sx, sy) + far * (math.cos(half) * fwd + math.sin(half) * left)])
+    part = wedge.intersection(Polygon(item.footprint()))
+    if part.is_empty or part.area < 1e-6:
+        return False
+    ahead = float(((np.asarray(part.exterior.coords) - (sx, sy)) @ fwd).max())
+    return item.z_max < HEAD_HEIGHT_M - ahead * math.tan(BOTTOM_ROW_DEPRESSION_RAD)
+
+
+def clear_start_blind_zone(scene: Scene) -> Scene:
+    """``scene`` without the obstacles :func:`hidden_at_start` (see the module docstring)."""
+    keep = [item for item in scene.items if not hidden_at_start(item, scene.start)]
+    return scene if len(keep) == len(scene.items) else dataclasses.replace(scene, items=keep)
+
+
 BUILTIN_SCENES: dict[str, Callable[[np.random.Generator, _Style, float], Scene]] = {
     "corridor": corridor,
     "office": office,
@@ -421,9 +472,10 @@ BUILTIN_SCENES: dict[str, Callable[[np.random.Generator, _Style, float], Scene]]
 
 def build(name: str, seed: int = 0, feature_sparse: bool = False, clutter: float = 1.0) -> Scene:
     """The built-in scene ``name`` for ``seed``: dimensions, clutter (scaled by ``clutter``, 0 =
-    none) and textures drawn from the seed; ``feature_sparse`` gives every wall a plain paint."""
+    none) and textures drawn from the seed; ``feature_sparse`` gives every wall a plain paint;
+    the start's blind zone cleared (:func:`clear_start_blind_zone`)."""
     if name not in BUILTIN_SCENES:
         raise KeyError(f"unknown sim scene {name!r}; built-in: {', '.join(BUILTIN_SCENES)}")
     key = sum(ord(c) * 31**i for i, c in enumerate(name)) & 0xFFFFFFFF
     rng = np.random.default_rng([seed, key])
-    return BUILTIN_SCENES[name](rng, _Style(rng, feature_sparse), clutter)
+    return clear_start_blind_zone(BUILTIN_SCENES[name](rng, _Style(rng, feature_sparse), clutter))
