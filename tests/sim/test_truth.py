@@ -1,6 +1,6 @@
 """Ground truth: the free-space polygon (FoV wedge, range, disjoint from walls and obstacles, and
 agreeing with an independent line-of-sight test), the floor plane against the depth, labels,
-obstacles, the floorplan, and the built-in paths' clearance."""
+obstacles, the floorplan, the built-in paths' clearance and the start's clear blind zone."""
 
 from __future__ import annotations
 
@@ -225,13 +225,6 @@ def test_sensed_free_space_ends_at_the_depth_range(straight_frames):
     assert np.median(deepest) == pytest.approx(depth_max, abs=1e-6)
     assert np.median(beyond) > 0.2
 
-def _builder_scene(name: str, seed: int):
-    """The builder's scene for ``seed`` before :func:`build` clears the start's blind zone."""
-    key = sum(ord(c) * 31**i for i, c in enumerate(name)) & 0xFFFFFFFF
-    rng = np.random.default_rng([seed, key])
-    return builtin.BUILTIN_SCENES[name](rng, builtin._Style(rng, False), 1.0)
-
-
 def _pixels_of_items(scene, tmp_path) -> dict[int, int]:
     """{item index: its pixels in the first frame} of ``scene`` seen by the default head camera
     (the scene written as a YAML file and walked by the sim sensor, noise off)."""
@@ -248,7 +241,7 @@ def test_the_start_blind_zone_is_cleared_of_obstacles_no_frame_shows(name, seed,
     first frame and is left out of the built scene; every obstacle left in the start's view
     wedge within the blind zone's reach shows in the first frame (the geometric rule agrees with
     the renderer)."""
-    raw, built = _builder_scene(name, seed), make_scene(name, seed)
+    raw, built = builtin.build(name, seed, clear_start=False), make_scene(name, seed)
     hidden = [k for k, item in enumerate(raw.items) if builtin.hidden_at_start(item, raw.start)]
     assert len(hidden) == 1 and len(built.items) == len(raw.items) - 1
     assert raw.items[hidden[0]] not in built.items
@@ -266,4 +259,4 @@ def test_most_scenes_keep_every_item():
     """Clearing the start's blind zone leaves the builders' scenes of seeds 0–9 as drawn."""
     for seed in range(10):
         for name in SCENES:
-            assert make_scene(name, seed).items == _builder_scene(name, seed).items, (name, seed)
+            assert make_scene(name, seed).items == builtin.build(name, seed, clear_start=False).items, (name, seed)

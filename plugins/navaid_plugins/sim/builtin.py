@@ -470,12 +470,15 @@ BUILTIN_SCENES: dict[str, Callable[[np.random.Generator, _Style, float], Scene]]
 }
 
 
-def build(name: str, seed: int = 0, feature_sparse: bool = False, clutter: float = 1.0) -> Scene:
+def build(name: str, seed: int = 0, feature_sparse: bool = False, clutter: float = 1.0,
+          clear_start: bool = True) -> Scene:
     """The built-in scene ``name`` for ``seed``: dimensions, clutter (scaled by ``clutter``, 0 =
     none) and textures drawn from the seed; ``feature_sparse`` gives every wall a plain paint;
-    the start's blind zone cleared (:func:`clear_start_blind_zone`)."""
+    the start's blind zone cleared (:func:`clear_start_blind_zone`) unless ``clear_start`` is
+    false (the builder's scene as drawn)."""
     if name not in BUILTIN_SCENES:
         raise KeyError(f"unknown sim scene {name!r}; built-in: {', '.join(BUILTIN_SCENES)}")
     key = sum(ord(c) * 31**i for i, c in enumerate(name)) & 0xFFFFFFFF
     rng = np.random.default_rng([seed, key])
-    return clear_start_blind_zone(BUILTIN_SCENES[name](rng, _Style(rng, feature_sparse), clutter))
+    scene = BUILTIN_SCENES[name](rng, _Style(rng, feature_sparse), clutter)
+    return clear_start_blind_zone(scene) if clear_start else scene
