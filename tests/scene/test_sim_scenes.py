@@ -361,3 +361,58 @@ def test_a_lost_tracking_makes_the_orientation_re_estimated_at_once():
     assert len(reported) == 30 and max(reported) <= 2.0, np.round(reported, 1).tolist()
     silent = _errors_after_an_odometry_jump(lost_at_jump=False)
     assert max(silent[:10]) <= 2.0 and min(silent[10:]) > 20.0, np.round(silent, 1).tolist()
+
+
+def _errors_from_a_wrong_uncertain_start(sigma_deg: float) -> list[float]:
+    """Manhattan errors (deg) over corridor 0's first 20 frames (the sim's true motion as the
+    pose) when the first frame's orientation is left 20° off in yaw with a σ of ``sigma_deg``
+    (what a first frame whose yaw nothing fixed leaves: no wall, only texture lines)."""
+    sensor = sim.SimSensor(sim.SimConfig(scene="corridor", seed=0, trajectory="straight", frames=20))
+    sensor.open()
+    plugin = ManhattanFloor()
+    plugin.open()
+    c, s = np.cos(np.deg2rad(20.0)), np.sin(np.deg2rad(20.0))
+    turn = np.eye(4)
+    turn[:2, :2] = [[c, -s], [s, c]]
+    errors, T0 = [], None
+    try:
+        while (frame := sensor.read()) is not None:
+            T = frame.truth["world_from_camera"]
+            T0 = T if T0 is None else T0
+            state = State(frame)
+            state.set("pose", np.linalg.inv(T0) @ T)
+            errors.append(manhattan_error_deg(plugin.process(state)["world_from_camera"], T))
+            if frame.index == 0:
+                plugin.T_abs_odom = turn @ plugin.T_abs_odom
+                plugin.sigma_carried_deg = sigma_deg
+    finally:
+        sensor.close()
+    return errors
+
+
+@pytest.mark.slow
+def test_an_uncertain_first_orientation_gives_way_to_a_well_determined_one():
+    """A carried orientation 20° off with σ = 10⁶° (nothing fixed its yaw) is replaced once the
+    corridor's walls fix the yaw for drift_frames frames, although the departure is beyond
+    max_departure_deg; the same orientation carried with σ = 0.1° stays (a well-determined one is
+    not undone by a frame that departs 20°)."""
+    uncertain = _errors_from_a_wrong_uncertain_start(1e6)
+    assert uncertain[0] <= 2.0 and min(uncertain[1:5]) > 19.0 and max(uncertain[8:]) <= 2.0, np.round(uncertain, 1).tolist()
+    certain = _errors_from_a_wrong_uncertain_start(0.1)
+    assert min(certain[1:]) > 19.0, np.round(certain, 1).tolist()
+
+
+def test_texture_lines_do_not_turn_a_yaw_the_planes_bound():
+    """Wall-ahead seed 52's first frames: the far wall beyond the depth range, a side wall of
+    ~60 points at the image's edge bounds the yaw to ~0.9° (above the line gate), and the
+    plaster's texture gives ~90 LSD segments of ≤ 40 px spread over every yaw, whose densest
+    cluster is 26.6° off. Without a pose the yaw stays near the planes' own (it was 26.6° off)."""
+    sensor = sim.SimSensor(sim.SimConfig(scene="wall-ahead", seed=52, depth_max=4.5))
+    plugin = ManhattanFloor()
+    plugin.open()
+    errors = []
+    for i in (0, 6, 12):
+        frame = sensor.frame_at(i)
+        errors.append(manhattan_error_deg(plugin.process(State(frame))["world_from_camera"], frame.truth["world_from_camera"]))
+    assert max(errors) <= 1.0, np.round(errors, 2).tolist()
+    assert plugin.stats["line_estimates"] == 3  # the planes left the yaw uncertain: lines were detected

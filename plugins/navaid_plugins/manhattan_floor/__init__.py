@@ -61,7 +61,7 @@ class ManhattanFloorConfig(PluginConfig):
     floor_inlier_m: float = Field(0.02, gt=0.0, le=0.2, description="plane inlier distance at zero depth; also the depth noise model of the plane fits (m, 0–0.2)")
     floor_inlier_z2: float = Field(0.004, ge=0.0, le=0.05, description="inlier distance growth with depth² (m/m², 0–0.05)")
     drift_rate_deg: float = Field(0.005, ge=0.0, le=1.0, description="with a pose, the carried orientation's standard deviation grows by this per frame; a scheduled re-estimation updates it weighted by the two variances (deg per frame, 0–1)")
-    max_departure_deg: float = Field(10.0, gt=0.0, le=180.0, description="with a pose that keeps tracking (a lost `tracking` makes the next frames re-estimate at once), a frame departing from the carried orientation by more than this is not drift and is ignored (deg, 0–180)")
+    max_departure_deg: float = Field(10.0, gt=0.0, le=180.0, description="with a pose that keeps tracking (a lost `tracking` makes the next frames re-estimate at once), a frame departing from a well-determined carried orientation (σ ≤ line_gate_deg) by more than this is not drift and is ignored (deg, 0–180)")
     departure_sigmas: float = Field(3.0, gt=0.0, description="with a pose that keeps tracking, a frame departing from the carried orientation by more than drift_deg and by more than this many standard deviations of the two orientations combined (the carried σ and the frame's fit σ) is not drift and is ignored (count, > 0)")
     drift_frames: int = Field(5, ge=1, description="with a pose, frames the frame's orientation must depart from the carried one (drift_deg) before it replaces it, on a schedule or not (frames, ≥ 1; 1 = at once)")
     floor_switch_frames: int = Field(5, ge=1, description="frames a floor that disagrees with the carried one must persist before it replaces it (frames, ≥ 1)")
@@ -164,7 +164,9 @@ class ManhattanFloor(Scene):
             # more than the two orientations' uncertainties explain (the carried one grows by the
             # odometry's drift rate, so a tracking odometry cannot have drifted that far)
             unexplained = departure > c.drift_deg and departure > c.departure_sigmas * float(np.hypot(self.sigma_carried_deg, fit.sigma_deg))
-            misleading = departure > c.max_departure_deg or unexplained
+            # max_departure_deg bounds the drift of a carried orientation that was well determined;
+            # an uncertain one (a first frame whose yaw nothing fixed) gives way after drift_frames
+            misleading = (departure > c.max_departure_deg and not uncertain) or unexplained
             self.departing = self.departing + 1 if c.drift_deg < departure and not misleading else 0
             self.sigma_carried_deg += c.drift_rate_deg
             if misleading:

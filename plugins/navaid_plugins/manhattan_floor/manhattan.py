@@ -365,13 +365,15 @@ def _plane_angle(p, R: np.ndarray) -> float:
     return float(np.arccos(np.clip(np.max(np.abs(p.normal @ R)), -1.0, 1.0)))
 
 
-def _line_yaw(up: np.ndarray, lines: LineSet, rough: float | None, prior: np.ndarray | None, tol: float,
+def _line_yaw(up: np.ndarray, lines: LineSet, rough: float | None, anchored: bool, tol: float,
               rough_window_deg: float, min_yaw_support: float) -> float | None:
     """The yaw (mod 90°, rad, in :func:`horizontal_basis` of ``up``) of the horizontal lines'
-    directions up × l̄_i by consensus (votes weighted by (length/100 px)²), near ``rough`` (the
-    prior's yaw) unless a first estimate (no ``prior``) has a cluster with five times the support
-    of the best one near it; None when the chosen cluster has less than ``min_yaw_support``
-    (one 100-px line) with a prior (the frame holds no yaw evidence)."""
+    directions up × l̄_i by consensus (votes weighted by (length/100 px)²), within
+    ``rough_window_deg`` of ``rough`` (the prior's yaw, or the planes' own) unless the yaw is not
+    ``anchored`` (a first estimate with no prior and planes that leave the yaw free) and a cluster
+    has five times the support of the best one near ``rough``; None when an ``anchored`` yaw's
+    chosen cluster has less than ``min_yaw_support`` (one 100-px line): the frame's lines hold no
+    yaw evidence."""
     e1, e2 = horizontal_basis(up)
     horiz = np.abs(lines.normals @ up) > 0.2
     line_dirs = _cross(up, lines.normals[horiz])
@@ -387,9 +389,9 @@ def _line_yaw(up: np.ndarray, lines: LineSet, rough: float | None, prior: np.nda
     if rough is not None and yaw is not None and _circ_diff90(np.array([yaw]), rough)[0] > np.deg2rad(rough_window_deg):
         near = _circ_diff90(line_yaws, rough) < np.deg2rad(rough_window_deg)
         near_yaw = consensus_yaw(line_yaws[near], line_w[near], tol) if line_w[near].sum() >= 1.0 else None
-        if prior is not None or near_yaw is None or support(yaw) < 5.0 * support(near_yaw):
+        if anchored or near_yaw is None or support(yaw) < 5.0 * support(near_yaw):
             yaw = near_yaw
-    if yaw is None or (prior is not None and support(yaw) < min_yaw_support):
+    if yaw is None or (anchored and support(yaw) < min_yaw_support):
         return None
     return yaw
 
@@ -413,6 +415,7 @@ def fit_manhattan(
     good_length_px: float = 40.0,
     rough_window_deg: float = 6.0,
     min_yaw_support: float = 1.0,
+    planes_yaw_deg: float = 5.0,
 ) -> ManhattanFit:
     """Manhattan rotation from the rough ``up`` and axes ``R_rough`` (:func:`rough_axes`), the
     dominant ``planes`` (:class:`.planes.PlaneFit`) and, when needed, the image lines returned by
@@ -422,10 +425,14 @@ def fit_manhattan(
     ``prior`` (R_cam_abs or None) labels the axes (the quadrant nearest it); ``assign_deg`` is the
     line-to-vanishing-point threshold on |d_opt|, ``plane_assign_deg`` the plane-to-axis one, and a
     plane stays in the L2 step when within ``plane_inlier_deg`` (or 3σ) of its axis after the L1
-    step. When the planes leave the yaw free, the lines' yaw consensus (:func:`_line_yaw`) picks
-    it near the prior's; with a ``prior`` and no line cluster of at least ``min_yaw_support``
-    ((100 px)² length² votes) the prior's yaw is kept rather than letting a few short texture
-    segments move it."""
+    step. When the planes leave the yaw uncertain (σ above ``line_gate_deg``), the lines' yaw
+    consensus (:func:`_line_yaw`) picks it near the prior's; without a prior, near the planes' own
+    when they bound it (σ ≤ ``planes_yaw_deg``: a side wall of a few dozen points seen at an
+    angle), within 3σ of it (at least ``rough_window_deg``). With such a reference and no line
+    cluster of at least ``min_yaw_support`` ((100 px)² length² votes) the reference's yaw is kept
+    rather than letting a few short texture segments move it (wall-ahead seed 52's first frames:
+    a plaster wall's texture gave 88 segments of ≤ 40 px spread over every yaw, whose densest
+    cluster was 26.6° off the side wall's yaw)."""
     tol = np.deg2rad(assign_deg)
     planes = [p for p in planes if p.cos_incidence >= min_cos_incidence]
     model_var = np.deg2rad(plane_model_deg) ** 2
@@ -458,14 +465,16 @@ def fit_manhattan(
                             sigma_deg=float(np.rad2deg(sigma)), residual_deg=None)
     ls = detect()
     z = R[:, 2]
-    yaw_free = float(np.sqrt(z @ cov @ z)) > gate
-    if yaw_free:
+    yaw_sigma = float(np.sqrt(z @ cov @ z))
+    if yaw_sigma > gate:
         e1, e2 = horizontal_basis(z)
-        x_prior = None if prior is None else _horizontal(prior[:, 0], z)
-        rough = None if x_prior is None else float(_yaw_mod90(x_prior[None, :], e1, e2)[0])
-        yaw = _line_yaw(z, ls, rough, prior, tol, rough_window_deg, min_yaw_support)
-        if yaw is None:  # no yaw evidence in this frame: the prior's (or the camera's front)
-            R = _labelled(z, e1 if x_prior is None else x_prior, prior)
+        planes_bound = prior is None and yaw_sigma <= np.deg2rad(planes_yaw_deg)
+        x_ref = _horizontal(R[:, 0], z) if planes_bound else None if prior is None else _horizontal(prior[:, 0], z)
+        rough = None if x_ref is None else float(_yaw_mod90(x_ref[None, :], e1, e2)[0])
+        window = max(rough_window_deg, 3.0 * np.rad2deg(yaw_sigma)) if planes_bound else rough_window_deg
+        yaw = _line_yaw(z, ls, rough, prior is not None or planes_bound, tol, window, min_yaw_support)
+        if yaw is None:  # no yaw evidence in the lines: the reference's (or the camera's front)
+            R = _labelled(z, e1 if x_ref is None else x_ref, prior)
             return ManhattanFit(R_cam_abs=R, planes_used=len(rows.axis) // 2, lines_used=0, lines_detected=True,
                                 sigma_deg=float(np.rad2deg(sigma)), residual_deg=None)
         R = _labelled(z, np.cos(yaw) * e1 + np.sin(yaw) * e2, prior)
