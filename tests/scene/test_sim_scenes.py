@@ -402,17 +402,23 @@ def test_an_uncertain_first_orientation_gives_way_to_a_well_determined_one():
     assert min(certain[1:]) > 19.0, np.round(certain, 1).tolist()
 
 
-def test_texture_lines_do_not_turn_a_yaw_the_planes_bound():
-    """Wall-ahead seed 52's first frames: the far wall beyond the depth range, a side wall of
-    ~60 points at the image's edge bounds the yaw to ~0.9° (above the line gate), and the
-    plaster's texture gives ~90 LSD segments of ≤ 40 px spread over every yaw, whose densest
-    cluster is 26.6° off. Without a pose the yaw stays near the planes' own (it was 26.6° off)."""
-    sensor = sim.SimSensor(sim.SimConfig(scene="wall-ahead", seed=52, depth_max=4.5))
+@pytest.mark.parametrize("seed, frames, planes_bound", [(52, (0, 6, 12), True), (100, (0, 2, 4), False)])
+def test_texture_lines_do_not_set_the_yaw(seed, frames, planes_bound):
+    """Wall-ahead's first frames with the far wall beyond the depth range and a plaster texture
+    that gives ~50-90 LSD segments of <= 60 px spread over every yaw. Seed 52: a side wall of ~60
+    points at the image's edge bounds the yaw to ~0.9 deg (above the line gate); the texture's
+    densest cluster, 26.6 deg off, had won. Seed 100: only the floor in depth and the walls' foot
+    missed by LSD; a cluster 18 deg off had won with 4.8x the median support of all yaws. Now the
+    yaw stays the planes' own (52), or, with no evidence, the camera's front, as the absolute
+    frame is defined (100), and is not claimed known: its sigma stays above the line gate."""
+    sensor = sim.SimSensor(sim.SimConfig(scene="wall-ahead", seed=seed, depth_max=4.5))
     plugin = ManhattanFloor()
     plugin.open()
-    errors = []
-    for i in (0, 6, 12):
+    errors, sigmas = [], []
+    for i in frames:
         frame = sensor.frame_at(i)
         errors.append(manhattan_error_deg(plugin.process(State(frame))["world_from_camera"], frame.truth["world_from_camera"]))
+        sigmas.append(plugin.sigma_carried_deg)
     assert max(errors) <= 1.0, np.round(errors, 2).tolist()
     assert plugin.stats["line_estimates"] == 3  # the planes left the yaw uncertain: lines were detected
+    assert min(sigmas) > plugin.config.line_gate_deg and (max(sigmas) < 5.0) == planes_bound, sigmas

@@ -253,6 +253,7 @@ class ManhattanFloor(Scene):
         return fit_manhattan(
             up, R_rough, planes, detect, prior, lines=c.lines, line_gate_deg=c.line_gate_deg, assign_deg=c.assign_deg,
             plane_model_deg=c.plane_model_deg, line_px=c.line_px, line_model_deg=c.line_model_deg,
+            prior_sigma_deg=self.sigma_carried_deg,
         )
 
     def _floor_plane(self, floor: PlaneFit, up: np.ndarray, own_normal: bool) -> np.ndarray:

@@ -366,14 +366,18 @@ def _plane_angle(p, R: np.ndarray) -> float:
 
 
 def _line_yaw(up: np.ndarray, lines: LineSet, rough: float | None, anchored: bool, tol: float,
-              rough_window_deg: float, min_yaw_support: float) -> float | None:
+              rough_window_deg: float, min_yaw_support: float, background_ratio: float = 8.0) -> float | None:
     """The yaw (mod 90°, rad, in :func:`horizontal_basis` of ``up``) of the horizontal lines'
     directions up × l̄_i by consensus (votes weighted by (length/100 px)²), within
     ``rough_window_deg`` of ``rough`` (the prior's yaw, or the planes' own) unless the yaw is not
     ``anchored`` (a first estimate with no prior and planes that leave the yaw free) and a cluster
-    has five times the support of the best one near ``rough``; None when an ``anchored`` yaw's
-    chosen cluster has less than ``min_yaw_support`` (one 100-px line): the frame's lines hold no
-    yaw evidence."""
+    has five times the support of the best one near ``rough``. None when the frame's lines hold
+    no yaw evidence: an ``anchored`` yaw's chosen cluster has less than ``min_yaw_support`` (one
+    100-px line); a yaw not anchored needs that and ``background_ratio`` times the median support
+    of the 3° windows over all yaws (a texture's short segments lie at every yaw: on wall-ahead
+    seed 100, whose first frames' depth sees only the floor and whose walls' foot LSD misses, 54
+    segments of ≤ 60 px gave a cluster 18° off of 4.8× that median; a room's edges stand out
+    12–80×, on the first frames of seeds 0–199 of the built-in scenes)."""
     e1, e2 = horizontal_basis(up)
     horiz = np.abs(lines.normals @ up) > 0.2
     line_dirs = _cross(up, lines.normals[horiz])
@@ -393,6 +397,10 @@ def _line_yaw(up: np.ndarray, lines: LineSet, rough: float | None, anchored: boo
             yaw = near_yaw
     if yaw is None or (anchored and support(yaw) < min_yaw_support):
         return None
+    if not anchored:
+        background = float(np.median([support(y) for y in np.arange(0.0, np.pi / 2, tol)]))
+        if support(yaw) < max(min_yaw_support, background_ratio * background):
+            return None
     return yaw
 
 
@@ -416,6 +424,7 @@ def fit_manhattan(
     rough_window_deg: float = 6.0,
     min_yaw_support: float = 1.0,
     planes_yaw_deg: float = 5.0,
+    prior_sigma_deg: float = 0.0,
 ) -> ManhattanFit:
     """Manhattan rotation from the rough ``up`` and axes ``R_rough`` (:func:`rough_axes`), the
     dominant ``planes`` (:class:`.planes.PlaneFit`) and, when needed, the image lines returned by
@@ -426,9 +435,11 @@ def fit_manhattan(
     line-to-vanishing-point threshold on |d_opt|, ``plane_assign_deg`` the plane-to-axis one, and a
     plane stays in the L2 step when within ``plane_inlier_deg`` (or 3σ) of its axis after the L1
     step. When the planes leave the yaw uncertain (σ above ``line_gate_deg``), the lines' yaw
-    consensus (:func:`_line_yaw`) picks it near the prior's; without a prior, near the planes' own
-    when they bound it (σ ≤ ``planes_yaw_deg``: a side wall of a few dozen points seen at an
-    angle), within 3σ of it (at least ``rough_window_deg``). With such a reference and no line
+    consensus (:func:`_line_yaw`) picks it near the prior's; without a prior (or with one whose
+    ``prior_sigma_deg`` exceeds ``planes_yaw_deg``: a first frame's yaw that nothing fixed, which
+    then only labels the axes), near the planes' own when they bound it (σ ≤ ``planes_yaw_deg``:
+    a side wall of a few dozen points seen at an angle), within 3σ of it (at least
+    ``rough_window_deg``). With such a reference and no line
     cluster of at least ``min_yaw_support`` ((100 px)² length² votes) the reference's yaw is kept
     rather than letting a few short texture segments move it (wall-ahead seed 52's first frames:
     a plaster wall's texture gave 88 segments of ≤ 40 px spread over every yaw, whose densest
@@ -468,13 +479,15 @@ def fit_manhattan(
     yaw_sigma = float(np.sqrt(z @ cov @ z))
     if yaw_sigma > gate:
         e1, e2 = horizontal_basis(z)
-        planes_bound = prior is None and yaw_sigma <= np.deg2rad(planes_yaw_deg)
-        x_ref = _horizontal(R[:, 0], z) if planes_bound else None if prior is None else _horizontal(prior[:, 0], z)
+        prior_yaw = prior is not None and prior_sigma_deg <= planes_yaw_deg
+        planes_bound = not prior_yaw and yaw_sigma <= np.deg2rad(planes_yaw_deg)
+        x_ref = _horizontal(R[:, 0], z) if planes_bound else _horizontal(prior[:, 0], z) if prior_yaw else None
         rough = None if x_ref is None else float(_yaw_mod90(x_ref[None, :], e1, e2)[0])
         window = max(rough_window_deg, 3.0 * np.rad2deg(yaw_sigma)) if planes_bound else rough_window_deg
-        yaw = _line_yaw(z, ls, rough, prior is not None or planes_bound, tol, window, min_yaw_support)
-        if yaw is None:  # no yaw evidence in the lines: the reference's (or the camera's front)
-            R = _labelled(z, e1 if x_ref is None else x_ref, prior)
+        yaw = _line_yaw(z, ls, rough, prior_yaw or planes_bound, tol, window, min_yaw_support)
+        if yaw is None:  # no yaw evidence in the lines: the reference's, the prior's or the camera's front
+            x_keep = x_ref if x_ref is not None or prior is None else _horizontal(prior[:, 0], z)
+            R = _labelled(z, e1 if x_keep is None else x_keep, prior)
             return ManhattanFit(R_cam_abs=R, planes_used=len(rows.axis) // 2, lines_used=0, lines_detected=True,
                                 sigma_deg=float(np.rad2deg(sigma)), residual_deg=None)
         R = _labelled(z, np.cos(yaw) * e1 + np.sin(yaw) * e2, prior)
