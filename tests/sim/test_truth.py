@@ -225,6 +225,7 @@ def test_sensed_free_space_ends_at_the_depth_range(straight_frames):
     assert np.median(deepest) == pytest.approx(depth_max, abs=1e-6)
     assert np.median(beyond) > 0.2
 
+
 def _pixels_of_items(scene, tmp_path) -> dict[int, int]:
     """{item index: its pixels in the first frame} of ``scene`` seen by the default head camera
     (the scene written as a YAML file and walked by the sim sensor, noise off)."""

@@ -439,11 +439,11 @@ def fit_manhattan(
     ``prior_sigma_deg`` exceeds ``planes_yaw_deg``: a first frame's yaw that nothing fixed, which
     then only labels the axes), near the planes' own when they bound it (σ ≤ ``planes_yaw_deg``:
     a side wall of a few dozen points seen at an angle), within 3σ of it (at least
-    ``rough_window_deg``). With such a reference and no line
-    cluster of at least ``min_yaw_support`` ((100 px)² length² votes) the reference's yaw is kept
-    rather than letting a few short texture segments move it (wall-ahead seed 52's first frames:
-    a plaster wall's texture gave 88 segments of ≤ 40 px spread over every yaw, whose densest
-    cluster was 26.6° off the side wall's yaw)."""
+    ``rough_window_deg``). With such a reference and no line cluster of at least
+    ``min_yaw_support`` ((100 px)² length² votes) the reference's yaw is kept rather than letting
+    a few short texture segments move it (wall-ahead seed 52's first frames: a plaster wall's
+    texture gave 88 segments of ≤ 40 px spread over every yaw, whose densest cluster was 26.6°
+    off the side wall's yaw)."""
     tol = np.deg2rad(assign_deg)
     planes = [p for p in planes if p.cos_incidence >= min_cos_incidence]
     model_var = np.deg2rad(plane_model_deg) ** 2
