@@ -376,8 +376,9 @@ def _line_yaw(up: np.ndarray, lines: LineSet, rough: float | None, anchored: boo
     100-px line); a yaw not anchored needs that and ``background_ratio`` times the median support
     of the 3° windows over all yaws (a texture's short segments lie at every yaw: on wall-ahead
     seed 100, whose first frames' depth sees only the floor and whose walls' foot LSD misses, 54
-    segments of ≤ 60 px gave a cluster 18° off of 4.8× that median; a room's edges stand out
-    12–80×, on the first frames of seeds 0–199 of the built-in scenes)."""
+    segments of ≤ 60 px gave a cluster 18° off of 4.8× that median; of the 40 first frames of
+    seeds 0–199 of the built-in scenes whose yaw comes from lines alone, 35 stand out 8.3–210×,
+    each within 1.04°)."""
     e1, e2 = horizontal_basis(up)
     horiz = np.abs(lines.normals @ up) > 0.2
     line_dirs = _cross(up, lines.normals[horiz])
