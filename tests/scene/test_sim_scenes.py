@@ -326,6 +326,14 @@ def test_a_box_turned_off_the_axes_does_not_turn_the_carried_orientation(seed, f
     assert max(errors_ungated) > ungated_deg
 
 
+def _turn_about_z(deg: float) -> np.ndarray:
+    """The 4×4 rotation by ``deg`` degrees about z."""
+    c, s = np.cos(np.deg2rad(deg)), np.sin(np.deg2rad(deg))
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    return T
+
+
 def _errors_after_an_odometry_jump(lost_at_jump: bool) -> list[float]:
     """Manhattan errors (deg) over corridor 0's first 30 frames when the odometry comes back from
     frame 10 on with its yaw 30° off, reporting the lost tracking at frame 10 or not."""
@@ -334,9 +342,7 @@ def _errors_after_an_odometry_jump(lost_at_jump: bool) -> list[float]:
     sensor = sim.SimSensor(sim.SimConfig(scene="corridor", seed=0, trajectory="straight", frames=30))
     sensor.open()
     plugin = ManhattanFloor()
-    c, s = np.cos(np.deg2rad(30.0)), np.sin(np.deg2rad(30.0))
-    jump = np.eye(4)
-    jump[:2, :2] = [[c, -s], [s, c]]  # 30° about the odometry frame's z
+    jump = _turn_about_z(30.0)  # 30° about the odometry frame's z
     errors, T0 = [], None
     try:
         while (frame := sensor.read()) is not None:
@@ -371,9 +377,7 @@ def _errors_from_a_wrong_uncertain_start(sigma_deg: float) -> list[float]:
     sensor.open()
     plugin = ManhattanFloor()
     plugin.open()
-    c, s = np.cos(np.deg2rad(20.0)), np.sin(np.deg2rad(20.0))
-    turn = np.eye(4)
-    turn[:2, :2] = [[c, -s], [s, c]]
+    turn = _turn_about_z(20.0)
     errors, T0 = [], None
     try:
         while (frame := sensor.read()) is not None:
