@@ -271,26 +271,34 @@ def test_turned_obstacles_get_turned_footprints():
                 fits[(o["label"], round(turned))] = p.intersection(truth).area / p.union(truth).area
     assert fits[("parallelepiped", 31)] >= 0.6 and fits[("chair", 5)] >= 0.7, fits
 
-def _manhattan_floor_with_true_motion(scene: str, seed: int, configs: list[dict], trajectory: str = "straight",
-                                      frames: int | None = None) -> list[tuple[ManhattanFloor, list[float], list[float]]]:
-    """One manhattan-floor per config on the same walk (whole unless ``frames``), given the sim's
-    true motion as the odometry ``pose``: (plugin, floor-normal errors, Manhattan errors) in deg."""
+
+def _walk_with_true_motion(scene: str, seed: int, trajectory: str = "straight", frames: int | None = None):
+    """(frame, T_world_camera, pose) along the sim walk (whole unless ``frames``), the pose the
+    sim's true motion since the first frame (what a perfect odometry would report)."""
     sensor = sim.SimSensor(sim.SimConfig(scene=scene, seed=seed, trajectory=trajectory, frames=frames))
     sensor.open()
-    runs = [(ManhattanFloor(ManhattanFloor.Config(**config)), [], []) for config in configs]
     T0 = None
     try:
         while (frame := sensor.read()) is not None:
             T = frame.truth["world_from_camera"]
             T0 = T if T0 is None else T0
-            for plugin, floor, manhattan in runs:
-                state = State(frame)
-                state.set("pose", np.linalg.inv(T0) @ T)
-                out = plugin.process(state)
-                floor.append(plane_normal_error_deg(out["floor"].plane_camera, frame.truth["floor_plane_camera"]))
-                manhattan.append(manhattan_error_deg(out["world_from_camera"], T))
+            yield frame, T, np.linalg.inv(T0) @ T
     finally:
         sensor.close()
+
+
+def _manhattan_floor_with_true_motion(scene: str, seed: int, configs: list[dict], trajectory: str = "straight",
+                                      frames: int | None = None) -> list[tuple[ManhattanFloor, list[float], list[float]]]:
+    """One manhattan-floor per config on the same walk (whole unless ``frames``), given the sim's
+    true motion as the odometry ``pose``: (plugin, floor-normal errors, Manhattan errors) in deg."""
+    runs = [(ManhattanFloor(ManhattanFloor.Config(**config)), [], []) for config in configs]
+    for frame, T, pose in _walk_with_true_motion(scene, seed, trajectory, frames):
+        for plugin, floor, manhattan in runs:
+            state = State(frame)
+            state.set("pose", pose)
+            out = plugin.process(state)
+            floor.append(plane_normal_error_deg(out["floor"].plane_camera, frame.truth["floor_plane_camera"]))
+            manhattan.append(manhattan_error_deg(out["world_from_camera"], T))
     return runs
 
 
@@ -339,22 +347,14 @@ def _errors_after_an_odometry_jump(lost_at_jump: bool) -> list[float]:
     frame 10 on with its yaw 30° off, reporting the lost tracking at frame 10 or not."""
     from navaid import Tracking
 
-    sensor = sim.SimSensor(sim.SimConfig(scene="corridor", seed=0, trajectory="straight", frames=30))
-    sensor.open()
     plugin = ManhattanFloor()
     jump = _turn_about_z(30.0)  # 30° about the odometry frame's z
-    errors, T0 = [], None
-    try:
-        while (frame := sensor.read()) is not None:
-            T = frame.truth["world_from_camera"]
-            T0 = T if T0 is None else T0
-            state = State(frame)
-            pose = np.linalg.inv(T0) @ T
-            state.set("pose", jump @ pose if frame.index >= 10 else pose)
-            state.set("tracking", Tracking(ok=not (lost_at_jump and frame.index == 10), reason="residual"))
-            errors.append(manhattan_error_deg(plugin.process(state)["world_from_camera"], T))
-    finally:
-        sensor.close()
+    errors = []
+    for frame, T, pose in _walk_with_true_motion("corridor", 0, frames=30):
+        state = State(frame)
+        state.set("pose", jump @ pose if frame.index >= 10 else pose)
+        state.set("tracking", Tracking(ok=not (lost_at_jump and frame.index == 10), reason="residual"))
+        errors.append(manhattan_error_deg(plugin.process(state)["world_from_camera"], T))
     return errors
 
 
@@ -373,24 +373,17 @@ def _errors_from_a_wrong_uncertain_start(sigma_deg: float) -> list[float]:
     """Manhattan errors (deg) over corridor 0's first 20 frames (the sim's true motion as the
     pose) when the first frame's orientation is left 20° off in yaw with a σ of ``sigma_deg``
     (what a first frame whose yaw nothing fixed leaves: no wall, only texture lines)."""
-    sensor = sim.SimSensor(sim.SimConfig(scene="corridor", seed=0, trajectory="straight", frames=20))
-    sensor.open()
     plugin = ManhattanFloor()
     plugin.open()
     turn = _turn_about_z(20.0)
-    errors, T0 = [], None
-    try:
-        while (frame := sensor.read()) is not None:
-            T = frame.truth["world_from_camera"]
-            T0 = T if T0 is None else T0
-            state = State(frame)
-            state.set("pose", np.linalg.inv(T0) @ T)
-            errors.append(manhattan_error_deg(plugin.process(state)["world_from_camera"], T))
-            if frame.index == 0:
-                plugin.T_abs_odom = turn @ plugin.T_abs_odom
-                plugin.sigma_carried_deg = sigma_deg
-    finally:
-        sensor.close()
+    errors = []
+    for frame, T, pose in _walk_with_true_motion("corridor", 0, frames=20):
+        state = State(frame)
+        state.set("pose", pose)
+        errors.append(manhattan_error_deg(plugin.process(state)["world_from_camera"], T))
+        if frame.index == 0:
+            plugin.T_abs_odom = turn @ plugin.T_abs_odom
+            plugin.sigma_carried_deg = sigma_deg
     return errors
 
 

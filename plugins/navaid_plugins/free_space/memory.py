@@ -47,7 +47,6 @@ from .boxes import axis_aligned, bounds, box_corners, contains, distance, grown
 __all__ = ["BlindZoneMemory"]
 
 
-
 @dataclass
 class _Remembered:
     time_s: float  # when seen

@@ -480,14 +480,15 @@ def fit_manhattan(
     yaw_sigma = float(np.sqrt(z @ cov @ z))
     if yaw_sigma > gate:
         e1, e2 = horizontal_basis(z)
-        prior_yaw = prior is not None and prior_sigma_deg <= planes_yaw_deg
+        x_prior = None if prior is None else _horizontal(prior[:, 0], z)
+        prior_yaw = x_prior is not None and prior_sigma_deg <= planes_yaw_deg
         planes_bound = not prior_yaw and yaw_sigma <= np.deg2rad(planes_yaw_deg)
-        x_ref = _horizontal(R[:, 0], z) if planes_bound else _horizontal(prior[:, 0], z) if prior_yaw else None
+        x_ref = _horizontal(R[:, 0], z) if planes_bound else x_prior if prior_yaw else None
         rough = None if x_ref is None else float(_yaw_mod90(x_ref[None, :], e1, e2)[0])
         window = max(rough_window_deg, 3.0 * np.rad2deg(yaw_sigma)) if planes_bound else rough_window_deg
-        yaw = _line_yaw(z, ls, rough, prior_yaw or planes_bound, tol, window, min_yaw_support)
+        yaw = _line_yaw(z, ls, rough, x_ref is not None, tol, window, min_yaw_support)
         if yaw is None:  # no yaw evidence in the lines: the reference's, the prior's or the camera's front
-            x_keep = x_ref if x_ref is not None or prior is None else _horizontal(prior[:, 0], z)
+            x_keep = x_ref if x_ref is not None else x_prior
             R = _labelled(z, e1 if x_keep is None else x_keep, prior)
             return ManhattanFit(R_cam_abs=R, planes_used=len(rows.axis) // 2, lines_used=0, lines_detected=True,
                                 sigma_deg=float(np.rad2deg(sigma)), residual_deg=None)
