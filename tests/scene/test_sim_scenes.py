@@ -399,6 +399,19 @@ def test_an_uncertain_first_orientation_gives_way_to_a_well_determined_one():
     assert min(certain[1:]) > 19.0, np.round(certain, 1).tolist()
 
 
+@pytest.mark.slow
+def test_a_first_yaw_from_lines_alone_is_taken_only_when_known():
+    """Stairs-up 154: until the walls come into the depth range (frame 34) the yaw rests on ~10
+    nearly image-horizontal stair-nosing and wall-foot lines whose yaw votes scatter ±5° from
+    frame to frame. Frame 5's lines alone gave a yaw 3.35° off with σ 0.93°, which was then carried
+    (2.67° off over frames 8–17). A yaw from lines alone is now the absolute frame's only when its
+    σ is within line_gate_deg; until then the camera's front stays, claimed unknown."""
+    [(plugin, _, manhattan)] = _manhattan_floor_with_true_motion("stairs-up", 154, [{}], frames=40)
+    assert max(manhattan) <= 1.0, np.round(manhattan, 2).tolist()
+    assert plugin.stats["line_estimates"] >= 34  # the planes left the yaw free: lines were tried
+    assert plugin.sigma_carried_deg <= plugin.config.line_gate_deg  # the walls fixed it in the end
+
+
 @pytest.mark.parametrize("seed, frames, planes_bound", [(52, (0, 6, 12), True), (100, (0, 2, 4), False)])
 def test_texture_lines_do_not_set_the_yaw(seed, frames, planes_bound):
     """Wall-ahead's first frames with the far wall beyond the depth range and a plaster texture

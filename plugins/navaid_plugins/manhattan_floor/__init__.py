@@ -49,7 +49,7 @@ class ManhattanFloorConfig(PluginConfig):
     line_scale: float = Field(0.5, gt=0.1, le=1.0, description="resolution factor at which LSD runs (0.1–1)")
     min_line_px: float = Field(20.0, ge=5.0, description="shortest line segment kept (full-resolution px, ≥ 5)")
     lines: Literal["auto", "always"] = Field("auto", description="auto: detect lines only when the planes leave a rotation direction with a standard deviation above line_gate_deg; always: every re-estimation (the paper's scheme)")
-    line_gate_deg: float = Field(0.5, gt=0.0, le=10.0, description="rotation standard deviation from the planes alone above which lines are detected (deg, 0–10)")
+    line_gate_deg: float = Field(0.5, gt=0.0, le=10.0, description="rotation standard deviation from the planes alone above which lines are detected, and the yaw standard deviation a yaw from lines alone must reach to be taken (deg, 0–10)")
     lines_every: int = Field(10, ge=1, description="with a pose, re-estimate the Manhattan directions every N frames, carrying them by the pose in between (frames, ≥ 1; without a pose: every frame)")
     drift_deg: float = Field(2.0, gt=0.0, le=20.0, description="re-estimate when the frame's planes-only orientation (its z, or all of it when well determined) departs from the carried one by more than this for drift_frames frames, unless the departure is more than the two orientations' uncertainties explain (departure_sigmas) while the odometry tracks (deg, 0–20)")
     assign_deg: float = Field(3.0, gt=0.1, le=10.0, description="line-to-vanishing-point assignment threshold on |d_opt| (deg, 0.1–10)")

@@ -444,7 +444,11 @@ def fit_manhattan(
     ``min_yaw_support`` ((100 px)² length² votes) the reference's yaw is kept rather than letting
     a few short texture segments move it (wall-ahead seed 52's first frames: a plaster wall's
     texture gave 88 segments of ≤ 40 px spread over every yaw, whose densest cluster was 26.6°
-    off the side wall's yaw)."""
+    off the side wall's yaw). A yaw from the lines alone (no reference) is taken only when the
+    fit with them leaves it within ``line_gate_deg`` (σ of the yaw); otherwise the result is the
+    prior's or the camera's front with the planes' σ, as when the lines hold no evidence
+    (stairs-up seed 154: ~10 nearly image-horizontal stair-nosing lines, 1 px of slope over 57 px
+    for 1°, gave yaws 3–5° off with σ 0.7–1.1°, each frame again)."""
     tol = np.deg2rad(assign_deg)
     planes = [p for p in planes if p.cos_incidence >= min_cos_incidence]
     model_var = np.deg2rad(plane_model_deg) ** 2
@@ -478,6 +482,14 @@ def fit_manhattan(
     ls = detect()
     z = R[:, 2]
     yaw_sigma = float(np.sqrt(z @ cov @ z))
+    n_planes = len(rows.axis) // 2
+
+    def yaw_unknown(x_keep: np.ndarray) -> ManhattanFit:
+        """The planes' fit with the yaw of ``x_keep`` and the planes' σ: no yaw from the lines."""
+        return ManhattanFit(R_cam_abs=_labelled(z, x_keep, prior), planes_used=n_planes, lines_used=0, lines_detected=True,
+                            sigma_deg=float(np.rad2deg(sigma)), residual_deg=None)
+
+    yaw_from_lines_alone = False
     if yaw_sigma > gate:
         e1, e2 = horizontal_basis(z)
         x_prior = None if prior is None else _horizontal(prior[:, 0], z)
@@ -487,12 +499,11 @@ def fit_manhattan(
         rough = None if x_ref is None else float(_yaw_mod90(x_ref[None, :], e1, e2)[0])
         window = max(rough_window_deg, 3.0 * np.rad2deg(yaw_sigma)) if planes_bound else rough_window_deg
         yaw = _line_yaw(z, ls, rough, x_ref is not None, tol, window, min_yaw_support)
+        x_keep = x_ref if x_ref is not None else x_prior if x_prior is not None else e1
         if yaw is None:  # no yaw evidence in the lines: the reference's, the prior's or the camera's front
-            x_keep = x_ref if x_ref is not None else x_prior
-            R = _labelled(z, e1 if x_keep is None else x_keep, prior)
-            return ManhattanFit(R_cam_abs=R, planes_used=len(rows.axis) // 2, lines_used=0, lines_detected=True,
-                                sigma_deg=float(np.rad2deg(sigma)), residual_deg=None)
+            return yaw_unknown(x_keep)
         R = _labelled(z, np.cos(yaw) * e1 + np.sin(yaw) * e2, prior)
+        yaw_from_lines_alone = x_ref is None
     # --- lines assigned to their nearest vanishing point, with the planes: L1 then L2 ---
     res = np.abs(ls.normals @ R)  # (n, 3) |d_opt| per axis
     order = np.argsort(res, axis=1)
@@ -510,6 +521,8 @@ def fit_manhattan(
     allrows = _Rows.join(rows, up_rows, _Rows(ls.normals[good], best[good], 1.0 / sig2[good]))
     R = _orthonormal(allrows.solve(R, False, 5))
     cov = _covariance(R, allrows.lbar, allrows.axis, allrows.weight)
+    if yaw_from_lines_alone and np.sqrt(R[:, 2] @ cov @ R[:, 2]) > gate:  # not known: as if no evidence
+        return yaw_unknown(x_keep)
     n_line = int(good.sum())
     residual = None
     if n_line:
