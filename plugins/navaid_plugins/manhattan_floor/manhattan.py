@@ -482,14 +482,7 @@ def fit_manhattan(
     ls = detect()
     z = R[:, 2]
     yaw_sigma = float(np.sqrt(z @ cov @ z))
-    n_planes = len(rows.axis) // 2
-
-    def yaw_unknown(x_keep: np.ndarray) -> ManhattanFit:
-        """The planes' fit with the yaw of ``x_keep`` and the planes' σ: no yaw from the lines."""
-        return ManhattanFit(R_cam_abs=_labelled(z, x_keep, prior), planes_used=n_planes, lines_used=0, lines_detected=True,
-                            sigma_deg=float(np.rad2deg(sigma)), residual_deg=None)
-
-    yaw_from_lines_alone = False
+    unknown_yaw_fit = None  # with a yaw from the lines alone: the planes' result to fall back on
     if yaw_sigma > gate:
         e1, e2 = horizontal_basis(z)
         x_prior = None if prior is None else _horizontal(prior[:, 0], z)
@@ -499,11 +492,14 @@ def fit_manhattan(
         rough = None if x_ref is None else float(_yaw_mod90(x_ref[None, :], e1, e2)[0])
         window = max(rough_window_deg, 3.0 * np.rad2deg(yaw_sigma)) if planes_bound else rough_window_deg
         yaw = _line_yaw(z, ls, rough, x_ref is not None, tol, window, min_yaw_support)
+        # no yaw from the lines: the planes' fit with the reference's, the prior's or the camera's front yaw
         x_keep = x_ref if x_ref is not None else x_prior if x_prior is not None else e1
-        if yaw is None:  # no yaw evidence in the lines: the reference's, the prior's or the camera's front
-            return yaw_unknown(x_keep)
+        planes_only = ManhattanFit(R_cam_abs=_labelled(z, x_keep, prior), planes_used=len(rows.axis) // 2, lines_used=0,
+                                   lines_detected=True, sigma_deg=float(np.rad2deg(sigma)), residual_deg=None)
+        if yaw is None:  # no yaw evidence in the lines
+            return planes_only
         R = _labelled(z, np.cos(yaw) * e1 + np.sin(yaw) * e2, prior)
-        yaw_from_lines_alone = x_ref is None
+        unknown_yaw_fit = planes_only if x_ref is None else None
     # --- lines assigned to their nearest vanishing point, with the planes: L1 then L2 ---
     res = np.abs(ls.normals @ R)  # (n, 3) |d_opt| per axis
     order = np.argsort(res, axis=1)
@@ -521,8 +517,8 @@ def fit_manhattan(
     allrows = _Rows.join(rows, up_rows, _Rows(ls.normals[good], best[good], 1.0 / sig2[good]))
     R = _orthonormal(allrows.solve(R, False, 5))
     cov = _covariance(R, allrows.lbar, allrows.axis, allrows.weight)
-    if yaw_from_lines_alone and np.sqrt(R[:, 2] @ cov @ R[:, 2]) > gate:  # not known: as if no evidence
-        return yaw_unknown(x_keep)
+    if unknown_yaw_fit is not None and np.sqrt(R[:, 2] @ cov @ R[:, 2]) > gate:  # not known: as if no evidence
+        return unknown_yaw_fit
     n_line = int(good.sum())
     residual = None
     if n_line:
