@@ -412,6 +412,26 @@ def test_a_first_yaw_from_lines_alone_is_taken_only_when_known():
     assert plugin.sigma_carried_deg <= plugin.config.line_gate_deg  # the walls fixed it in the end
 
 
+@pytest.mark.slow
+def test_the_floor_stays_under_the_user_at_the_edge_of_a_stairway_going_down():
+    """Stairs-down 14's straight walk with the true motion as the pose: from frame ~119 on the
+    floor the user stands on is under the image's bottom edge, and the only horizontal plane in
+    view is the stairwell's bottom, 0.96 m lower; once seen for floor_switch_frames it had
+    replaced the carried floor (the camera 2.6 m above it, frames 124–160), which put the stair
+    treads' edges 0.5 m up and grew them under the view into the user's path. A disagreeing
+    plane now replaces the carried floor only when it is nearer than the carried one to the
+    camera's height above the floor it last measured."""
+    plugin = ManhattanFloor()
+    plugin.open()
+    offsets = []
+    for frame, _, pose in _walk_with_true_motion("stairs-down", 14, frames=140):
+        state = State(frame)
+        state.set("pose", pose)
+        offsets.append(plugin.process(state)["floor"].plane_camera[3] - frame.truth["floor_plane_camera"][3])
+    assert len(offsets) == 140
+    assert np.abs(offsets).max() <= 0.05, np.round(offsets, 2).tolist()
+
+
 @pytest.mark.parametrize("seed, frames, planes_bound", [(52, (0, 6, 12), True), (100, (0, 2, 4), False)])
 def test_texture_lines_do_not_set_the_yaw(seed, frames, planes_bound):
     """Wall-ahead's first frames with the far wall beyond the depth range and a plaster texture

@@ -86,6 +86,7 @@ class ManhattanFloor(Scene):
         self.plane_abs: np.ndarray | None = None  # floor in the absolute frame
         self.since_lines = 0
         self.disagree = 0
+        self.head_m: float | None = None  # the camera's height above the floor it last measured (m)
         self.departing = 0  # consecutive frames whose fit departs from the carried orientation
         self.sigma_carried_deg = 0.0  # the carried orientation's standard deviation (deg)
         self.lost_since_reestimate = False  # the odometry lost tracking since the last re-estimation
@@ -279,10 +280,15 @@ class ManhattanFloor(Scene):
         )
         if plane is not None and not agrees:
             self.disagree += 1
-            if self.disagree >= c.floor_switch_frames:
+            # a walker's head stays at its height above the floor it stands on: a plane that has
+            # persisted replaces the carried floor only when it is nearer that height than the
+            # carried one (the user went up or down stairs, or the carried floor drifted), not
+            # the bottom of a stairwell seen from its edge (stairs-down seed 14: 0.96 m lower)
+            if self.disagree >= c.floor_switch_frames and (self.head_m is None or abs(plane[3] - self.head_m) < abs(carried[3] - self.head_m)):
                 agrees = True
         if agrees:
             self.disagree = 0
+            self.head_m = float(plane[3])
         elif carried is None:
             return None, 0.0
         else:
