@@ -120,15 +120,38 @@ def test_a_box_the_user_stands_in_does_not_bound_the_polygon():
     assert len(memory.update(0.2, [], _floor(3.5, 5.5), np.array([1.6, 0.0]), 10.0)) == 1
 
 
-def _unsafe_fractions(memory_s: float, frames: int = 50) -> list[float]:
-    """Sensed unsafe fractions of cluttered seed 5's straight walk (a 0.23 m box goes under the
-    image's bottom edge from frame 37 on) with the sim's true motion as the odometry pose."""
-    sensor = sim.SimSensor(sim.SimConfig(scene="cluttered", seed=5, trajectory="straight", frames=frames, depth_max=4.5))
+def test_a_box_guessed_under_the_view_gives_way_only_to_a_box_whose_near_side_is_seen():
+    """A box grown under the image's bottom edge towards the user (``guessed``) is a guess: a box
+    of a later frame that meets it and whose near side is seen (``whole``) replaces it (cluttered
+    seed 2's look-around: kept, the guess cut the median IoU from 0.94 to 0.82); one whose near
+    side the view does not show (beside the image: corridor seed 79's 0.97 m box, in front of the
+    guessed 0.41 m one) leaves it, as a frame that shows nothing of it does."""
+    memory = BlindZoneMemory(horizon_s=3.0)
+    origin = np.array([0.0, 0.0])
+    guess = _box(0.3, 1.6, -0.8, -0.55)
+    assert memory.update(0.0, [guess], _floor(2.0, 4.5), origin, 10.0, guessed=[True], whole=[False]) == []
+    # nothing of it in view, then only a box cut by the image's side that meets it: still bounds
+    assert len(memory.update(0.1, [], _floor(2.1, 4.5), origin, 10.0)) == 1
+    cut_beside = _box(0.95, 1.1, -0.7, -0.58)
+    kept = memory.update(0.2, [cut_beside], _floor(2.1, 4.5), origin, 10.0, guessed=[False], whole=[False])
+    assert any(np.allclose(b, guess) for b in kept)
+    # the obstacle seen with its near side in view: the guess is forgotten, the seen box stays
+    seen = _box(1.2, 1.6, -0.8, -0.55)
+    left = memory.update(0.3, [seen], _floor(2.1, 4.5), origin, 10.0, guessed=[False], whole=[True])
+    assert len(left) == 1 and np.allclose(left[0], cut_beside)  # remembered, not seen again
+    assert len(memory) == 2
+
+
+def _scores(memory_s: float, frames: int | None = 50, scene: str = "cluttered", seed: int = 5) -> tuple[list[float], list[float]]:
+    """Sensed IoUs and unsafe fractions of a straight walk (by default cluttered seed 5's, where a
+    0.23 m box goes under the image's bottom edge from frame 37 on; ``frames`` None: the whole
+    walk) with the sim's true motion as the odometry pose."""
+    sensor = sim.SimSensor(sim.SimConfig(scene=scene, seed=seed, trajectory="straight", frames=frames, depth_max=4.5))
     sensor.open()
     mf, fs = ManhattanFloor(), FreeSpacePlugin(FreeSpacePlugin.Config(sensed_depth_m=4.5, memory_s=memory_s))
     mf.open()
     fs.open()
-    unsafe, T0 = [], None
+    iou, unsafe, T0 = [], [], None
     try:
         while (frame := sensor.read()) is not None:
             T = np.asarray(frame.truth["world_from_camera"])
@@ -139,16 +162,40 @@ def _unsafe_fractions(memory_s: float, frames: int = 50) -> list[float]:
                 for k, v in (plugin.process(state) or {}).items():
                     state.set(k, v)
             poly = polygon_camera_to_world(state.free_space.polygon_camera, T)
-            unsafe.append(iou_and_unsafe_fraction(poly, np.asarray(frame.truth["free_space_sensed_abs"]))[1])
+            scores = iou_and_unsafe_fraction(poly, np.asarray(frame.truth["free_space_sensed_abs"]))
+            iou.append(scores[0])
+            unsafe.append(scores[1])
     finally:
         sensor.close()
-    return unsafe
+    return iou, unsafe
 
 
 @pytest.mark.slow
 def test_a_low_box_under_the_image_stays_out_of_the_polygon():
-    without = _unsafe_fractions(0.0)
-    with_memory = _unsafe_fractions(3.0)
+    without = _scores(0.0)[1]
+    with_memory = _scores(3.0)[1]
     assert len(with_memory) == 50
     assert max(without[37:]) > 0.05, np.round(without, 3).tolist()  # per frame, the box is inside
     assert max(with_memory) <= 0.01, np.round(with_memory, 3).tolist()
+
+
+@pytest.mark.slow
+def test_a_box_whose_top_the_view_cuts_stays_out_while_it_goes_out_of_view():
+    """Corridor seed 79: a 0.41 m box beside the start of which only the far 3 cm of its top come
+    into view (frames 2–3), before it leaves the view; its box, grown under the image's bottom
+    edge towards the user, is remembered (was: 1.2 % of the polygon unsafe in frames 2–5)."""
+    unsafe = _scores(3.0, frames=12, scene="corridor", seed=79)[1]
+    assert max(unsafe) <= 0.01, np.round(unsafe, 4).tolist()
+
+
+@pytest.mark.slow
+def test_a_top_cut_by_the_view_does_not_reach_over_what_was_seen_before_it():
+    """Stairs-up seed 3's whole walk, to the foot of its stairs: in its last frames a tread 0.58–
+    0.68 m up is seen at the image's bottom edge, its near side 1.3 m ahead. Grown to the user's
+    body, it reached over the lower steps and the floor before them, all seen from farther off:
+    the polygon shrank to 0.3 m (IoU 0.16 at frame 160). It now stops at the steps remembered in
+    its way."""
+    iou, unsafe = _scores(3.0, frames=None, scene="stairs-up", seed=3)
+    assert len(iou) > 150
+    assert min(iou[150:]) >= 0.7, np.round(iou[150:], 3).tolist()
+    assert np.percentile(unsafe, 99) <= 0.01

@@ -90,3 +90,18 @@ def test_free_space_excludes_the_obstacles_and_stays_in_the_room():
             assert 0.0 < o.height < 0.9
             assert o.distance > 2.0
     assert all(found)
+
+
+def test_a_box_whose_top_goes_under_the_image_is_taken_to_reach_the_user():
+    """A 0.4 m box beside the user, 0.8–1.7 m ahead: a camera 1.65 m up pitched 15° down sees
+    only the far 0.2 m of its top (the rest is under the image's bottom edge), as corridor seed
+    79 did at its start. The polygon keeps out the whole box, not only the part in view (before:
+    the floor between the user and that part was free); a box whose near side is in view is not
+    grown (the floor before it stays free)."""
+    world = BoxWorld(obstacles=[((0.8, -0.9, 0.0), (1.7, -0.55, 0.4)), ((3.0, 0.3, 0.0), (3.6, 0.9, 0.5))])
+    frame = world.render((0.0, 0.0, 1.65), camera_rotation(0.0, np.deg2rad(15.0)))
+    state = _run([ManhattanFloor(), FreeSpacePlugin()], frame)
+    poly = sg.Polygon(polygon_camera_to_world(state.free_space.polygon_camera, frame.ground_truth_pose))
+    low = sg.box(0.8, -0.9, 1.7, -0.55)
+    assert poly.intersection(low).area <= 0.01 * low.area, poly.intersection(low).area / low.area
+    assert poly.contains(sg.box(1.5, 0.3, 2.9, 0.9))  # the floor before the far box

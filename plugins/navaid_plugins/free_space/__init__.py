@@ -31,12 +31,16 @@ body) does not bound the polygon but is still reported as an obstacle; obstacles
 of a wall (a vertical plane at least ``wall_length_m`` long reaching ``wall_height_m`` above the
 floor) bound the polygon but are not listed in ``obstacles`` (``manhattan-floor`` reports walls);
 a vertical plane at least ``wall_length_m`` long whose end the camera does not see past (cut by the
-image border or the depth range, or hidden) is assumed to continue there (``extend_walls``), so rays do not slip past the end of what the camera saw of it.
+image border or the depth range, or hidden) is assumed to continue there (``extend_walls``), so rays do not slip past the end of what the camera saw of it;
+an obstacle whose top the image's bottom edge cuts is taken to reach the user (:func:`_near_side`:
+the floor under the view between the user and the part in view is not known to be free).
 
 With a ``pose`` (odometry), the boxes of obstacles seen in the last ``memory_s`` seconds still
 bound the polygon until the frame sees them again or sees floor where they were (a low box or a
 stair edge under the image's bottom edge as the user walks up to it; :mod:`.memory`, our
-addition: the paper's polygon is per frame). A frame whose ``tracking`` is lost clears them.
+addition: the paper's polygon is per frame); a box grown under the view is remembered as a guess,
+which gives way to a box of a later frame that meets it and whose near side is seen. A frame
+whose ``tracking`` is lost clears them.
 
 A ToF frame's pixels whose ``confidence`` is below ``min_confidence`` are invalid (default 0: the
 sensor's own threshold decides; an SR4000's ranges beyond its 5 m ambiguity range come back near,
@@ -242,6 +246,59 @@ def camera_heading(R_abs_cam: np.ndarray) -> float:
     return float(np.arctan2(R_abs_cam[1, 2], R_abs_cam[0, 2]))
 
 
+#: how far ahead of the camera's floor point a box grown under the view stops (m): the user's own
+#: body and feet, which a box must not contain (it would then no longer bound the polygon)
+_BODY_M = 0.3
+
+
+def _near_side(lo: np.ndarray, hi: np.ndarray, top: float, origin: np.ndarray, view: "_View", known: np.ndarray):
+    """What the view shows of the near side of the box [``lo``, ``hi``] (absolute x, y, m) of an
+    obstacle ``top`` m high: (the box grown towards the user, or None; whether the view sees
+    that the box ends there).
+
+    The near side is the box's side facing the camera along the absolute axis nearest the
+    camera's heading. Points 0.1 m nearer than it, just under the top (2 cm), at the box's two
+    lateral ends and middle, are projected into the image. When one falls below the bottom row
+    (inside the image's width) the top may go on where the camera cannot see, so the box is
+    taken to reach towards the user: its near side moves to ``_BODY_M`` ahead of ``origin``
+    (the camera's floor point), or only to the nearest of the ``known`` boxes ((K, 4, 2): the
+    frame's other obstacles, the remembered ones) in its way across the same lateral span
+    (their far side; the near side of one that overlaps the box: what was seen of the obstacle
+    from farther off). Stairs-up seed 3 at the foot of its stairs: a tread seen at the bottom
+    edge would otherwise reach over the lower steps and the floor before them, seen from afar,
+    to the user. When all three points are in the image, the camera sees that the box ends
+    there. Otherwise (beside the image) the view does not tell. Corridor seed 79: a 0.41 m box
+    beside the start, of which only the far 3 cm of its top come into view at the image's
+    bottom corner, counted 1.2 % of the polygon unsafe. Our addition: the paper's polygon takes
+    the floor between the user and the first seen vertex as free."""
+    forward = view.forward_abs[:2]
+    a = int(np.argmax(np.abs(forward)))
+    sign = 1.0 if forward[a] > 0 else -1.0
+    near = lo[a] if sign > 0 else hi[a]
+    seen = []
+    for across in (lo[1 - a], 0.5 * (lo[1 - a] + hi[1 - a]), hi[1 - a]):
+        p = np.zeros(3)
+        p[a], p[1 - a] = near - sign * 0.1, across
+        p[2] = view.floor_z(p[0], p[1]) + top - 0.02
+        seen.append(view.where(p))
+    if "below" not in seen:
+        return None, all(w == "in" for w in seen)
+    # distances ahead of the origin along the axis: the box's near side, the known boxes' extents
+    near_ahead = sign * (near - origin[a])
+    stop = _BODY_M
+    if len(known):
+        ahead = np.sort(sign * (known[:, :, a] - origin[a]), axis=1)[:, [0, -1]]  # (K, 2) nearest, farthest
+        across = np.sort(known[:, :, 1 - a], axis=1)[:, [0, -1]]
+        in_way = (across[:, 0] < hi[1 - a]) & (across[:, 1] > lo[1 - a]) & (ahead[:, 0] < near_ahead)
+        ends = np.where(ahead[:, 1] < near_ahead, ahead[:, 1], ahead[:, 0])[in_way]
+        stop = max(stop, float(ends.max())) if len(ends) else stop
+    if near_ahead - stop <= 0.05:  # within half a voxel: nothing to grow
+        return None, False
+    lo, hi = lo.copy(), hi.copy()
+    (lo if sign > 0 else hi)[a] = origin[a] + sign * stop
+    return (lo, hi), False
+
+
 class _View:
     """What the camera saw: answers whether a point (absolute frame) is seen through."""
 
@@ -250,6 +307,7 @@ class _View:
         self.k = state.frame.intrinsics
         self.T_cam_abs = np.linalg.inv(T_abs_cam)
         self.camera_abs = T_abs_cam[:3, 3]  # the camera centre (absolute frame, m)
+        self.forward_abs = T_abs_cam[:3, 2]  # the optical axis (absolute frame)
         self.plane_abs = self.T_cam_abs.T @ plane_cam
         self.z_limit = z_limit
 
@@ -267,6 +325,18 @@ class _View:
         v = int(round(self.k.fy * q[1] / q[2] + self.k.cy))
         h, w = self.depth.shape[:2]
         return (u, v, float(q[2])) if 0 <= u < w and 0 <= v < h else None
+
+    def where(self, p_abs: np.ndarray) -> str:
+        """Where ``p_abs`` projects: "in" the image, "below" its bottom row (within its width),
+        or "out" (behind the camera, beside or above the image)."""
+        q = self.T_cam_abs[:3, :3] @ p_abs + self.T_cam_abs[:3, 3]
+        if q[2] <= 0.05:
+            return "out"
+        u = self.k.fx * q[0] / q[2] + self.k.cx
+        v = self.k.fy * q[1] / q[2] + self.k.cy
+        if not -0.5 <= u <= self.k.width - 0.5 or v < -0.5:
+            return "out"
+        return "below" if v > self.k.height - 0.5 else "in"
 
     def _patch(self, u: int, v: int, window: int) -> np.ndarray:
         return self.depth[max(v - window, 0):v + window + 1, max(u - window, 0):u + window + 1]
@@ -347,6 +417,11 @@ class FreeSpacePlugin(Scene):
         edges = _drop_edges(grid, valid, cells, rays, plane, c.floor_tol_m, c.floor_tol_z2, float(z_limit))
         obs_pts = np.concatenate([pts[obstacle], pts[below] * (plane[3] / (plane[3] - h_raw[below]))[:, None], edges])
         obs_pts_h = np.concatenate([h_raw[obstacle], h_raw[below], np.zeros(len(edges))])
+        # the heights of the points in the grid's last two rows (at the image's bottom edge; drop
+        # edges: none), -inf elsewhere
+        rows = np.broadcast_to(np.arange(valid.shape[0])[:, None], valid.shape)[valid]
+        at_bottom = np.concatenate([rows[obstacle], rows[below], np.full(len(edges), -1)]) >= valid.shape[0] - 2
+        h_at_bottom = np.where(at_bottom, obs_pts_h, -np.inf)
         # voxel grid in the absolute frame (the paper filters, then transforms; the grid is aligned
         # with the Manhattan axes so wall planes fall into voxel layers)
         pts_abs = obs_pts @ R.T + t
@@ -359,16 +434,19 @@ class FreeSpacePlugin(Scene):
         view = _View(state, depth, T, plane, float(z_view))
         origin_cam = -plane[3] * plane[:3]  # camera centre projected on the floor
         origin = (R @ origin_cam + t)[:2]
-        boxes, obstacles, seen = [], [], []
-        if len(plane_axis):
-            boxes, obstacles, seen = self._boxes(plane_axis, group_of_voxel, voxel_of, pts_abs, obs_abs, obs_cam, obs_h, origin, view)
         k = state.frame.intrinsics
         tracking = state.tracking is None or state.tracking.ok  # a lost odometry's pose may jump
-        if c.memory_s > 0 and state.pose is not None and tracking:  # the absolute frame is fixed to the world
+        remembering = c.memory_s > 0 and state.pose is not None and tracking  # the absolute frame is fixed to the world
+        boxes, obstacles, seen, guessed, whole = [], [], [], [], []
+        if len(plane_axis):
+            known = self._memory.seen_boxes() if remembering else np.zeros((0, 4, 2))
+            boxes, obstacles, seen, guessed, whole = self._boxes(plane_axis, group_of_voxel, voxel_of, pts_abs, obs_abs, obs_cam,
+                                                                 obs_h, h_at_bottom, origin, view, known)
+        if remembering:
             reach = _blind_zone_m(k, plane, origin_cam, c.max_range_m) + _MEMORY_MARGIN_M
             # the floor points only matter to boxes remembered from earlier frames
             floor_xy = pts[on_floor, :] @ R[:2].T + t[:2] if len(self._memory) else np.zeros((0, 2))
-            remembered = self._memory.update(state.timestamp, seen, floor_xy, origin, reach)
+            remembered = self._memory.update(state.timestamp, seen, floor_xy, origin, reach, guessed, whole)
             boxes = boxes + remembered
         else:
             self._memory.clear()
@@ -381,10 +459,13 @@ class FreeSpacePlugin(Scene):
         obstacles.sort(key=lambda o: o.distance)
         return {"free_space": FreeSpace(polygon_abs=poly, polygon_camera=poly_cam), "obstacles": obstacles}
 
-    def _boxes(self, plane_axis, group_of_voxel, voxel_of, pts_abs, obs_abs, obs_cam, obs_h, origin, view):
+    def _boxes(self, plane_axis, group_of_voxel, voxel_of, pts_abs, obs_abs, obs_cam, obs_h, h_at_bottom, origin, view, known):
         """The floor boxes (4, 2 corners, absolute frame) that bound the polygon, the obstacles
-        (walls left out) of the groups of :func:`.obstacles.group_obstacles` and their floor boxes
-        for the blind-zone memory; see the module docstring. The per-group extremes,
+        (walls left out) of the groups of :func:`.obstacles.group_obstacles`, and for the
+        blind-zone memory their floor boxes, whether each was grown under the view (a guess) and
+        whether its near side is seen (:func:`_near_side`); see the module docstring.
+        ``h_at_bottom``: the obstacle points' heights above the floor (m) in the grid's last two
+        rows, -inf elsewhere; ``known`` (K, 4, 2): the remembered boxes that are not guesses. The per-group extremes,
         heights and centroids are compiled reductions (:mod:`.kernels`)."""
         c = self.config
         n = len(plane_axis)
@@ -420,7 +501,16 @@ class FreeSpacePlugin(Scene):
         # a box that contains the origin (the user's feet or body) does not bound the polygon
         stacked = np.stack(corners) if corners else np.zeros((0, 4, 2))
         contains_origin = contains(stacked, origin)
-        boxes = [corners[gi] for gi in np.flatnonzero(~contains_origin)]
+        # an obstacle's top that the image's bottom edge cuts may go on under it, towards the user:
+        # the group's top seen in the bottom rows (within 5 cm; not a drop's edge or a side face)
+        cut = group_extents(h_at_bottom[:, None], group_of_point, n)[1][:, 0] >= top - 0.05
+        bounds, guessed, whole = list(corners), np.zeros(n, bool), np.zeros(n, bool)
+        for gi in np.flatnonzero(~is_wall & (top > c.floor_tol_m) & ~contains_origin):
+            others = np.concatenate([stacked[np.arange(n) != gi], known])
+            under, whole[gi] = _near_side(lo[gi], hi[gi], float(top[gi]), origin, view, others)
+            if under is not None and cut[gi]:
+                bounds[gi], guessed[gi] = box_corners(*under), True
+        boxes = [bounds[gi] for gi in np.flatnonzero(~contains_origin)]
         gap = distance(stacked, origin)
         rel = centroid_abs[:, :2] - origin
         bearing = np.arctan2(rel[:, 1], rel[:, 0])
@@ -429,8 +519,8 @@ class FreeSpacePlugin(Scene):
                      distance=float(gap[gi]), bearing=float(bearing[gi]))
             for gi in np.flatnonzero(~is_wall)
         ]
-        seen = [corners[gi] for gi in np.flatnonzero(~is_wall)]
-        return boxes, obstacles, seen
+        seen = [bounds[gi] for gi in np.flatnonzero(~is_wall)]
+        return boxes, obstacles, seen, list(guessed[~is_wall]), list(whole[~is_wall])
 
     def _extend_cut_ends(self, lo, hi, axis: int, wall_axis: int, surface: float, along: np.ndarray,
                          view: "_View") -> None:

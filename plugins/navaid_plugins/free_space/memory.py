@@ -20,9 +20,15 @@ remembered box is forgotten when
    turned rectangle: seen partly, it turns by a few degrees from frame to frame, and a cover
    along the new one's edges would grow each frame, without bound: a 0.52 m box on cluttered
    seed 2 grew to 0.77 × 0.79 m that way);
-3. or this frame has floor points (``free_fraction``, 50 %) in at least half of its ``tolerance_m``
+3. this frame has floor points (``free_fraction``, 50 %) in at least half of its ``tolerance_m``
    cells: the view sees floor there (an obstacle that moved, or the edge of floor that was
-   only unseen, is forgotten).
+   only unseen, is forgotten);
+4. or it is a guess (a box grown under the image's bottom edge towards the user, since its top
+   went on under it) and a box of this frame whose near side the view shows ending meets it
+   (the obstacle seen as it is; looking around cluttered seed 2, a box seen at the bottom edge
+   for 3 frames and grown 1.1 m was otherwise kept for the whole walk, since the floor there
+   stays under the view: median IoU 0.82 against 0.94). A box cut by the image's side that
+   meets it leaves it (corridor seed 79: a 0.97 m box in front of the guessed 0.41 m one).
 
 A box that differs from this frame's boxes and where the frame sees no floor is kept: a riser
 seen whole from afar and then only in the image's middle (its ends already under the image's
@@ -36,6 +42,7 @@ This is our addition: the paper's polygon is per frame.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,6 +58,8 @@ __all__ = ["BlindZoneMemory"]
 class _Remembered:
     time_s: float  # when seen
     box: np.ndarray  # (4, 2) floor rectangle, absolute frame, m (see .boxes)
+    guessed: bool = False  # grown under the image's bottom edge towards the user (a guess)
+    whole: bool = False  # its near side seen to end where it does
 
     def __post_init__(self):
         self.lo, self.hi = bounds(self.box)
@@ -62,6 +71,13 @@ def _covers(a: _Remembered, b: _Remembered, tol: float) -> bool:
         return False
     poly = Polygon(a.box)
     return shapely.intersection(poly, Polygon(grown(b.box, tol))).area >= 0.9 * poly.area
+
+
+def _meets(a: _Remembered, b: _Remembered, tol: float) -> bool:
+    """Whether ``b`` grown by ``tol`` on every side meets ``a``."""
+    if np.any(a.lo > b.hi + tol) or np.any(b.lo - tol > a.hi):
+        return False
+    return bool(shapely.intersects(Polygon(a.box), Polygon(grown(b.box, tol))))
 
 
 def _same_box(a: _Remembered, b: _Remembered, tol: float) -> bool:
@@ -113,17 +129,25 @@ class BlindZoneMemory:
     def __len__(self) -> int:
         return len(self._items)
 
+    def seen_boxes(self) -> np.ndarray:
+        """(K, 4, 2): the remembered boxes that are not guesses (absolute frame, m)."""
+        return np.array([item.box for item in self._items if not item.guessed]).reshape(-1, 4, 2)
+
     def update(self, time_s: float, seen: list[np.ndarray], floor_xy: np.ndarray, origin: np.ndarray,
-               reach_m: float) -> list[np.ndarray]:
+               reach_m: float, guessed: list[bool] | None = None, whole: list[bool] | None = None) -> list[np.ndarray]:
         """Remember this frame's obstacle boxes ``seen`` ((4, 2) floor rectangles, absolute frame,
         m), forget those the module docstring says, and return the boxes remembered from earlier
         frames, and this frame's boxes grown to a remembered extent, that bound the polygon (not
         containing ``origin``, the user's floor point (x, y)); ``floor_xy`` (n, 2) are this frame's
         floor points (absolute frame, m). Only boxes within ``reach_m`` of ``origin`` are
         remembered (the blind zone and a margin: what is farther is in view, or will be seen
-        again before it can enter the blind zone)."""
+        again before it can enter the blind zone). ``guessed`` and ``whole`` (one per box of
+        ``seen``; default all False): the box was grown under the view (a guess), its near side
+        is seen ending where it does."""
         near = distance(np.asarray(seen, float).reshape(-1, 4, 2), origin) <= reach_m
-        fresh = [_Remembered(time_s, np.array(box, float)) for box, ok in zip(seen, near) if ok]
+        guessed = [False] * len(seen) if guessed is None else guessed
+        whole = [False] * len(seen) if whole is None else whole
+        fresh = [_Remembered(time_s, np.array(box, float), g, w) for box, ok, g, w in zip(seen, near, guessed, whole) if ok]
         floor = _FloorCells(floor_xy, self.tolerance_m) if self._items else None
         tol = self.tolerance_m
         kept, grown_to = [], set()
@@ -133,6 +157,8 @@ class BlindZoneMemory:
                 continue
             if floor.fraction(old) >= self.free_fraction:
                 continue  # seen to be floor now
+            if old.guessed and any(new.whole and _meets(old, new, tol) for new in fresh):
+                continue  # a guess under the view, replaced by what this frame sees of the obstacle
             same = [k for k, new in enumerate(fresh) if _same_box(old, new, tol)]
             if not same:
                 kept.append(old)
@@ -140,7 +166,7 @@ class BlindZoneMemory:
                 if axis_aligned(fresh[k].box) and axis_aligned(old.box):
                     lo, hi = np.minimum(fresh[k].lo, old.lo), np.maximum(fresh[k].hi, old.hi)
                     if np.any(lo < fresh[k].lo) or np.any(hi > fresh[k].hi):
-                        fresh[k] = _Remembered(time_s, box_corners(lo, hi))
+                        fresh[k] = dataclasses.replace(fresh[k], box=box_corners(lo, hi))
                         grown_to.add(k)
         self._items = fresh + kept
         bounding = kept + [fresh[k] for k in sorted(grown_to)]
