@@ -30,7 +30,10 @@ IoU and unsafe fraction are exact polygon intersections (shapely, as the ``truth
 The polygons are compared in the sim's world frame: polygon_camera mapped through the true
 T_world_camera, so the pose of the absolute frame does not enter the free-space figures.
 ``floor_err_deg`` / ``manhattan_err_deg`` are medians (``..._p99`` the 99th percentiles) of the
-floor-normal error and of the rotation error of world_from_camera (strict: axis labels count).
+floor-normal error and of the rotation error of world_from_camera (strict: axis labels count);
+``floor_height_err_p99_m`` the 99th percentile of the error of the camera's height above the
+floor (the plane's d, m; no bar: the issue scores the normal, but a floor taken at the bottom of
+a stairwell has the right normal).
 
 Timing: ``ms_per_frame_median`` = manhattan-floor + default free-space per frame without a pose
 (lines every frame), ``ms_per_frame_median_with_pose`` with one (manhattan-floor carries the
@@ -97,7 +100,7 @@ class _Pair:
         self.fs_sensed = FreeSpacePlugin(FreeSpacePlugin.Config(**{**(free_space or {}), "sensed_depth_m": SENSED_RANGE_M}))
         for plugin in (self.mf, self.fs, self.fs_sensed):
             plugin.open()
-        self.scores = {key: [] for key in ("iou", "unsafe", "iou_s", "unsafe_s", "floor_err", "manh_err")}
+        self.scores = {key: [] for key in ("iou", "unsafe", "iou_s", "unsafe_s", "floor_err", "floor_height_err", "manh_err")}
         self.ms, self.mf_ms = [], []
 
     def step(self, frame, odometry: dict) -> None:
@@ -132,6 +135,7 @@ class _Pair:
             sc[iou_key].append(iou)
             sc[unsafe_key].append(unsafe)
         sc["floor_err"].append(plane_normal_error_deg(state.floor.plane_camera, truth["floor_plane_camera"]))
+        sc["floor_height_err"].append(abs(float(state.floor.plane_camera[3]) - float(truth["floor_plane_camera"][3])))
 
     def close(self) -> None:
         for plugin in (self.mf, self.fs, self.fs_sensed):
@@ -151,6 +155,7 @@ class _Pair:
             "unsafe_frames_over_1pct_sensed": int(np.sum(np.asarray(sc["unsafe_s"]) > 0.01)),
             "floor_err_deg": float(np.median(sc["floor_err"])),
             "floor_err_p99_deg": p99(sc["floor_err"]),
+            "floor_height_err_p99_m": p99(sc["floor_height_err"]),
             "manhattan_err_deg": float(np.median(sc["manh_err"])),
             "manhattan_err_p99_deg": p99(sc["manh_err"]),
         }
@@ -301,13 +306,14 @@ def main(argv=None) -> int:
     for label, pick in ((f"with a pose ({args.pose})", lambda r: r), ("without a pose", lambda r: r["single_frame"])):
         print(f"\nbars {label} (sensed free space; errors p99 over frames): IoU median ≥ {BAR_IOU}, unsafe p99 ≤ "
               f"{BAR_UNSAFE:.0%}, floor and Manhattan ≤ {BAR_DEG}°")
-        print(f"{'scene':12s} {'IoU4.5':>7s} {'':6s} {'uns99':>6s} {'':6s} {'fl99°':>6s} {'':6s} {'mh99°':>6s}")
+        print(f"{'scene':12s} {'IoU4.5':>7s} {'':6s} {'uns99':>6s} {'':6s} {'fl99°':>6s} {'':6s} {'mh99°':>6s} {'':6s} "
+              f"{'flh99 m':>7s} (no bar)")
         for n, r in scenes.items():
             f = pick(r)
             b = f["bars"]
             print(f"{n:12s} {f['iou_median_sensed']:7.3f} {mark(b['iou']):6s} {f['unsafe_p99_sensed']:6.3f} "
                   f"{mark(b['unsafe']):6s} {f['floor_err_p99_deg']:6.2f} {mark(b['floor']):6s} "
-                  f"{f['manhattan_err_p99_deg']:6.2f} {mark(b['manhattan'])}")
+                  f"{f['manhattan_err_p99_deg']:6.2f} {mark(b['manhattan']):6s} {f['floor_height_err_p99_m']:7.3f}")
     print(f"\nmanhattan-floor + free-space, median over all scenes (bar ≤ {BAR_MS:.0f} ms): no pose "
           f"{summary['ms_per_frame_median']:.1f} ms wall / {summary['cpu_ms_per_frame_median']:.1f} ms CPU; with a pose "
           f"{summary['ms_per_frame_median_with_pose']:.1f} ms wall / {summary['cpu_ms_per_frame_median_with_pose']:.1f} ms CPU; "
