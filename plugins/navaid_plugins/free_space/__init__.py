@@ -33,7 +33,8 @@ floor) bound the polygon but are not listed in ``obstacles`` (``manhattan-floor`
 a vertical plane at least ``wall_length_m`` long whose end the camera does not see past (cut by the
 image border or the depth range, or hidden) is assumed to continue there (``extend_walls``), so rays do not slip past the end of what the camera saw of it;
 an obstacle whose top the image's bottom edge cuts is taken to reach the user (:func:`_near_side`:
-the floor under the view between the user and the part in view is not known to be free).
+the floor under the view between the user and the part in view is not known to be free;
+:func:`_grown_to_user`).
 
 With a ``pose`` (odometry), the boxes of obstacles seen in the last ``memory_s`` seconds still
 bound the polygon until the frame sees them again or sees floor where they were (a low box or a
@@ -251,52 +252,60 @@ def camera_heading(R_abs_cam: np.ndarray) -> float:
 _BODY_M = 0.3
 
 
-def _near_side(lo: np.ndarray, hi: np.ndarray, top: float, origin: np.ndarray, view: "_View", known: np.ndarray):
+def _heading_axis(forward_abs: np.ndarray) -> tuple[int, float]:
+    """The absolute floor axis (0: x, 1: y) nearest the camera's optical axis ``forward_abs``
+    and the sign (±1) of the heading along it."""
+    a = int(np.argmax(np.abs(forward_abs[:2])))
+    return a, (1.0 if forward_abs[a] > 0 else -1.0)
+
+
+def _near_side(lo: np.ndarray, hi: np.ndarray, top: float, view: "_View") -> str:
     """What the view shows of the near side of the box [``lo``, ``hi``] (absolute x, y, m) of an
-    obstacle ``top`` m high: (the box grown towards the user, or None; whether the view sees
-    that the box ends there).
+    obstacle ``top`` m high: "hidden" (its top may go on under the image's bottom edge), "seen"
+    (the camera sees that the box ends there) or "unknown" (beside the image).
 
     The near side is the box's side facing the camera along the absolute axis nearest the
     camera's heading. Points 0.1 m nearer than it, just under the top (2 cm), at the box's two
-    lateral ends and middle, are projected into the image. When one falls below the bottom row
-    (inside the image's width) the top may go on where the camera cannot see, so the box is
-    taken to reach towards the user: its near side moves to ``_BODY_M`` ahead of ``origin``
-    (the camera's floor point), or only to the nearest of the ``known`` boxes ((K, 4, 2): the
-    frame's other obstacles, the remembered ones) in its way across the same lateral span
-    (their far side; the near side of one that overlaps the box: what was seen of the obstacle
-    from farther off). Stairs-up seed 3 at the foot of its stairs: a tread seen at the bottom
-    edge would otherwise reach over the lower steps and the floor before them, seen from afar,
-    to the user. When all three points are in the image, the camera sees that the box ends
-    there. Otherwise (beside the image) the view does not tell. Corridor seed 79: a 0.41 m box
-    beside the start, of which only the far 3 cm of its top come into view at the image's
-    bottom corner, counted 1.2 % of the polygon unsafe. Our addition: the paper's polygon takes
-    the floor between the user and the first seen vertex as free."""
-    forward = view.forward_abs[:2]
-    a = int(np.argmax(np.abs(forward)))
-    sign = 1.0 if forward[a] > 0 else -1.0
+    lateral ends and middle, are projected into the image: "hidden" when one falls below the
+    bottom row (inside the image's width), "seen" when all three are in the image."""
+    a, sign = _heading_axis(view.forward_abs)
     near = lo[a] if sign > 0 else hi[a]
-    seen = []
+    where = []
     for across in (lo[1 - a], 0.5 * (lo[1 - a] + hi[1 - a]), hi[1 - a]):
         p = np.zeros(3)
         p[a], p[1 - a] = near - sign * 0.1, across
         p[2] = view.floor_z(p[0], p[1]) + top - 0.02
-        seen.append(view.where(p))
-    if "below" not in seen:
-        return None, all(w == "in" for w in seen)
-    # distances ahead of the origin along the axis: the box's near side, the known boxes' extents
-    near_ahead = sign * (near - origin[a])
-    stop = _BODY_M
-    if len(known):
-        ahead = np.sort(sign * (known[:, :, a] - origin[a]), axis=1)[:, [0, -1]]  # (K, 2) nearest, farthest
-        across = np.sort(known[:, :, 1 - a], axis=1)[:, [0, -1]]
-        in_way = (across[:, 0] < hi[1 - a]) & (across[:, 1] > lo[1 - a]) & (ahead[:, 0] < near_ahead)
-        ends = np.where(ahead[:, 1] < near_ahead, ahead[:, 1], ahead[:, 0])[in_way]
-        stop = max(stop, float(ends.max())) if len(ends) else stop
+        where.append(view.where(p))
+    if "below" in where:
+        return "hidden"
+    return "seen" if all(w == "in" for w in where) else "unknown"
+
+
+def _grown_to_user(lo: np.ndarray, hi: np.ndarray, origin: np.ndarray, forward_abs: np.ndarray,
+                   known: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The box [``lo``, ``hi``] (absolute x, y, m) of an obstacle whose near side is hidden under
+    the image's bottom edge (:func:`_near_side`), taken to reach towards the user: its near side
+    moves to ``_BODY_M`` ahead of ``origin`` (the camera's floor point), or only to the nearest
+    of the ``known`` boxes ((K, 4, 2): the frame's other obstacles, the remembered ones) in its
+    way across the same lateral span (their far side; the near side of one that overlaps the
+    box: what was seen of the obstacle from farther off); None when that is within 5 cm of the
+    near side. Corridor seed 79: a 0.41 m box beside the start, of which only the far 3 cm of its
+    top come into view at the image's bottom corner, counted 1.2 % of the polygon unsafe.
+    Stairs-up seed 3 at the foot of its stairs: a tread seen at the bottom edge would, without
+    the known boxes, reach over the lower steps and the floor before them, seen from afar, to the
+    user. Our addition: the paper's polygon takes the floor between the user and the first seen
+    vertex as free."""
+    a, sign = _heading_axis(forward_abs)
+    near_ahead = sign * ((lo[a] if sign > 0 else hi[a]) - origin[a])  # distance ahead of the origin
+    ahead = np.sort(sign * (known[:, :, a] - origin[a]), axis=1)[:, [0, -1]]  # (K, 2) nearest, farthest
+    across = np.sort(known[:, :, 1 - a], axis=1)[:, [0, -1]]
+    in_way = (across[:, 0] < hi[1 - a]) & (across[:, 1] > lo[1 - a]) & (ahead[:, 0] < near_ahead)
+    stop = max([_BODY_M, *np.where(ahead[:, 1] < near_ahead, ahead[:, 1], ahead[:, 0])[in_way]])
     if near_ahead - stop <= 0.05:  # within half a voxel: nothing to grow
-        return None, False
+        return None
     lo, hi = lo.copy(), hi.copy()
     (lo if sign > 0 else hi)[a] = origin[a] + sign * stop
-    return (lo, hi), False
+    return lo, hi
 
 
 class _View:
@@ -315,28 +324,31 @@ class _View:
         a, b, c, d = self.plane_abs
         return float(-(a * x + b * y + d) / c)
 
+    def _project(self, p_abs: np.ndarray) -> tuple[float, float, float] | None:
+        """(u, v, z) of ``p_abs`` (pixel coordinates, depth m), or None when it is not in front of
+        the camera (z ≤ 0.05 m)."""
+        q = self.T_cam_abs[:3, :3] @ p_abs + self.T_cam_abs[:3, 3]
+        if q[2] <= 0.05:
+            return None
+        return self.k.fx * q[0] / q[2] + self.k.cx, self.k.fy * q[1] / q[2] + self.k.cy, float(q[2])
+
     def _pixel(self, p_abs: np.ndarray, margin_m: float = 0.25) -> tuple[int, int, float] | None:
         """(u, v, z) of ``p_abs`` in the image, when it projects inside it nearer than the
         sensing limit less ``margin_m``, else None."""
-        q = self.T_cam_abs[:3, :3] @ p_abs + self.T_cam_abs[:3, 3]
-        if q[2] <= 0.05 or q[2] >= self.z_limit - margin_m:
+        uvz = self._project(p_abs)
+        if uvz is None or uvz[2] >= self.z_limit - margin_m:
             return None
-        u = int(round(self.k.fx * q[0] / q[2] + self.k.cx))
-        v = int(round(self.k.fy * q[1] / q[2] + self.k.cy))
+        u, v = int(round(uvz[0])), int(round(uvz[1]))
         h, w = self.depth.shape[:2]
-        return (u, v, float(q[2])) if 0 <= u < w and 0 <= v < h else None
+        return (u, v, uvz[2]) if 0 <= u < w and 0 <= v < h else None
 
     def where(self, p_abs: np.ndarray) -> str:
         """Where ``p_abs`` projects: "in" the image, "below" its bottom row (within its width),
         or "out" (behind the camera, beside or above the image)."""
-        q = self.T_cam_abs[:3, :3] @ p_abs + self.T_cam_abs[:3, 3]
-        if q[2] <= 0.05:
+        uvz = self._project(p_abs)
+        if uvz is None or not -0.5 <= uvz[0] <= self.k.width - 0.5 or uvz[1] < -0.5:
             return "out"
-        u = self.k.fx * q[0] / q[2] + self.k.cx
-        v = self.k.fy * q[1] / q[2] + self.k.cy
-        if not -0.5 <= u <= self.k.width - 0.5 or v < -0.5:
-            return "out"
-        return "below" if v > self.k.height - 0.5 else "in"
+        return "below" if uvz[1] > self.k.height - 0.5 else "in"
 
     def _patch(self, u: int, v: int, window: int) -> np.ndarray:
         return self.depth[max(v - window, 0):v + window + 1, max(u - window, 0):u + window + 1]
@@ -463,10 +475,11 @@ class FreeSpacePlugin(Scene):
         """The floor boxes (4, 2 corners, absolute frame) that bound the polygon, the obstacles
         (walls left out) of the groups of :func:`.obstacles.group_obstacles`, and for the
         blind-zone memory their floor boxes, whether each was grown under the view (a guess) and
-        whether its near side is seen (:func:`_near_side`); see the module docstring.
-        ``h_at_bottom``: the obstacle points' heights above the floor (m) in the grid's last two
-        rows, -inf elsewhere; ``known`` (K, 4, 2): the remembered boxes that are not guesses. The per-group extremes,
-        heights and centroids are compiled reductions (:mod:`.kernels`)."""
+        whether its near side is seen (:func:`_near_side`, :func:`_grown_to_user`); see the module
+        docstring. ``h_at_bottom``: the obstacle points' heights above the floor (m) in the grid's
+        last two rows, -inf elsewhere; ``known`` (K, 4, 2): the remembered boxes that are not
+        guesses. The per-group extremes, heights and centroids are compiled reductions
+        (:mod:`.kernels`)."""
         c = self.config
         n = len(plane_axis)
         # the boxes come from the points themselves, not the voxel centroids: group of each point
@@ -506,10 +519,13 @@ class FreeSpacePlugin(Scene):
         cut = group_extents(h_at_bottom[:, None], group_of_point, n)[1][:, 0] >= top - 0.05
         bounds, guessed, whole = list(corners), np.zeros(n, bool), np.zeros(n, bool)
         for gi in np.flatnonzero(~is_wall & (top > c.floor_tol_m) & ~contains_origin):
-            others = np.concatenate([stacked[np.arange(n) != gi], known])
-            under, whole[gi] = _near_side(lo[gi], hi[gi], float(top[gi]), origin, view, others)
-            if under is not None and cut[gi]:
-                bounds[gi], guessed[gi] = box_corners(*under), True
+            near_side = _near_side(lo[gi], hi[gi], float(top[gi]), view)
+            whole[gi] = near_side == "seen"
+            if near_side == "hidden" and cut[gi]:
+                others = np.concatenate([stacked[np.arange(n) != gi], known])
+                under = _grown_to_user(lo[gi], hi[gi], origin, view.forward_abs, others)
+                if under is not None:
+                    bounds[gi], guessed[gi] = box_corners(*under), True
         boxes = [bounds[gi] for gi in np.flatnonzero(~contains_origin)]
         gap = distance(stacked, origin)
         rel = centroid_abs[:, :2] - origin

@@ -42,8 +42,7 @@ This is our addition: the paper's polygon is per frame.
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
@@ -166,7 +165,7 @@ class BlindZoneMemory:
                 if axis_aligned(fresh[k].box) and axis_aligned(old.box):
                     lo, hi = np.minimum(fresh[k].lo, old.lo), np.maximum(fresh[k].hi, old.hi)
                     if np.any(lo < fresh[k].lo) or np.any(hi > fresh[k].hi):
-                        fresh[k] = dataclasses.replace(fresh[k], box=box_corners(lo, hi))
+                        fresh[k] = replace(fresh[k], box=box_corners(lo, hi))
                         grown_to.add(k)
         self._items = fresh + kept
         bounding = kept + [fresh[k] for k in sorted(grown_to)]

@@ -284,8 +284,8 @@ class ManhattanFloor(Scene):
             # persisted replaces the carried floor only when it is nearer that height than the
             # carried one (the user went up or down stairs, or the carried floor drifted), not
             # the bottom of a stairwell seen from its edge (stairs-down seed 14: 0.96 m lower)
-            if self.disagree >= c.floor_switch_frames and (self.head_m is None or abs(plane[3] - self.head_m) < abs(carried[3] - self.head_m)):
-                agrees = True
+            nearer_head = self.head_m is None or abs(plane[3] - self.head_m) < abs(carried[3] - self.head_m)
+            agrees = self.disagree >= c.floor_switch_frames and nearer_head
         if agrees:
             self.disagree = 0
             self.head_m = float(plane[3])
